@@ -1,0 +1,166 @@
+"""The thesis's system (Sec. 3.5): two identical 3-DOF planar arms and a bar-shaped payload.
+
+This module holds the thesis's data (Tables 3.1 and 3.2), the arm described *from physics* as links and joints
+(:func:`thesis_arm`), and — kept apart, in plain numpy — the matrices and kinematics exactly *as printed*, so
+the audit (:mod:`coopsym.models.audit`) can compare the two.
+
+The arm (Table 3.2, the matrices after it)
+-----------------------------------------
+* Generalized coordinates: q1, q2 absolute link angles (q2 is driven from the base through the transmission
+  column, so the relative elbow angle is q2 - q1), q3 the wrist angle relative to link 2.
+* Link 1: rotates about the base axis; I1 is about that axis. Its mass m1* never enters the dynamics (the
+  link's frame origin is fixed), and Table 3.2 gives no centre of mass for it: we place it on the axis.
+* Link 2: joint 2 at l1 along link 1; centre of mass at r2; I2 about its centre of mass (the printed ``c``
+  contains m2* r2^2 beside I2).
+* Link 3: a point-like body of mass m3* and inertia I3 at the end of link 2 (distance l2), the wrist.
+* The transmission column of joint 2 (I_col) spins with q2.
+* Viscous VV_j and Coulomb VS_j friction on each coordinate; no gravity (horizontal plane).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ModelError
+from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+
+# Table 3.1 — the payload.
+PAYLOAD = {"m": 11.2, "d": 0.24, "k_c": 300.0}
+PAYLOAD["I_c"] = PAYLOAD["m"] * PAYLOAD["d"] ** 2 / 12.0
+
+# Table 3.2 — each arm.
+ARM = {
+    "I1": 1.1, "I2": 0.3, "I3": 0.01,
+    "m1*": 30.0, "m2*": 15.0, "m3*": 5.0,
+    "I_col": 0.57,
+    "l1": 0.425, "l2": 0.375, "r2": 0.165,
+    "VV": 1.2, "VS": 0.01,
+}
+
+BASES = ((0.0, 0.0), (1.0, 0.0))  # (X_i(base), Y_i(base)), Sec. 3.5
+
+# The thesis's symbols for the parameters of the derived model (physical parameterization).
+PARAMETER_NAMES = {
+    "I1": "link1.izz", "I2": "link2.izz", "I3": "link3.izz",
+    "m1*": "link1.mass", "m2*": "link2.mass", "m3*": "link3.mass",
+    "I_col": "column.inertia",
+    "l1": "j2.origin_x", "l2": "j3.origin_x", "r2": "link2.com_x",
+    "VV1": "q1.viscous", "VV2": "q2.viscous", "VV3": "q3.viscous",
+    "VS1": "q1.coulomb", "VS2": "q2.coulomb", "VS3": "q3.coulomb",
+}
+
+# theta (relative joint angles) = JOINT_MAP @ q (absolute q1, q2; relative wrist q3).
+JOINT_MAP = ((1.0, 0.0, 0.0), (-1.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def thesis_arm(index: int = 1, *, name: str | None = None) -> ArmDescription:
+    """Arm ``index`` (1 or 2) of Sec. 3.5, built from Table 3.2's physical parameters."""
+    if index not in (1, 2):
+        raise ModelError(f"the thesis has arms 1 and 2, got {index}", context="thesis model")
+    p = ARM
+    bx, by = BASES[index - 1]
+    links = (
+        Link("link1", Joint("j1", "revolute", (0, 0, 1)), mass=p["m1*"], com=(0.0, 0.0, 0.0),
+             inertia=Inertia.planar_z(p["I1"], about="joint")),
+        Link("link2", Joint("j2", "revolute", (0, 0, 1), Origin((p["l1"], 0.0, 0.0))), mass=p["m2*"],
+             com=(p["r2"], 0.0, 0.0), inertia=Inertia.planar_z(p["I2"], about="com")),
+        Link("link3", Joint("j3", "revolute", (0, 0, 1), Origin((p["l2"], 0.0, 0.0))), mass=p["m3*"],
+             com=(0.0, 0.0, 0.0), inertia=Inertia.planar_z(p["I3"], about="com")),
+    )
+    coords = tuple(Coordinate(f"q{j}", viscous=p["VV"], coulomb=p["VS"]) for j in (1, 2, 3))
+    return ArmDescription(
+        name=name or f"thesis_arm{index}",
+        links=links,
+        coordinates=coords,
+        joint_map=JOINT_MAP,
+        rotors=(Rotor("column", p["I_col"], "q2"),),
+        gravity=(0.0, 0.0, 0.0),
+        base=Origin((bx, by, 0.0)),
+    )
+
+
+# ------------------------------------------------------------------------- what the thesis printed (numpy)
+def _abc(p=ARM) -> tuple[float, float, float]:
+    a = p["I1"] + p["m2*"] * p["l1"] ** 2 + p["m3*"] * p["l1"] ** 2
+    b = p["m2*"] * p["l1"] * p["r2"] + p["m3*"] * p["l1"] * p["l2"]
+    c = p["I_col"] + p["I2"] + p["I3"] + p["m2*"] * p["r2"] ** 2 + p["m3*"] * p["l2"] ** 2
+    return a, b, c
+
+
+def printed_M(q: np.ndarray) -> np.ndarray:
+    """M_i(q_i) as printed after Table 3.2."""
+    a, b, c = _abc()
+    i3 = ARM["I3"]
+    cb = b * math.cos(q[1] - q[0])
+    return np.array([[a, cb, 0.0], [cb, c, i3], [0.0, i3, i3]])
+
+
+def printed_Q(q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """Q_i(q_i, qd_i) as printed: the velocity terms with viscous friction on the diagonal."""
+    _, b, _ = _abc()
+    sb = b * math.sin(q[1] - q[0])
+    vv = ARM["VV"]
+    return np.array([[vv, -sb * qd[1], 0.0], [sb * qd[0], vv, 0.0], [0.0, 0.0, vv]])
+
+
+def printed_W(qd: np.ndarray) -> np.ndarray:
+    """W_i(qd_i) as printed: Coulomb friction VS_j sign(qd_j)."""
+    return ARM["VS"] * np.sign(np.asarray(qd, float))
+
+
+def printed_fk(q: np.ndarray, index: int = 1) -> np.ndarray:
+    """End-effector pose (x, y, psi) as printed, including its psi = q1 + q2."""
+    bx, by = BASES[index - 1]
+    l1, l2 = ARM["l1"], ARM["l2"]
+    return np.array([l1 * math.cos(q[0]) + l2 * math.cos(q[1]) + bx,
+                     l1 * math.sin(q[0]) + l2 * math.sin(q[1]) + by, q[0] + q[1]])
+
+
+def printed_ik(pose: np.ndarray, index: int = 1) -> np.ndarray:
+    """The printed inverse kinematics of arm ``index`` (mirror elbows); raises when the pose is out of reach."""
+    x, y, psi = (float(v) for v in pose)
+    l1, l2 = ARM["l1"], ARM["l2"]
+    bx, by = BASES[index - 1]
+    dx = x - bx if index == 1 else bx - x
+    dy = y - by
+    r2 = dx * dx + dy * dy
+    r = math.sqrt(r2)
+    cos_shoulder = (r2 + l1 * l1 - l2 * l2) / (2 * l1 * r) if r > 0 else math.inf
+    cos_elbow = (r2 - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if not (-1.0 <= cos_shoulder <= 1.0 and -1.0 <= cos_elbow <= 1.0):
+        raise ModelError(
+            f"arm {index}: end-effector position ({x:.4g}, {y:.4g}) is out of reach: its distance {r:.4g} m "
+            f"from the base ({bx}, {by}) must lie in [{abs(l1 - l2):.4g}, {l1 + l2:.4g}] m",
+            context="inverse kinematics",
+        )
+    if index == 1:
+        q1 = math.atan2(dy, dx) + math.acos(cos_shoulder)
+        q2 = q1 - math.acos(cos_elbow)
+    else:
+        q1 = math.pi - math.atan2(dy, dx) - math.acos(cos_shoulder)
+        q2 = q1 + math.acos(cos_elbow)
+    return np.array([q1, q2, psi - q2])
+
+
+# ------------------------------------------------------------------------------------- grasp and poses
+# Which end each arm holds is left open by the thesis (THESIS.md §6). Our choice: arm 1 (base at the origin)
+# holds the end at -d/2 along the payload's axis, arm 2 the end at +d/2; each end effector points at the
+# payload's centre, i.e. its orientation is psi (arm 1) and psi + pi (arm 2).
+GRASP_OFFSETS = ((-PAYLOAD["d"] / 2, 0.0, 0.0), (PAYLOAD["d"] / 2, 0.0, math.pi))
+INITIAL_PAYLOAD_POSE = np.array([0.6, 0.6 / math.sqrt(3) - 0.2, math.pi / 3 - 0.1])
+
+
+def desired_payload_pose(t: float) -> np.ndarray:
+    """The desired payload pose (x_d, y_d, psi_d) of Sec. 3.5 at time t [s]."""
+    e1, e2 = math.exp(-t / 6.6), math.exp(-t / 6.8)
+    s3 = math.sqrt(3.0)
+    return np.array([0.4 - 0.2 * e1 + 0.5 * e2, 0.4 / s3 - 0.2 - 0.2 / s3 * e1 + 0.5 / s3 * e2, math.pi / 3])
+
+
+def end_effector_pose(payload_pose: np.ndarray, index: int) -> np.ndarray:
+    """Pose of arm ``index``'s end effector when it holds the payload at ``payload_pose`` (rigid grasp)."""
+    x, y, psi = (float(v) for v in payload_pose)
+    ox, oy, opsi = GRASP_OFFSETS[index - 1]
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([x + c * ox - s * oy, y + s * ox + c * oy, psi + opsi])

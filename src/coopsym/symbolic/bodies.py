@@ -1,0 +1,452 @@
+"""Physical description of a serial arm: links, joints, generalized coordinates, rotors, friction.
+
+A description is plain data (frozen dataclasses of floats and strings). It is validated when constructed, and
+every problem is reported at once in one :class:`~coopsym.errors.ModelError` naming the link and the field.
+
+Conventions
+-----------
+* Link k's frame is reached from link k-1's frame (the arm's ``base`` frame for k = 0) by the fixed transform
+  ``joint.origin`` (translation ``xyz`` [m], then roll-pitch-yaw ``rpy`` [rad], URDF's convention), followed by
+  the joint motion: a rotation by ``theta_k`` about ``joint.axis`` (revolute) or a translation by ``theta_k``
+  along it (prismatic); fixed joints have no motion.
+* The joint variables theta (one per movable joint) are a linear map of the generalized coordinates q:
+  ``theta = joint_map @ q``. The identity is the usual relative-angle convention. A coordinate measured from the
+  base instead of from the previous link (belt or parallel drives, as the thesis's arm has for q2) is a row such
+  as ``theta_2 = q2 - q1``.
+* Inertia is given about the centre of mass (``about="com"``) or about the link-frame origin, i.e. the joint
+  (``about="joint"``), as a full tensor in the link frame or, for links that only rotate about the world z axis,
+  as ``izz`` alone (``planar=True``).
+* A rotor (motor armature, transmission column) is a body of inertia ``inertia`` [kg m^2] spinning at
+  ``ratio * qd[coordinate]``.
+* Friction acts on the generalized coordinates: ``viscous * qd + coulomb * sign(qd)`` [N m or N].
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from ..errors import ModelError
+
+JOINT_TYPES = ("revolute", "prismatic", "fixed")
+INERTIA_FRAMES = ("com", "joint")
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def _vec3_problems(value: Any, where: str) -> list[str]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return [f"{where}: expected 3 numbers, got {value!r}"]
+    if arr.shape != (3,):
+        return [f"{where}: expected 3 numbers, got shape {arr.shape}"]
+    if not np.all(np.isfinite(arr)):
+        return [f"{where}: expected finite numbers, got {tuple(arr)}"]
+    return []
+
+
+def _scalar_problems(value: Any, where: str, *, nonnegative: bool = False) -> list[str]:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        return [f"{where}: expected a number, got {value!r}"]
+    if not math.isfinite(float(value)):
+        return [f"{where}: expected a finite number, got {value}"]
+    if nonnegative and value < 0:
+        return [f"{where}: must be >= 0, got {value}"]
+    return []
+
+
+@dataclass(frozen=True)
+class Origin:
+    """A fixed transform: translation ``xyz`` [m], then fixed-axis roll-pitch-yaw ``rpy`` [rad]."""
+
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def problems(self, where: str) -> list[str]:
+        return _vec3_problems(self.xyz, f"{where}.xyz") + _vec3_problems(self.rpy, f"{where}.rpy")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """A joint: its type, axis (in the joint frame, normalized on use) and origin in the parent link frame."""
+
+    name: str
+    type: str = "revolute"
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    origin: Origin = field(default_factory=Origin)
+
+    @property
+    def movable(self) -> bool:
+        return self.type != "fixed"
+
+    def problems(self, where: str) -> list[str]:
+        out = []
+        if self.type not in JOINT_TYPES:
+            out.append(f"{where}.type: unknown joint type {self.type!r}; expected one of {', '.join(JOINT_TYPES)}")
+        axis_problems = _vec3_problems(self.axis, f"{where}.axis")
+        if not axis_problems and np.linalg.norm(np.asarray(self.axis, float)) < 1e-12:
+            axis_problems.append(f"{where}.axis: must be a non-zero vector, got {tuple(self.axis)}")
+        return out + axis_problems + self.origin.problems(f"{where}.origin")
+
+
+@dataclass(frozen=True)
+class Inertia:
+    """Rotational inertia of a link [kg m^2], in the link frame.
+
+    ``about`` is ``"com"`` (about the centre of mass) or ``"joint"`` (about the link-frame origin). With
+    ``planar=True`` only ``izz`` is meaningful: the link must rotate about the world z axis only.
+    """
+
+    ixx: float = 0.0
+    iyy: float = 0.0
+    izz: float = 0.0
+    ixy: float = 0.0
+    ixz: float = 0.0
+    iyz: float = 0.0
+    about: str = "com"
+    planar: bool = False
+
+    @classmethod
+    def planar_z(cls, izz: float, *, about: str = "com") -> "Inertia":
+        """Inertia of a link moving in the xy plane, ``izz`` about the z axis through ``about``."""
+        return cls(izz=izz, about=about, planar=True)
+
+    @property
+    def tensor(self) -> np.ndarray:
+        """The 3x3 tensor (for planar inertia: diag(0, 0, izz))."""
+        return np.array(
+            [[self.ixx, self.ixy, self.ixz], [self.ixy, self.iyy, self.iyz], [self.ixz, self.iyz, self.izz]],
+            dtype=float,
+        )
+
+    def about_com(self, mass: float, com: np.ndarray) -> np.ndarray:
+        """The tensor about the centre of mass (parallel-axis theorem when given about the joint)."""
+        tensor = self.tensor
+        if self.about == "com":
+            return tensor
+        c = np.asarray(com, float)
+        shift = mass * (c @ c * np.eye(3) - np.outer(c, c))
+        if self.planar:
+            shift = np.diag([0.0, 0.0, shift[2, 2]])
+        return tensor - shift
+
+
+def _link_inertia_problems(link: "Link", where: str) -> list[str]:
+    inertia = link.inertia
+    out = []
+    if inertia.about not in INERTIA_FRAMES:
+        return [f"{where}.inertia.about: expected one of {', '.join(INERTIA_FRAMES)}, got {inertia.about!r}"]
+    names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+    for name in names:
+        out += _scalar_problems(getattr(inertia, name), f"{where}.inertia.{name}")
+    if out:
+        return out
+    if inertia.planar:
+        if any(getattr(inertia, n) != 0.0 for n in names if n != "izz"):
+            out.append(f"{where}.inertia: a planar inertia has izz only; got non-zero off-axis entries")
+        if inertia.izz < 0:
+            out.append(f"{where}.inertia.izz: must be >= 0, got {inertia.izz}")
+    tensor_c = inertia.about_com(float(link.mass), np.asarray(link.com, float))
+    scale = max(1.0, float(np.abs(inertia.tensor).max()))
+    tol = 1e-9 * scale
+    if inertia.planar:
+        if tensor_c[2, 2] < -tol:
+            out.append(
+                f"{where}.inertia.izz: about the joint it must be at least mass * |com_xy|^2 = "
+                f"{inertia.izz - tensor_c[2, 2]:.6g}, got {inertia.izz} (the inertia about the CoM would be negative)"
+            )
+        return out
+    eig = np.linalg.eigvalsh(tensor_c)
+    frame = "about the CoM" if inertia.about == "com" else "about the CoM (after the parallel-axis shift)"
+    if eig[0] < -tol:
+        out.append(f"{where}.inertia: not positive semidefinite {frame}; principal moments {np.round(eig, 9).tolist()}")
+    else:
+        a, b, c = eig
+        if a + b < c - tol:
+            out.append(
+                f"{where}.inertia: principal moments {np.round(eig, 9).tolist()} {frame} violate the triangle "
+                f"inequality I1 + I2 >= I3 (no rigid body has this inertia)"
+            )
+    return out
+
+
+@dataclass(frozen=True)
+class Link:
+    """A rigid link and the joint that moves it relative to its parent."""
+
+    name: str
+    joint: Joint
+    mass: float = 0.0
+    com: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: Inertia = field(default_factory=Inertia)
+
+    def problems(self, where: str) -> list[str]:
+        out = self.joint.problems(f"{where}.joint")
+        out += _scalar_problems(self.mass, f"{where}.mass", nonnegative=True)
+        com_problems = _vec3_problems(self.com, f"{where}.com")
+        out += com_problems
+        if not out:
+            out += _link_inertia_problems(self, where)
+        return out
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    """A generalized coordinate and the friction acting on it."""
+
+    name: str
+    viscous: float = 0.0
+    coulomb: float = 0.0
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """A spinning body (motor armature, transmission column) turning at ``ratio * qd[coordinate]``."""
+
+    name: str
+    inertia: float
+    coordinate: str
+    ratio: float = 1.0
+
+
+@dataclass(frozen=True)
+class ArmDescription:
+    """A serial arm, validated on construction (every problem reported at once).
+
+    Attributes
+    ----------
+    name : str
+    links : tuple of Link, base to tip
+    coordinates : tuple of Coordinate, one per movable joint (``()``: one per movable joint, named after it,
+        frictionless)
+    joint_map : n x n nested tuple or None
+        ``theta = joint_map @ q`` (None: identity).
+    rotors : tuple of Rotor
+    gravity : 3 numbers [m/s^2], in the world frame
+    base : Origin of the first joint's parent frame in the world
+    tool : Origin of the end-effector frame in the last link's frame
+    """
+
+    name: str
+    links: tuple[Link, ...]
+    coordinates: tuple[Coordinate, ...] = ()
+    joint_map: tuple[tuple[float, ...], ...] | None = None
+    rotors: tuple[Rotor, ...] = ()
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    base: Origin = field(default_factory=Origin)
+    tool: Origin = field(default_factory=Origin)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "links", tuple(self.links))
+        object.__setattr__(self, "rotors", tuple(self.rotors))
+        coords = tuple(self.coordinates)
+        if not coords:
+            coords = tuple(Coordinate(link.joint.name) for link in self.links if link.joint.movable)
+        object.__setattr__(self, "coordinates", coords)
+        if self.joint_map is not None:
+            object.__setattr__(self, "joint_map", tuple(tuple(float(v) for v in row) for row in self.joint_map))
+        problems = self.problems()
+        if problems:
+            raise ModelError(problems, context=f"arm description {self.name!r}")
+
+    @property
+    def dof(self) -> int:
+        return len(self.coordinates)
+
+    @property
+    def coordinate_names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.coordinates)
+
+    @property
+    def movable_links(self) -> tuple[Link, ...]:
+        return tuple(link for link in self.links if link.joint.movable)
+
+    def joint_map_matrix(self) -> np.ndarray:
+        n = len(self.movable_links)
+        return np.eye(n) if self.joint_map is None else np.array(self.joint_map, dtype=float)
+
+    def problems(self) -> list[str]:
+        """Every problem of this description, one line each (empty when valid)."""
+        out: list[str] = []
+        if not isinstance(self.name, str) or not _IDENT.match(self.name):
+            out.append(f"name: expected an identifier (letters, digits, _), got {self.name!r}")
+        if not self.links:
+            out.append("links: an arm needs at least one link, got none")
+        seen: dict[str, str] = {}
+
+        def claim(name: Any, what: str) -> None:
+            if not isinstance(name, str) or not _IDENT.match(name):
+                out.append(f"{what}: name must be an identifier (letters, digits, _), got {name!r}")
+            elif name in seen:
+                out.append(f"{what}: name {name!r} is already used by {seen[name]}")
+            else:
+                seen[name] = what
+
+        for k, link in enumerate(self.links):
+            where = f"links[{k}] ({link.name!r})"
+            claim(link.name, f"links[{k}]")
+            claim(link.joint.name, f"{where}.joint")
+            out += link.problems(where)
+        movable = self.movable_links
+        if self.links and not movable:
+            out.append("links: the arm has no movable joint (zero generalized coordinates)")
+        if len(self.coordinates) != len(movable):
+            out.append(
+                f"coordinates: expected one per movable joint ({len(movable)}), got {len(self.coordinates)}"
+            )
+        coord_names: set[str] = set()
+        joint_names = {link.joint.name for link in self.links}
+        for k, coord in enumerate(self.coordinates):
+            where = f"coordinates[{k}] ({coord.name!r})"
+            if coord.name in coord_names:
+                out.append(f"{where}: coordinate name {coord.name!r} is used twice")
+            elif coord.name not in joint_names:  # a coordinate may share its joint's name
+                claim(coord.name, f"coordinates[{k}]")
+            coord_names.add(coord.name)
+            out += _scalar_problems(coord.viscous, f"{where}.viscous", nonnegative=True)
+            out += _scalar_problems(coord.coulomb, f"{where}.coulomb", nonnegative=True)
+        if self.joint_map is not None:
+            n = len(movable)
+            rows = self.joint_map
+            if len(rows) != n or any(len(r) != n for r in rows):
+                out.append(f"joint_map: expected a {n} x {n} matrix (theta = joint_map @ q), got rows of lengths "
+                           f"{[len(r) for r in rows]}")
+            else:
+                T = np.array(rows, dtype=float)
+                if not np.all(np.isfinite(T)):
+                    out.append("joint_map: entries must be finite")
+                elif np.linalg.matrix_rank(T) < n:
+                    out.append("joint_map: must be invertible, otherwise q are not independent coordinates")
+        for k, rotor in enumerate(self.rotors):
+            where = f"rotors[{k}] ({rotor.name!r})"
+            claim(rotor.name, f"rotors[{k}]")
+            out += _scalar_problems(rotor.inertia, f"{where}.inertia", nonnegative=True)
+            out += _scalar_problems(rotor.ratio, f"{where}.ratio")
+            if rotor.coordinate not in coord_names:
+                out.append(f"{where}.coordinate: unknown coordinate {rotor.coordinate!r}; expected one of "
+                           f"{', '.join(sorted(coord_names)) or '(none)'}")
+        out += _vec3_problems(self.gravity, "gravity")
+        out += self.base.problems("base")
+        out += self.tool.problems("tool")
+        return out
+
+
+# --------------------------------------------------------------------------------------------- file format
+_ARM_KEYS = {"name", "links", "coordinates", "joint_map", "rotors", "gravity", "base", "tool"}
+_LINK_KEYS = {"name", "joint", "mass", "com", "inertia"}
+_JOINT_KEYS = {"name", "type", "axis", "xyz", "rpy"}
+_INERTIA_KEYS = {"ixx", "iyy", "izz", "ixy", "ixz", "iyz", "about", "planar"}
+_COORD_KEYS = {"name", "viscous", "coulomb"}
+_ROTOR_KEYS = {"name", "inertia", "coordinate", "ratio"}
+_ORIGIN_KEYS = {"xyz", "rpy"}
+
+
+def _unknown(table: Mapping[str, Any], allowed: set[str], where: str, problems: list[str]) -> None:
+    extra = sorted(set(table) - allowed)
+    if extra:
+        problems.append(f"{where}: unknown key(s) {', '.join(extra)}; valid keys are {', '.join(sorted(allowed))}")
+
+
+def _origin(table: Any, where: str, problems: list[str]) -> Origin:
+    if table is None:
+        return Origin()
+    if not isinstance(table, Mapping):
+        problems.append(f"{where}: expected a table with xyz and rpy, got {table!r}")
+        return Origin()
+    _unknown(table, _ORIGIN_KEYS, where, problems)
+    return Origin(tuple(table.get("xyz", (0.0, 0.0, 0.0))), tuple(table.get("rpy", (0.0, 0.0, 0.0))))
+
+
+def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
+    """Build an :class:`ArmDescription` from the model-file format (a TOML ``[arm]`` table as a dict).
+
+    Unknown keys and missing required keys are collected together with every validation problem and raised as
+    one :class:`ModelError`.
+    """
+    problems: list[str] = []
+    if not isinstance(data, Mapping):
+        raise ModelError(f"expected a table describing an arm, got {type(data).__name__}")
+    _unknown(data, _ARM_KEYS, "arm", problems)
+    name = data.get("name", "arm")
+    links = []
+    raw_links = data.get("links", [])
+    if not isinstance(raw_links, list):
+        problems.append("links: expected an array of tables ([[arm.links]])")
+        raw_links = []
+    for k, raw in enumerate(raw_links):
+        where = f"links[{k}]"
+        if not isinstance(raw, Mapping):
+            problems.append(f"{where}: expected a table, got {raw!r}")
+            continue
+        _unknown(raw, _LINK_KEYS, where, problems)
+        for req in ("name", "joint"):
+            if req not in raw:
+                problems.append(f"{where}: missing required key {req!r}")
+        joint_raw = raw.get("joint", {})
+        if not isinstance(joint_raw, Mapping):
+            problems.append(f"{where}.joint: expected a table, got {joint_raw!r}")
+            joint_raw = {}
+        _unknown(joint_raw, _JOINT_KEYS, f"{where}.joint", problems)
+        joint = Joint(
+            name=joint_raw.get("name", f"{raw.get('name', f'link{k}')}_joint"),
+            type=joint_raw.get("type", "revolute"),
+            axis=tuple(joint_raw.get("axis", (0.0, 0.0, 1.0))),
+            origin=Origin(tuple(joint_raw.get("xyz", (0.0, 0.0, 0.0))), tuple(joint_raw.get("rpy", (0.0, 0.0, 0.0)))),
+        )
+        inertia_raw = raw.get("inertia", {})
+        if not isinstance(inertia_raw, Mapping):
+            problems.append(f"{where}.inertia: expected a table, got {inertia_raw!r}")
+            inertia_raw = {}
+        _unknown(inertia_raw, _INERTIA_KEYS, f"{where}.inertia", problems)
+        planar = inertia_raw.get("planar", set(inertia_raw) <= {"izz", "about", "planar"} and "izz" in inertia_raw)
+        inertia = Inertia(**{k2: v for k2, v in inertia_raw.items() if k2 != "planar"}, planar=bool(planar))
+        links.append(Link(name=raw.get("name", f"link{k}"), joint=joint, mass=raw.get("mass", 0.0),
+                          com=tuple(raw.get("com", (0.0, 0.0, 0.0))), inertia=inertia))
+    coords = []
+    for k, raw in enumerate(data.get("coordinates", [])):
+        _unknown(raw, _COORD_KEYS, f"coordinates[{k}]", problems)
+        if "name" not in raw:
+            problems.append(f"coordinates[{k}]: missing required key 'name'")
+        coords.append(Coordinate(raw.get("name", f"q{k}"), raw.get("viscous", 0.0), raw.get("coulomb", 0.0)))
+    rotors = []
+    for k, raw in enumerate(data.get("rotors", [])):
+        _unknown(raw, _ROTOR_KEYS, f"rotors[{k}]", problems)
+        for req in ("name", "inertia", "coordinate"):
+            if req not in raw:
+                problems.append(f"rotors[{k}]: missing required key {req!r}")
+        rotors.append(Rotor(raw.get("name", f"rotor{k}"), raw.get("inertia", 0.0), raw.get("coordinate", ""),
+                            raw.get("ratio", 1.0)))
+    base = _origin(data.get("base"), "base", problems)
+    tool = _origin(data.get("tool"), "tool", problems)
+    kwargs = dict(name=name, links=tuple(links), coordinates=tuple(coords), joint_map=data.get("joint_map"),
+                  rotors=tuple(rotors), gravity=tuple(data.get("gravity", (0.0, 0.0, -9.81))), base=base, tool=tool)
+    try:
+        desc = ArmDescription(**kwargs)
+    except ModelError as err:
+        raise ModelError(problems + list(err.problems), context=f"arm description {name!r}") from None
+    except (TypeError, ValueError) as err:  # malformed shapes that the dataclasses cannot even hold
+        raise ModelError(problems + [str(err)], context=f"arm description {name!r}") from None
+    if problems:
+        raise ModelError(problems, context=f"arm description {name!r}")
+    return desc
+
+
+def load_arm(path: str) -> ArmDescription:
+    """Read an arm from a TOML model file with an ``[arm]`` table (see the README for the format)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ModelError(f"model file {path!r} does not exist", context="model file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ModelError(f"{path}: not valid TOML: {err}", context="model file") from None
+    if "arm" not in data:
+        raise ModelError(f"{path}: expected an [arm] table, found tables {sorted(data) or 'none'}", context="model file")
+    return arm_from_dict(data["arm"])

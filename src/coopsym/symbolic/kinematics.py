@@ -1,0 +1,102 @@
+"""Kinematics of serial chains in CasADi SX: homogeneous transforms, Jacobians and their time derivatives.
+
+All frames are 4x4 homogeneous transforms in the world frame. The geometric Jacobian ``J`` (shape (6, n)) maps
+qd to the end-effector twist ``[v; omega]`` (linear velocity of the frame origin, then angular velocity, both in
+world coordinates). Time derivatives are directional derivatives along qd (``jtimes``), so
+``Jdot = d/dt J(q(t))`` for ``q' = qd``.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+
+def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
+    """Rotation of fixed-axis roll-pitch-yaw angles: R = Rz(yaw) Ry(pitch) Rx(roll) (URDF convention)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+
+
+def _clean(matrix: np.ndarray, tol: float = 1e-15) -> np.ndarray:
+    """Zero entries that are round-off (cos(pi/2) = 6e-17), so SX folds them away as structural zeros."""
+    out = np.array(matrix, dtype=float)
+    out[np.abs(out) < tol] = 0.0
+    return out
+
+
+def transform(rotation: ca.SX | np.ndarray, translation: ca.SX | np.ndarray) -> ca.SX:
+    """The homogeneous transform [[R, p], [0, 1]]."""
+    top = ca.horzcat(ca.SX(rotation), ca.SX(translation))
+    return ca.vertcat(top, ca.SX(np.array([[0.0, 0.0, 0.0, 1.0]])))
+
+
+def skew(v: ca.SX) -> ca.SX:
+    """[v]x, the cross-product matrix: skew(a) @ b = a x b."""
+    return ca.vertcat(
+        ca.horzcat(0, -v[2], v[1]),
+        ca.horzcat(v[2], 0, -v[0]),
+        ca.horzcat(-v[1], v[0], 0),
+    )
+
+
+def axis_rotation(axis: Sequence[float], angle: ca.SX) -> ca.SX:
+    """Rotation by ``angle`` about the unit ``axis`` (Rodrigues' formula, axis numeric so zeros fold)."""
+    u = np.asarray(axis, float)
+    u = u / np.linalg.norm(u)
+    axis_index = np.flatnonzero(u)
+    if axis_index.size == 1:  # a coordinate axis: the plain rotation matrix, without Rodrigues' 1 - (1 - cos)
+        k = int(axis_index[0])
+        c, s = ca.cos(angle), ca.sin(angle) * float(np.sign(u[k]))
+        i, j = (k + 1) % 3, (k + 2) % 3
+        R = ca.SX.eye(3)
+        R[i, i], R[j, j], R[i, j], R[j, i] = c, c, -s, s
+        return R
+    K = _clean(np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]]))
+    K2 = _clean(K @ K)
+    return ca.SX(np.eye(3)) + ca.sin(angle) * ca.SX(K) + (1 - ca.cos(angle)) * ca.SX(K2)
+
+
+def rotation_of(frame: ca.SX) -> ca.SX:
+    return frame[:3, :3]
+
+
+def position_of(frame: ca.SX) -> ca.SX:
+    return frame[:3, 3]
+
+
+def time_derivative(expr: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """d/dt expr(q(t)) with q' = qd, for a matrix or vector expression (``jtimes`` column by column)."""
+    n_rows, n_cols = expr.shape
+    flat = ca.reshape(expr, n_rows * n_cols, 1)
+    return ca.reshape(ca.jtimes(flat, q, qd), n_rows, n_cols)
+
+
+def zyx_euler(rotation: ca.SX) -> ca.SX:
+    """Roll-pitch-yaw (fixed-axis XYZ, i.e. R = Rz(yaw) Ry(pitch) Rx(roll)) of a rotation matrix.
+
+    Singular at pitch = +-pi/2; used only as the analytic orientation of spatial arms.
+    """
+    roll = ca.atan2(rotation[2, 1], rotation[2, 2])
+    pitch = ca.atan2(-rotation[2, 0], ca.sqrt(rotation[2, 1] ** 2 + rotation[2, 2] ** 2))
+    yaw = ca.atan2(rotation[1, 0], rotation[0, 0])
+    return ca.vertcat(roll, pitch, yaw)
+
+
+def rotation_log_error(r_a: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+    """Axis-angle vector of R_a R_b^T (numeric), for comparing orientations in finite-difference checks."""
+    r = r_a @ r_b.T
+    cos = np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if angle < 1e-12:
+        return 0.5 * w
+    return angle / (2.0 * np.sin(angle)) * w

@@ -1,0 +1,87 @@
+"""Named physical parameters: CasADi symbols with their nominal values.
+
+Every number of a description that the dynamics may be asked to depend on (masses, centres of mass, inertias,
+joint offsets, rotor inertias, friction coefficients) becomes a named SX symbol, so a regressor can be taken with
+respect to any subset and a nonlinearity can be reported by name.
+"""
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Iterable, Sequence
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ModelError
+
+
+@dataclass(frozen=True)
+class ParameterSet:
+    """An ordered set of named symbolic parameters.
+
+    Attributes
+    ----------
+    names : tuple of str, length n_p
+    symbols : casadi.SX, shape (n_p, 1)
+    nominal : numpy.ndarray, shape (n_p,)
+    """
+
+    names: tuple[str, ...]
+    symbols: ca.SX
+    nominal: np.ndarray
+
+    def __post_init__(self) -> None:
+        if len(set(self.names)) != len(self.names):
+            dup = sorted({n for n in self.names if self.names.count(n) > 1})
+            raise ModelError(f"parameter names must be unique; repeated: {', '.join(dup)}")
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def indices(self, names: Iterable[str]) -> list[int]:
+        """Positions of ``names``; unknown names raise one error listing each with its closest matches."""
+        names = list(names)
+        lookup = {n: k for k, n in enumerate(self.names)}
+        missing = [n for n in names if n not in lookup]
+        if missing:
+            lines = []
+            for n in missing:
+                close = difflib.get_close_matches(n, self.names, n=3)
+                hint = f" (did you mean {', '.join(close)}?)" if close else ""
+                lines.append(f"unknown parameter {n!r}{hint}")
+            lines.append(f"valid parameters: {', '.join(self.names)}")
+            raise ModelError(lines, context="parameter selection")
+        return [lookup[n] for n in names]
+
+    def symbol(self, name: str) -> ca.SX:
+        return self.symbols[self.indices([name])[0]]
+
+    def value(self, name: str) -> float:
+        return float(self.nominal[self.indices([name])[0]])
+
+    def as_dict(self) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(self.names, self.nominal)}
+
+
+class ParameterBuilder:
+    """Collects named parameters while a model is being derived."""
+
+    def __init__(self) -> None:
+        self._names: list[str] = []
+        self._symbols: list[ca.SX] = []
+        self._values: list[float] = []
+
+    def add(self, name: str, value: float) -> ca.SX:
+        sym = ca.SX.sym(name)
+        self._names.append(name)
+        self._symbols.append(sym)
+        self._values.append(float(value))
+        return sym
+
+    def vec3(self, prefix: str, values: Sequence[float], suffixes: Sequence[str] = ("x", "y", "z")) -> ca.SX:
+        return ca.vertcat(*[self.add(f"{prefix}{s}", v) for s, v in zip(suffixes, values)])
+
+    def build(self) -> ParameterSet:
+        symbols = ca.vertcat(*self._symbols) if self._symbols else ca.SX(0, 1)
+        return ParameterSet(tuple(self._names), symbols, np.array(self._values, dtype=float))

@@ -1,0 +1,208 @@
+"""Linear-in-parameters regressors, derived automatically, and base (minimal) parameters.
+
+For a chosen subset phi of an arm's named parameters (others fixed at their nominal values)::
+
+    M(q) qr_ddot + C(q, qd) qr_dot + G(q) + F_v qr_dot + F_c sgn(qd) = Y_known + Y(q, qd, qr_dot, qr_ddot) phi
+
+(the form of (3.15) and of the CAC's (4.17), with ``Q = C + F_v`` multiplying the reference velocity and the
+Coulomb term of ``W`` on the measured velocity). ``Y = d tau / d phi`` by automatic differentiation;
+``Y_known = tau(phi = 0)``. Linearity is verified, not assumed: a structural dependence of ``Y`` on phi is
+evaluated numerically at random states and parameter values, and any parameter in which the dynamics are
+nonlinear is named in a :class:`~coopsym.errors.NonlinearParameterError`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from .lagrange import BARYCENTRIC_SUFFIXES, ArmModel
+
+_LINEAR_SUFFIXES = {"mass", "ixx", "iyy", "izz", "ixy", "ixz", "iyz", "inertia", "viscous", "coulomb",
+                    *BARYCENTRIC_SUFFIXES}
+
+
+def linear_parameter_names(model: ArmModel) -> tuple[str, ...]:
+    """The parameters the dynamics are linear in by construction: masses, inertias, rotor inertias, friction.
+
+    (Geometry and, in the physical parameterization, centres of mass enter nonlinearly.)
+    """
+    return tuple(n for n in model.params.names if n.rsplit(".", 1)[1] in _LINEAR_SUFFIXES)
+
+
+@dataclass(frozen=True)
+class Regressor:
+    """``tau = Y_known + Y phi``; SX expressions in q, qd, qr_dot, qr_ddot (each (n, 1)).
+
+    Attributes
+    ----------
+    names : tuple of str, the parameters in phi (length p)
+    phi : SX (p, 1) their symbols;  phi_nominal : ndarray (p,)
+    Y : SX (n, p);  Y_known : SX (n, 1)
+    """
+
+    model_name: str
+    names: tuple[str, ...]
+    phi: ca.SX
+    phi_nominal: np.ndarray
+    q: ca.SX
+    qd: ca.SX
+    qr_dot: ca.SX
+    qr_ddot: ca.SX
+    Y: ca.SX
+    Y_known: ca.SX
+
+    def function(self) -> ca.Function:
+        """``{model}_regressor``: (q, qd, qr_dot, qr_ddot) -> (Y, Y_known)."""
+        return ca.Function(
+            f"{self.model_name}_regressor",
+            [self.q, self.qd, self.qr_dot, self.qr_ddot],
+            [self.Y, self.Y_known],
+            ["q", "qd", "qr_dot", "qr_ddot"],
+            ["Y", "Y_known"],
+            {"cse": True},
+        )
+
+
+def reference_torque(model: ArmModel, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
+    """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1)."""
+    return (ca.mtimes(model.M, qr_ddot) + ca.mtimes(model.C, qr_dot) + model.G + ca.mtimes(model.F_v, qr_dot)
+            + model.coulomb)
+
+
+def random_states(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``count`` random (q, qd, qr_dot, qr_ddot) stacked as rows of shape (count, 4n): q in [-pi, pi]."""
+    q = rng.uniform(-np.pi, np.pi, (count, n))
+    rest = rng.normal(0.0, 1.0, (count, 3 * n))
+    return np.hstack([q, rest])
+
+
+def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Regressor:
+    """The regressor of ``model`` with respect to the parameters ``names`` (see the module docstring).
+
+    Raises
+    ------
+    ModelError
+        for unknown names (listing the valid ones);
+    NonlinearParameterError
+        naming every parameter the dynamics are nonlinear in.
+    """
+    from ..errors import NonlinearParameterError
+
+    names = tuple(names)
+    idx = model.params.indices(names)
+    n = model.dof
+    qr_dot = ca.SX.sym("qr_dot", n)
+    qr_ddot = ca.SX.sym("qr_ddot", n)
+    phi = ca.vertcat(*[model.params.symbols[k] for k in idx]) if idx else ca.SX(0, 1)
+    tau = model.nominal(reference_torque(model, qr_dot, qr_ddot), keep=names)
+    Y = ca.jacobian(tau, phi)
+
+    suspects = [k for k in range(len(names)) if ca.depends_on(Y, phi[k])]
+    nonlinear: list[str] = []
+    products: list[tuple[str, str]] = []
+    if suspects:
+        rng = np.random.default_rng(seed)
+        hess = ca.jacobian(ca.reshape(Y, -1, 1), phi)
+        fn = ca.Function("regressor_second_derivative", [model.q, model.qd, qr_dot, qr_ddot, phi], [hess, Y])
+        nominal = model.params.nominal[idx]
+        p_count = len(names)
+        worst = np.zeros((p_count, p_count))  # max |d^2 tau / d phi_j d phi_k| over samples
+        y_scale = 1.0
+        for s in random_states(n, samples, rng):
+            p = nominal * (1.0 + 0.3 * rng.standard_normal(p_count)) + 0.1 * rng.standard_normal(p_count)
+            h, y = fn(*np.split(s, 4), p)
+            h = np.abs(np.array(h)).reshape(n, p_count, p_count, order="F")
+            worst = np.maximum(worst, h.max(axis=0))
+            y_scale = max(y_scale, float(np.abs(np.array(y)).max()))
+        # A genuine nonlinearity has second derivatives of the order of Y itself; cancellations leave round-off.
+        hit = worst > 1e-8 * y_scale
+        nonlinear = [names[k] for k in range(p_count) if hit[k, k]]
+        products = [(names[j], names[k]) for j in range(p_count) for k in range(j + 1, p_count)
+                    if hit[j, k] and not hit[j, j] and not hit[k, k]]
+    if nonlinear or products:
+        raise NonlinearParameterError(nonlinear, products)
+    phi_nominal = model.params.nominal[idx]
+    Y = ca.substitute(Y, phi, ca.SX(phi_nominal))  # removes dependences that cancel numerically
+    Y_known = ca.substitute(tau, phi, ca.SX.zeros(len(names)))
+    return Regressor(model.name, names, phi, phi_nominal, model.q, model.qd, qr_dot, qr_ddot, Y, Y_known)
+
+
+@dataclass(frozen=True)
+class BaseParameters:
+    """Base (identifiable) parameters found by rank-revealing QR of stacked regressors.
+
+    ``phi_base = phi[base] + beta @ phi[dependent]``; parameters in ``no_effect`` do not enter the dynamics.
+
+    Attributes
+    ----------
+    names : tuple of str, every parameter considered
+    base : tuple of str (length r);  dependent : tuple of str;  no_effect : tuple of str
+    beta : ndarray (r, len(dependent))
+    rank : int;  samples : int, states stacked;  tolerance : float, relative pivot threshold
+    """
+
+    names: tuple[str, ...]
+    base: tuple[str, ...]
+    dependent: tuple[str, ...]
+    no_effect: tuple[str, ...]
+    beta: np.ndarray
+    rank: int
+    samples: int
+    tolerance: float
+
+    def regrouping(self, *, digits: int = 6) -> list[str]:
+        """One line per base parameter, e.g. ``link2.izz + 1*column.inertia + 0.0272*link3.mass``."""
+        lines = []
+        for i, name in enumerate(self.base):
+            terms = [name]
+            for j, dep in enumerate(self.dependent):
+                coef = self.beta[i, j]
+                if abs(coef) > 10.0 ** (-digits):
+                    terms.append(f"{coef:+.{digits}g}*{dep}")
+            lines.append(" ".join(terms))
+        return lines
+
+    def values(self, phi: dict[str, float]) -> np.ndarray:
+        """Base-parameter values for full parameter values ``phi`` (a dict by name)."""
+        pb = np.array([phi[n] for n in self.base])
+        pd = np.array([phi[n] for n in self.dependent]) if self.dependent else np.zeros(0)
+        return pb + self.beta @ pd
+
+
+def stacked_regressor(reg: Regressor, states: np.ndarray) -> np.ndarray:
+    """Y at each state row (q, qd, qr_dot, qr_ddot), stacked to shape (count * n, p)."""
+    fn = reg.function()
+    count = states.shape[0]
+    mapped = fn.map(count)
+    n = reg.q.shape[0]
+    args = [states[:, k * n : (k + 1) * n].T for k in range(4)]
+    Y = np.array(mapped(*args)[0])  # (n, count * p), horizontally concatenated
+    p = len(reg.names)
+    return Y.reshape(n, p, count, order="F").transpose(2, 0, 1).reshape(count * n, p)
+
+
+def base_parameters(model: ArmModel, names=None, *, samples: int = 200, seed: int = 0,
+                    tolerance: float = 1e-9) -> BaseParameters:
+    """Base parameters of ``model`` over ``names`` (default: :func:`linear_parameter_names`).
+
+    Stacks the regressor at ``samples`` seeded random states and takes a column-pivoted QR; a pivot smaller than
+    ``tolerance`` times the largest is treated as zero. Numeric, hence sampled: it is exact for generic states.
+    """
+    names = linear_parameter_names(model) if names is None else tuple(names)
+    reg = regressor(model, names, seed=seed)
+    W = stacked_regressor(reg, random_states(model.dof, samples, np.random.default_rng(seed)))
+    col_norm = np.linalg.norm(W, axis=0)
+    top = max(col_norm.max(), 1e-300)
+    alive = [k for k in range(len(names)) if col_norm[k] > tolerance * top]
+    no_effect = tuple(names[k] for k in range(len(names)) if k not in alive)
+    Wa = W[:, alive]
+    _, R, piv = scipy.linalg.qr(Wa, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    rank = int(np.sum(diag > tolerance * diag[0])) if diag.size else 0
+    beta = scipy.linalg.solve_triangular(R[:rank, :rank], R[:rank, rank:]) if rank else np.zeros((0, 0))
+    base = tuple(names[alive[k]] for k in piv[:rank])
+    dependent = tuple(names[alive[k]] for k in piv[rank:])
+    return BaseParameters(names, base, dependent, no_effect, beta, rank, samples, tolerance)
