@@ -81,6 +81,10 @@ def thesis_arm(index: int = 1, *, name: str | None = None) -> ArmDescription:
 
 
 # ------------------------------------------------------------------------- what the thesis printed (numpy)
+# The Table 3.2 symbols that appear in the printed M_i, Q_i, W_i (through a, b, c).
+PRINTED_SYMBOLS = frozenset({"I1", "I2", "I3", "m2*", "m3*", "I_col", "l1", "l2", "r2", "VV", "VS"})
+
+
 def _abc(p=ARM) -> tuple[float, float, float]:
     a = p["I1"] + p["m2*"] * p["l1"] ** 2 + p["m3*"] * p["l1"] ** 2
     b = p["m2*"] * p["l1"] * p["r2"] + p["m3*"] * p["l1"] * p["l2"]

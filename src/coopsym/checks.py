@@ -1,0 +1,261 @@
+"""Property checks of derived models, returned as structured reports.
+
+CasADi does not simplify trigonometric identities, so these checks are *numeric*: each evaluates the generated
+functions at seeded random states and reports the largest residual over them, relative to the magnitudes
+involved, against a stated tolerance. A report says so (``samples``), and each check is tried in the tests on a
+case built to fail.
+
+Checks on an arm (ids ``{prefix}.<name>``):
+
+* ``mass_symmetric``            max |M - M^T| / max |M|
+* ``mass_positive_definite``    lambda_min(M) > tol * lambda_max(M) at every sample
+* ``skew``                      x^T (Mdot - 2C) x = 0, i.e. Mdot - 2C skew-symmetric (used by (3.13))
+* ``mass_dot_fd``               Mdot against a central difference of M along qd
+* ``regressor_identity``        Y phi + Y_known equals M qr_ddot + C qr_dot + G + friction, each evaluated apart
+* ``jacobian_fd``               geometric Jacobian against central differences of the forward kinematics
+* ``analytic_jacobian_fd``      d pose / dq against central differences of the pose
+* ``jacobian_dot_fd``           Jdot against a central difference of J along qd
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .codegen import NumericFunction, numeric
+from .symbolic.kinematics import rotation_log_error
+from .symbolic.lagrange import ArmModel
+from .symbolic.regressor import linear_parameter_names, regressor
+
+_EPS = np.finfo(float).eps
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """One check: ``passed`` when ``max_residual <= tolerance`` (unless the check defines it otherwise)."""
+
+    id: str
+    passed: bool
+    max_residual: float
+    tolerance: float
+    detail: str
+    samples: int = 0
+    title: str = ""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """An ordered collection of checks with stable ids; ``to_json`` gives ``{"checks": [...]}``."""
+
+    title: str
+    checks: tuple[CheckResult, ...]
+    meta: dict = field(default_factory=dict)
+
+    def __getitem__(self, check_id: str) -> CheckResult:
+        for c in self.checks:
+            if c.id == check_id:
+                return c
+        raise KeyError(f"no check {check_id!r} in {self.title!r}; ids: {', '.join(c.id for c in self.checks)}")
+
+    @property
+    def ids(self) -> tuple[str, ...]:
+        return tuple(c.id for c in self.checks)
+
+    @property
+    def all_passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def to_dict(self) -> dict:
+        return {"title": self.title, "meta": self.meta, "checks": [c.to_dict() for c in self.checks]}
+
+    def to_json(self, **kwargs) -> str:
+        return json.dumps(self.to_dict(), **kwargs)
+
+    def table(self) -> str:
+        """A plain-text table, one row per check."""
+        rows = [("id", "result", "max residual", "tolerance", "detail")]
+        for c in self.checks:
+            rows.append((c.id, "pass" if c.passed else "FAIL", f"{c.max_residual:.3g}", f"{c.tolerance:.3g}",
+                         c.detail))
+        widths = [max(len(r[k]) for r in rows) for k in range(4)]
+        lines = [self.title, ""]
+        for r in rows:
+            lines.append("  ".join(r[k].ljust(widths[k]) for k in range(4)) + "  " + r[4])
+        return "\n".join(lines)
+
+    def markdown(self) -> str:
+        lines = ["| id | result | max residual | tolerance | detail |", "|---|---|---|---|---|"]
+        for c in self.checks:
+            detail = c.detail.replace("|", "\\|").replace("\n", " ")
+            lines.append(f"| `{c.id}` | {'pass' if c.passed else '**FAIL**'} | {c.max_residual:.3g} | "
+                         f"{c.tolerance:.3g} | {detail} |")
+        return "\n".join(lines)
+
+
+def result(check_id: str, residual: float, tolerance: float, detail: str, samples: int, title: str = "",
+           *, passed: bool | None = None) -> CheckResult:
+    """A CheckResult that passes when ``residual <= tolerance`` (NaN never passes) unless ``passed`` is given."""
+    residual = float(residual)
+    ok = bool(np.isfinite(residual) and residual <= tolerance) if passed is None else bool(passed)
+    return CheckResult(check_id, ok, residual, float(tolerance), detail, samples, title)
+
+
+@dataclass(frozen=True)
+class ArmFunctions:
+    """The numeric functions the arm checks evaluate (nominal parameters)."""
+
+    fk: NumericFunction
+    jacobian: NumericFunction
+    jacobian_dot: NumericFunction
+    mass_matrix: NumericFunction
+    mass_matrix_dot: NumericFunction
+    coriolis: NumericFunction
+    gravity: NumericFunction
+    friction: NumericFunction
+
+    @classmethod
+    def of(cls, model: ArmModel, *, backend: str = "vm") -> "ArmFunctions":
+        return cls(**{name: numeric(model.function(name), backend=backend) for name in cls.__dataclass_fields__})
+
+
+def sample_states(n: int, samples: int, seed: int) -> list[tuple[np.ndarray, ...]]:
+    """Seeded random (q, qd, qr_dot, qr_ddot, x): q uniform in [-pi, pi], the rest standard normal."""
+    rng = np.random.default_rng(seed)
+    return [(rng.uniform(-np.pi, np.pi, n), *rng.standard_normal((4, n))) for _ in range(samples)]
+
+
+def check_mass_symmetric(fns: ArmFunctions, states, prefix: str) -> CheckResult:
+    worst = 0.0
+    for q, *_ in states:
+        M = fns.mass_matrix(q)
+        worst = max(worst, np.abs(M - M.T).max() / max(np.abs(M).max(), 1e-300))
+    tol = 100 * _EPS
+    return result(f"{prefix}.mass_symmetric", worst, tol, "max |M - M^T| / max |M| over the samples",
+                  len(states), "M symmetric")
+
+
+def check_mass_positive_definite(fns: ArmFunctions, states, prefix: str) -> CheckResult:
+    ratios = []
+    for q, *_ in states:
+        eig = np.linalg.eigvalsh(0.5 * (fns.mass_matrix(q) + fns.mass_matrix(q).T))
+        ratios.append(eig[0] / max(abs(eig[-1]), 1e-300))
+    worst = min(ratios)
+    tol = 1e-12
+    return result(
+        f"{prefix}.mass_positive_definite", max(0.0, -worst), 0.0,
+        f"min over samples of lambda_min(M) / lambda_max(M) = {worst:.4g} (must exceed {tol:g})",
+        len(states), "M positive definite", passed=worst > tol,
+    )
+
+
+def check_skew(fns: ArmFunctions, states, prefix: str, *, coriolis=None) -> CheckResult:
+    """x^T (Mdot - 2C) x = 0 for all x; residual max |N + N^T| / (max |Mdot| + 2 max |C|), N = Mdot - 2C."""
+    coriolis = coriolis or fns.coriolis
+    worst = 0.0
+    for q, qd, *_ in states:
+        Md = fns.mass_matrix_dot(q, qd)
+        C = coriolis(q, qd)
+        N = Md - 2 * C
+        worst = max(worst, np.abs(N + N.T).max() / max(np.abs(Md).max() + 2 * np.abs(C).max(), 1e-300))
+    return result(f"{prefix}.skew", worst, 1e3 * _EPS,
+                  "max |N + N^T| / (|Mdot| + 2|C|), N = Mdot - 2C: x^T N x = 0 for every x", len(states),
+                  "Mdot - 2C skew-symmetric")
+
+
+def check_mass_dot_fd(fns: ArmFunctions, states, prefix: str, h: float = 1e-6) -> CheckResult:
+    worst = 0.0
+    for q, qd, *_ in states:
+        fd = (fns.mass_matrix(q + h * qd) - fns.mass_matrix(q - h * qd)) / (2 * h)
+        Md = fns.mass_matrix_dot(q, qd)
+        worst = max(worst, np.abs(fd - Md).max() / max(np.abs(fns.mass_matrix(q)).max() * np.abs(qd).max(), 1e-300))
+    return result(f"{prefix}.mass_dot_fd", worst, 1e-6,
+                  f"central difference of M along qd, step {h:g}: error O(h^2) + O(eps/h)", len(states),
+                  "Mdot matches finite differences")
+
+
+def check_jacobian_fd(fns: ArmFunctions, states, prefix: str, h: float = 1e-6) -> CheckResult:
+    worst = 0.0
+    for q, *_ in states:
+        J, _ = fns.jacobian(q)
+        fd = np.zeros_like(J)
+        for j in range(q.size):
+            e = np.zeros(q.size)
+            e[j] = h
+            Tp, _ = fns.fk(q + e)
+            Tm, _ = fns.fk(q - e)
+            fd[:3, j] = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+            fd[3:, j] = rotation_log_error(Tp[:3, :3], Tm[:3, :3]) / (2 * h)
+        worst = max(worst, np.abs(fd - J).max() / max(np.abs(J).max(), 1.0))
+    return result(f"{prefix}.jacobian_fd", worst, 1e-6,
+                  f"geometric J vs central differences of FK (position; rotation via log), step {h:g}",
+                  len(states), "Jacobian matches finite differences")
+
+
+def check_analytic_jacobian_fd(fns: ArmFunctions, states, prefix: str, h: float = 1e-6) -> CheckResult:
+    worst = 0.0
+    for q, *_ in states:
+        _, Ja = fns.jacobian(q)
+        fd = np.zeros_like(Ja)
+        for j in range(q.size):
+            e = np.zeros(q.size)
+            e[j] = h
+            fd[:, j] = (fns.fk(q + e)[1] - fns.fk(q - e)[1]) / (2 * h)
+        worst = max(worst, np.abs(fd - Ja).max() / max(np.abs(Ja).max(), 1.0))
+    return result(f"{prefix}.analytic_jacobian_fd", worst, 1e-6,
+                  f"d pose / dq vs central differences of the pose, step {h:g}", len(states),
+                  "analytic Jacobian matches finite differences")
+
+
+def check_jacobian_dot_fd(fns: ArmFunctions, states, prefix: str, h: float = 1e-6) -> CheckResult:
+    worst = 0.0
+    for q, qd, *_ in states:
+        Jd, Jad = fns.jacobian_dot(q, qd)
+        Jp, Jap = fns.jacobian(q + h * qd)
+        Jm, Jam = fns.jacobian(q - h * qd)
+        scale = max(np.abs(fns.jacobian(q)[0]).max() * np.abs(qd).max(), 1.0)
+        err = max(np.abs((Jp - Jm) / (2 * h) - Jd).max(), np.abs((Jap - Jam) / (2 * h) - Jad).max())
+        worst = max(worst, err / scale)
+    return result(f"{prefix}.jacobian_dot_fd", worst, 1e-6,
+                  f"Jdot (geometric and analytic) vs a central difference of J along qd, step {h:g}", len(states),
+                  "Jdot matches finite differences")
+
+
+def check_regressor_identity(model: ArmModel, fns: ArmFunctions, states, prefix: str, names=None,
+                             *, backend: str = "vm") -> CheckResult:
+    names = linear_parameter_names(model) if names is None else tuple(names)
+    reg = regressor(model, names)
+    yf = numeric(reg.function(), backend=backend)
+    worst = 0.0
+    for q, qd, qr_dot, qr_ddot, _ in states:
+        Y, Yk = yf(q, qd, qr_dot, qr_ddot)
+        lhs = Y @ reg.phi_nominal + Yk
+        rhs = (fns.mass_matrix(q) @ qr_ddot + fns.coriolis(q, qd) @ qr_dot + fns.gravity(q)
+               + fns.friction(qd, qr_dot))
+        worst = max(worst, np.abs(lhs - rhs).max() / max(np.abs(rhs).max(), 1.0))
+    return result(f"{prefix}.regressor_identity", worst, 1e3 * _EPS,
+                  f"Y phi + Y_known vs M qr_ddot + C qr_dot + G + friction; phi = {', '.join(names)}",
+                  len(states), "Y phi identity")
+
+
+def arm_checks(model: ArmModel, *, samples: int = 20, seed: int = 0, prefix: str = "arm",
+               regressor_names=None, backend: str = "vm") -> CheckReport:
+    """Every property check of an arm, at ``samples`` seeded random states."""
+    fns = ArmFunctions.of(model, backend=backend)
+    states = sample_states(model.dof, samples, seed)
+    checks = (
+        check_mass_symmetric(fns, states, prefix),
+        check_mass_positive_definite(fns, states, prefix),
+        check_skew(fns, states, prefix),
+        check_mass_dot_fd(fns, states, prefix),
+        check_regressor_identity(model, fns, states, prefix, regressor_names, backend=backend),
+        check_jacobian_fd(fns, states, prefix),
+        check_analytic_jacobian_fd(fns, states, prefix),
+        check_jacobian_dot_fd(fns, states, prefix),
+    )
+    meta = {"model": model.name, "dof": model.dof, "samples": samples, "seed": seed,
+            "note": "numeric checks at seeded random states (CasADi does not simplify trigonometric identities)"}
+    return CheckReport(f"property checks of {model.name!r} ({samples} random states, seed {seed})", checks, meta)

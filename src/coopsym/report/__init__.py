@@ -1,0 +1,1 @@
+"""Reports: read results, never recompute them."""
