@@ -10,8 +10,10 @@
   evaluates many points in one call (``Function.map``), which is how numeric layers should call it: one CasADi
   call per batch, not per point.
 
-Output shapes of a numpy call are fixed by the Function's declared shapes, never by the data: an (r, 1) output
-comes back as a 1-D array (r,), a (1, 1) output as a float, anything else as a 2-D array.
+Output shapes of a numpy call are fixed by the Function's declarations, never by the data: an (r, 1) output
+comes back as a 1-D array (r,), a (1, 1) output as a float, anything else as a 2-D array — except outputs whose
+name is in :data:`MATRIX_OUTPUTS` (coopsym's matrix-valued quantities: M, C, J, Y, ...), which stay 2-D even
+with one row or column (a 1-DOF arm's M, a one-parameter regressor's Y).
 """
 from __future__ import annotations
 
@@ -30,6 +32,7 @@ import numpy as np
 from .errors import CompileError, ConfigError
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared")
+MATRIX_OUTPUTS = frozenset({"M", "M_dot", "C", "J", "J_dot", "J_analytic", "J_analytic_dot", "T_ee", "Y", "F_v"})
 
 
 class CompilerNotFoundWarning(UserWarning):
@@ -76,8 +79,10 @@ def _shape(sparsity: ca.Sparsity) -> tuple[int, int]:
     return sparsity.size1(), sparsity.size2()
 
 
-def _to_numpy(value: ca.DM, shape: tuple[int, int]) -> np.ndarray | float:
+def _to_numpy(value: ca.DM, shape: tuple[int, int], name: str) -> np.ndarray | float:
     arr = np.array(value.full() if isinstance(value, ca.DM) else value, dtype=float).reshape(shape, order="F")
+    if name in MATRIX_OUTPUTS or name.startswith("T_"):
+        return arr
     if shape == (1, 1):
         return float(arr[0, 0])
     if shape[1] == 1:
@@ -143,7 +148,7 @@ class NumericFunction:
         res = self.function(*self._inputs(args, kwargs))
         if not isinstance(res, (list, tuple)):
             res = [res]
-        outs = [_to_numpy(r, _shape(self.source.sparsity_out(k))) for k, r in enumerate(res)]
+        outs = [_to_numpy(r, _shape(self.source.sparsity_out(k)), self.source.name_out(k)) for k, r in enumerate(res)]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
     def batch(self, *args, **kwargs):
@@ -174,7 +179,11 @@ class NumericFunction:
             # r x (N c) -> (N, r, c): sample a's column b is column a c + b.
             arr = np.array(val.full() if isinstance(val, ca.DM) else val).reshape(r, c, count, order="F")
             arr = arr.transpose(2, 0, 1)
-            outs.append(arr[:, 0, 0] if (r, c) == (1, 1) else arr[:, :, 0] if c == 1 else arr)
+            name = self.source.name_out(k)
+            if name in MATRIX_OUTPUTS or name.startswith("T_"):
+                outs.append(arr)
+            else:
+                outs.append(arr[:, 0, 0] if (r, c) == (1, 1) else arr[:, :, 0] if c == 1 else arr)
         return outs[0] if len(outs) == 1 else tuple(outs)
 
 
