@@ -7,8 +7,11 @@
   the same function is a file lookup. With no compiler, the CasADi virtual machine is used and a
   :class:`CompilerNotFoundWarning` says so.
 * :class:`NumericFunction` wraps either backend in a plain numpy call, and :meth:`NumericFunction.batch`
-  evaluates many points in one call (``Function.map``), which is how numeric layers should call it: one CasADi
-  call per batch, not per point.
+  evaluates many points in one call, which is how numeric layers should call it: one call per batch, not per
+  point. On the compiled backend both go through a small C loop appended to the generated source
+  (``coopsym_batch_<name>``), called through ``ctypes`` on the numpy buffers themselves: no conversion to
+  CasADi matrices, and one library serves every batch size. Outputs are densified for this, so a sample's
+  output is a plain column-major block.
 
 Output shapes of a numpy call are fixed by the Function's declarations, never by the data: an (r, 1) output
 comes back as a 1-D array (r,), a (1, 1) output as a float, anything else as a 2-D array — except outputs whose
@@ -17,6 +20,7 @@ with one row or column (a 1-DOF arm's M, a one-parameter regressor's Y).
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -75,19 +79,83 @@ def generate_source(fn: ca.Function) -> str:
     return gen.dump()
 
 
+def densified(fn: ca.Function) -> ca.Function:
+    """``fn`` with dense outputs (structural zeros stored), same name, inputs and output names."""
+    ins = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
+    outs = fn.call(ins)
+    return ca.Function(fn.name(), ins, [ca.densify(o) for o in outs], fn.name_in(), fn.name_out(), {"cse": True}
+                       if fn.is_a("SXFunction") else {})
+
+
+def batch_source(fn: ca.Function) -> str:
+    """Generated C of (densified) ``fn`` plus ``coopsym_batch_<name>(count, in, out)``, a loop over samples
+    whose inputs and outputs are contiguous column-major blocks, one per sample."""
+    name = fn.name()
+    sets = "\n".join(
+        [f"    arg[{i}] = in[{i}] + k * {fn.nnz_in(i)};" for i in range(fn.n_in())]
+        + [f"    res[{j}] = out[{j}] + k * {fn.nnz_out(j)};" for j in range(fn.n_out())]
+    )
+    loop = f"""
+#include <stdlib.h>
+CASADI_SYMBOL_EXPORT int coopsym_batch_{name}(casadi_int count, const casadi_real** in, casadi_real** out) {{
+  const casadi_real* arg[{max(fn.sz_arg(), 1)}] = {{0}};
+  casadi_real* res[{max(fn.sz_res(), 1)}] = {{0}};
+  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * {max(fn.sz_iw(), 1)});
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * {max(fn.sz_w(), 1)});
+  casadi_int k;
+  int flag = 0;
+  if (!iw || !w) flag = 2;
+  for (k = 0; k < count && !flag; ++k) {{
+{sets}
+    flag = {name}(arg, res, iw, w, 0);
+  }}
+  free(iw);
+  free(w);
+  return flag;
+}}
+"""
+    return generate_source(fn) + loop
+
+
 def _shape(sparsity: ca.Sparsity) -> tuple[int, int]:
     return sparsity.size1(), sparsity.size2()
 
 
-def _to_numpy(value: ca.DM, shape: tuple[int, int], name: str) -> np.ndarray | float:
-    arr = np.array(value.full() if isinstance(value, ca.DM) else value, dtype=float).reshape(shape, order="F")
-    if name in MATRIX_OUTPUTS or name.startswith("T_"):
+def _is_matrix(name: str) -> bool:
+    return name in MATRIX_OUTPUTS or name.startswith("T_")
+
+
+def _present(arr: np.ndarray, shape: tuple[int, int], name: str, batched: bool):
+    """Apply the output-shape rule to ``arr`` of shape (N, r, c) (batched) or (r, c)."""
+    if _is_matrix(name):
         return arr
     if shape == (1, 1):
-        return float(arr[0, 0])
+        return arr[:, 0, 0] if batched else float(arr[0, 0])
     if shape[1] == 1:
-        return arr[:, 0]
+        return arr[..., 0]
     return arr
+
+
+class _CompiledLoop:
+    """The ``coopsym_batch_<name>`` entry point of a compiled library, called on numpy buffers."""
+
+    def __init__(self, library: str, fn: ca.Function):
+        self._lib = ctypes.CDLL(library)  # kept alive as long as this object
+        self._entry = getattr(self._lib, f"coopsym_batch_{fn.name()}")
+        self._entry.argtypes = [ctypes.c_longlong, ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(ctypes.c_void_p)]
+        self._entry.restype = ctypes.c_int
+        self.n_in, self.n_out = fn.n_in(), fn.n_out()
+        self.out_shapes = [_shape(fn.sparsity_out(j)) for j in range(self.n_out)]
+
+    def __call__(self, count: int, inputs: list[np.ndarray]) -> list[np.ndarray]:
+        """``inputs[i]``: contiguous (count, c, r) blocks; returns outputs as (count, r, c) views."""
+        outs = [np.empty((count, c, r)) for r, c in self.out_shapes]
+        arg = (ctypes.c_void_p * max(self.n_in, 1))(*[a.ctypes.data for a in inputs])
+        res = (ctypes.c_void_p * max(self.n_out, 1))(*[o.ctypes.data for o in outs])
+        flag = self._entry(count, arg, res)
+        if flag:
+            raise CompileError(f"compiled function returned error flag {flag} (2: out of memory)")
+        return [o.transpose(0, 2, 1) for o in outs]
 
 
 @dataclass(frozen=True)
@@ -96,7 +164,7 @@ class NumericFunction:
 
     Attributes
     ----------
-    function : casadi.Function, what is called (a compiled external, or the SX function itself)
+    function : casadi.Function, callable symbolically too (a compiled external, or the SX function itself)
     source : casadi.Function, the symbolic function it was generated from
     backend : 'c' or 'vm'
     library : path of the shared library, or None
@@ -106,7 +174,8 @@ class NumericFunction:
     source: ca.Function
     backend: str
     library: str | None = None
-    _batches: dict = field(default_factory=dict, init=False, compare=False, repr=False)
+    _loop: _CompiledLoop | None = field(default=None, compare=False, repr=False)
+    _maps: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     @property
     def name(self) -> str:
@@ -120,70 +189,68 @@ class NumericFunction:
     def output_names(self) -> tuple[str, ...]:
         return tuple(self.source.name_out())
 
-    def _inputs(self, args, kwargs) -> list[np.ndarray]:
+    def _gather(self, args, kwargs, *, batched: bool) -> tuple[int, list[np.ndarray]]:
+        """Inputs by position or name, checked, as contiguous (N, c, r) column-major blocks."""
         names = self.input_names
+        what = f"{self.name}{'.batch' if batched else ''}"
         if len(args) > len(names):
-            raise TypeError(f"{self.name}: expected at most {len(names)} inputs {names}, got {len(args)}")
+            raise TypeError(f"{what}: expected at most {len(names)} inputs {names}, got {len(args)}")
         values = dict(zip(names, args))
         for key, val in kwargs.items():
             if key not in names:
-                raise TypeError(f"{self.name}: unknown input {key!r}; inputs are {', '.join(names)}")
+                raise TypeError(f"{what}: unknown input {key!r}; inputs are {', '.join(names)}")
             if key in values:
-                raise TypeError(f"{self.name}: input {key!r} given twice")
+                raise TypeError(f"{what}: input {key!r} given twice")
             values[key] = val
         missing = [n for n in names if n not in values]
         if missing:
-            raise TypeError(f"{self.name}: missing input(s) {', '.join(missing)}")
-        out = []
+            raise TypeError(f"{what}: missing input(s) {', '.join(missing)}")
+        blocks, count = [], None
         for k, n in enumerate(names):
-            shape = _shape(self.source.sparsity_in(k))
+            r, c = _shape(self.source.sparsity_in(k))
             arr = np.asarray(values[n], dtype=float)
-            if arr.size != shape[0] * shape[1]:
-                raise ValueError(f"{self.name}: input {n!r} expects shape {shape}, got {arr.shape}")
-            out.append(arr.reshape(shape) if arr.ndim == 2 else arr.reshape(shape, order="F"))
-        return out
+            if batched:
+                if count is None:
+                    count = arr.shape[0] if arr.ndim else -1
+                if arr.ndim == 0 or arr.shape[0] != count or arr[0].size != r * c:
+                    raise ValueError(f"{what}: input {n!r} expects shape ({count}, {r}{', ' + str(c) if c > 1 else ''})"
+                                     f", got {arr.shape}")
+                per = arr.reshape(count, r, c)
+            else:
+                if arr.size != r * c:
+                    raise ValueError(f"{what}: input {n!r} expects shape {(r, c) if c > 1 else (r,)}, got {arr.shape}")
+                per = arr.reshape(1, r, c) if arr.ndim == 2 else arr.reshape(1, c, r).transpose(0, 2, 1)
+            blocks.append(np.ascontiguousarray(per.transpose(0, 2, 1)))
+        return (1 if count is None else count), blocks
+
+    def _evaluate(self, count: int, blocks: list[np.ndarray]) -> list[np.ndarray]:
+        if self._loop is not None:
+            return self._loop(count, blocks)
+        if count not in self._maps:
+            self._maps[count] = self.source.map(count, "serial") if count > 1 else self.source
+        # (N, c, r) blocks are exactly Function.map's r x (N c) column-major horizontal concatenation.
+        args = [ca.DM(b.reshape(count * b.shape[1], b.shape[2]).T) for b in blocks]
+        res = self._maps[count](*args)
+        res = res if isinstance(res, (list, tuple)) else [res]
+        outs = []
+        for k, val in enumerate(res):
+            r, c = _shape(self.source.sparsity_out(k))
+            outs.append(np.array(val.full()).reshape(r, c, count, order="F").transpose(2, 0, 1))
+        return outs
 
     def __call__(self, *args, **kwargs):
         """Evaluate at one point; one output returns that array, several return a tuple in output order."""
-        res = self.function(*self._inputs(args, kwargs))
-        if not isinstance(res, (list, tuple)):
-            res = [res]
-        outs = [_to_numpy(r, _shape(self.source.sparsity_out(k)), self.source.name_out(k)) for k, r in enumerate(res)]
+        count, blocks = self._gather(args, kwargs, batched=False)
+        outs = [_present(o[0], _shape(self.source.sparsity_out(k)), self.source.name_out(k), False)
+                for k, o in enumerate(self._evaluate(count, blocks))]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
     def batch(self, *args, **kwargs):
         """Evaluate at many points in one call. Each input has a leading axis of length N (rows are points);
         outputs come back as (N,) for scalars, (N, r) for columns and (N, r, c) for matrices."""
-        names = self.input_names
-        values = dict(zip(names, args))
-        values.update(kwargs)
-        arrays = [np.asarray(values[n], dtype=float) for n in names]
-        count = arrays[0].shape[0]
-        if count not in self._batches:
-            mapped = self.source.map(count, "serial")
-            self._batches[count] = mapped if self.backend == "vm" else compile_function(mapped).function
-        mapped = self._batches[count]
-        cols = []
-        for k, (n, arr) in enumerate(zip(names, arrays)):
-            r, c = _shape(self.source.sparsity_in(k))
-            if arr.shape[0] != count:
-                raise ValueError(f"{self.name}.batch: every input needs {count} rows; {n!r} has {arr.shape[0]}")
-            # (N, r, c) -> r x (N c): the horizontal concatenation Function.map expects.
-            cols.append(np.ascontiguousarray(arr.reshape(count, r, c).transpose(1, 0, 2).reshape(r, count * c)))
-        res = mapped(*cols)
-        if not isinstance(res, (list, tuple)):
-            res = [res]
-        outs = []
-        for k, val in enumerate(res):
-            r, c = _shape(self.source.sparsity_out(k))
-            # r x (N c) -> (N, r, c): sample a's column b is column a c + b.
-            arr = np.array(val.full() if isinstance(val, ca.DM) else val).reshape(r, c, count, order="F")
-            arr = arr.transpose(2, 0, 1)
-            name = self.source.name_out(k)
-            if name in MATRIX_OUTPUTS or name.startswith("T_"):
-                outs.append(arr)
-            else:
-                outs.append(arr[:, 0, 0] if (r, c) == (1, 1) else arr[:, :, 0] if c == 1 else arr)
+        count, blocks = self._gather(args, kwargs, batched=True)
+        outs = [_present(o, _shape(self.source.sparsity_out(k)), self.source.name_out(k), True)
+                for k, o in enumerate(self._evaluate(count, blocks))]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
 
@@ -205,7 +272,8 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
             stacklevel=2,
         )
         return NumericFunction(fn, fn, "vm")
-    source = generate_source(fn)
+    dense = densified(fn)
+    source = batch_source(dense)
     key = hashlib.sha256(
         "\n".join([source, " ".join(flags), _compiler_version(cc), ca.__version__]).encode()
     ).hexdigest()[:20]
@@ -225,7 +293,7 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
                 )
             os.replace(out, library)  # atomic: a concurrent reader sees no library or the whole library
     compiled = ca.external(fn.name(), str(library))
-    return NumericFunction(compiled, fn, "c", str(library))
+    return NumericFunction(compiled, dense, "c", str(library), _CompiledLoop(str(library), dense))
 
 
 def numeric(fn: ca.Function, *, backend: str = "c") -> NumericFunction:

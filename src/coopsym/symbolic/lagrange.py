@@ -111,14 +111,18 @@ class ArmModel:
         a = self.qdd if qdd is None else qdd
         return ca.mtimes(self.M, a) + ca.mtimes(self.C, self.qd) + self.G + self.friction()
 
-    def nominal(self, expr: ca.SX, *, keep: tuple[str, ...] = ()) -> ca.SX:
-        """``expr`` with every parameter replaced by its nominal value, except those named in ``keep``."""
+    def nominal(self, *exprs: ca.SX, keep: tuple[str, ...] = ()) -> ca.SX | list[ca.SX]:
+        """The expressions with every parameter replaced by its nominal value, except those named in ``keep``
+        (one substitution pass for all of them; one expression in, one out; several in, a list out)."""
+        out = self._nominal_list(list(exprs), keep)
+        return out[0] if len(out) == 1 else out
+
+    def _nominal_list(self, exprs: list[ca.SX], keep: tuple[str, ...] = ()) -> list[ca.SX]:
         idx = [k for k, n in enumerate(self.params.names) if n not in set(keep)]
         if not idx:
-            return expr
+            return list(exprs)
         syms = ca.vertcat(*[self.params.symbols[k] for k in idx])
-        vals = ca.SX(self.params.nominal[idx])
-        return ca.substitute(expr, syms, vals)
+        return list(ca.substitute(exprs, [syms], [ca.SX(self.params.nominal[idx])]))
 
     def function(self, name: str, *, with_params: bool = False) -> ca.Function:
         """A named ``casadi.Function`` of a derived quantity (nominal parameters unless ``with_params``).
@@ -131,21 +135,23 @@ class ArmModel:
         key = (name, with_params)
         if key in self._cache:
             return self._cache[key]
+        e = self._expressions(nominal=not with_params)
+        q, qd, qdd = self.q, self.qd, self.qdd
         v = ca.SX.sym("v", self.dof)
+        friction_v = ca.mtimes(e["F_v"], v) + e["coulomb"]
+        tau = ca.mtimes(e["M"], qdd) + ca.mtimes(e["C"], qd) + e["G"] + ca.mtimes(e["F_v"], qd) + e["coulomb"]
         specs = {
-            "fk": ([self.q], ["q"], [self.ee_frame, self.pose], ["T_ee", "pose"]),
-            "jacobian": ([self.q], ["q"], [self.J, self.J_analytic], ["J", "J_analytic"]),
-            "jacobian_dot": ([self.q, self.qd], ["q", "qd"], [self.J_dot, self.J_analytic_dot],
-                             ["J_dot", "J_analytic_dot"]),
-            "mass_matrix": ([self.q], ["q"], [self.M], ["M"]),
-            "mass_matrix_dot": ([self.q, self.qd], ["q", "qd"], [self.M_dot], ["M_dot"]),
-            "coriolis": ([self.q, self.qd], ["q", "qd"], [self.C], ["C"]),
-            "gravity": ([self.q], ["q"], [self.G], ["G"]),
-            "friction": ([self.qd, v], ["qd", "v"], [self.friction(v)], ["friction"]),
-            "inverse_dynamics": ([self.q, self.qd, self.qdd], ["q", "qd", "qdd"], [self.inverse_dynamics()],
-                                 ["tau"]),
-            "energy": ([self.q, self.qd], ["q", "qd"], [self.kinetic_energy, self.potential_energy], ["T", "V"]),
-            "link_frames": ([self.q], ["q"], [lk.frame for lk in self.links],
+            "fk": ([q], ["q"], [e["ee_frame"], e["pose"]], ["T_ee", "pose"]),
+            "jacobian": ([q], ["q"], [e["J"], e["J_analytic"]], ["J", "J_analytic"]),
+            "jacobian_dot": ([q, qd], ["q", "qd"], [e["J_dot"], e["J_analytic_dot"]], ["J_dot", "J_analytic_dot"]),
+            "mass_matrix": ([q], ["q"], [e["M"]], ["M"]),
+            "mass_matrix_dot": ([q, qd], ["q", "qd"], [e["M_dot"]], ["M_dot"]),
+            "coriolis": ([q, qd], ["q", "qd"], [e["C"]], ["C"]),
+            "gravity": ([q], ["q"], [e["G"]], ["G"]),
+            "friction": ([qd, v], ["qd", "v"], [friction_v], ["friction"]),
+            "inverse_dynamics": ([q, qd, qdd], ["q", "qd", "qdd"], [tau], ["tau"]),
+            "energy": ([q, qd], ["q", "qd"], [e["kinetic_energy"], e["potential_energy"]], ["T", "V"]),
+            "link_frames": ([q], ["q"], [e[f"frame:{lk.name}"] for lk in self.links],
                             [f"T_{lk.name}" for lk in self.links]),
         }
         if name not in specs:
@@ -153,11 +159,21 @@ class ArmModel:
         inputs, in_names, outputs, out_names = specs[name]
         if with_params:
             inputs, in_names = inputs + [self.params.symbols], in_names + ["p"]
-        else:
-            outputs = [self.nominal(o) for o in outputs]
-        fn = ca.Function(f"{self.name}_{name}", inputs, outputs, in_names, out_names, {"cse": True})
+        fn = ca.Function(f"{self.name}_{name}", inputs, outputs, in_names, out_names)
         self._cache[key] = fn
         return fn
+
+    def _expressions(self, *, nominal: bool) -> dict[str, ca.SX]:
+        """The model's expressions by name; with ``nominal``, all substituted in one pass and cached."""
+        names = ("ee_frame", "pose", "J", "J_analytic", "J_dot", "J_analytic_dot", "M", "M_dot", "C", "G", "F_v",
+                 "coulomb", "kinetic_energy", "potential_energy")
+        exprs = {n: getattr(self, n) for n in names}
+        exprs.update({f"frame:{lk.name}": lk.frame for lk in self.links})
+        if not nominal:
+            return exprs
+        if "nominal" not in self._cache:
+            self._cache["nominal"] = dict(zip(exprs, self._nominal_list(list(exprs.values()))))
+        return self._cache["nominal"]
 
 
 # ------------------------------------------------------------------------------------------------ derivation
@@ -176,12 +192,18 @@ def _link_is_planar(desc: ArmDescription, upto: int) -> bool:
     return True
 
 
-def _origin_transform(prefix: str, origin, builder: ParameterBuilder) -> ca.SX:
-    xyz = builder.vec3(f"{prefix}.origin_", origin.xyz)
-    return kin.transform(kin._clean(kin.rpy_matrix(origin.rpy)), xyz)
+def _origin(prefix: str, origin, builder: ParameterBuilder, zeros_symbolic: bool, R: ca.SX,
+            p: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(R, p) composed with the fixed transform ``origin`` (translation, then rotation)."""
+    xyz = builder.vec3(f"{prefix}.origin_", origin.xyz, zeros_symbolic=zeros_symbolic)
+    p = p + ca.mtimes(R, xyz)
+    if any(origin.rpy):
+        R = ca.mtimes(R, ca.DM(kin._clean(kin.rpy_matrix(origin.rpy))))
+    return R, p
 
 
-def _barycentric(link: Link, builder: ParameterBuilder, inertial: str) -> tuple[ca.SX, ca.SX, ca.SX]:
+def _barycentric(link: Link, builder: ParameterBuilder, inertial: str,
+                 zeros_symbolic: bool) -> tuple[ca.SX, ca.SX, ca.SX]:
     """(m, m*c (3x1), inertia about the link-frame origin (3x3)) as SX, in the chosen parameterization."""
     if inertial == "barycentric":
         c = np.asarray(link.com, float)
@@ -194,7 +216,7 @@ def _barycentric(link: Link, builder: ParameterBuilder, inertial: str) -> tuple[
                                ca.horzcat(s[7], s[8], s[9]))
         return s[0], mc, inertia_o
     m = builder.add(f"{link.name}.mass", link.mass)
-    c = builder.vec3(f"{link.name}.com_", link.com)
+    c = builder.vec3(f"{link.name}.com_", link.com, zeros_symbolic=zeros_symbolic)
     inertia = link.inertia
     if inertia.planar:
         izz = builder.add(f"{link.name}.izz", inertia.izz)
@@ -209,7 +231,8 @@ def _barycentric(link: Link, builder: ParameterBuilder, inertial: str) -> tuple[
     return m, m * c, tensor
 
 
-def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoothing: float = 0.0) -> ArmModel:
+def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoothing: float = 0.0,
+               geometry: str = "nonzero") -> ArmModel:
     """Derive kinematics and Lagrangian dynamics of ``desc`` (see the module docstring for the form).
 
     Parameters
@@ -222,10 +245,16 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         the link-frame origin, Pinocchio's order), in which the dynamics are always linear.
     coulomb_smoothing : float
         0 for ``sign(qd)``; eps > 0 for ``tanh(qd / eps)``.
+    geometry : {'nonzero', 'all'}
+        Which joint-origin offsets and centre-of-mass coordinates become named symbols: only the non-zero ones
+        (default; zeros stay constants, which keeps the expressions small), or all of them.
     """
     if inertial not in INERTIAL_PARAMETERIZATIONS:
         raise ModelError(f"inertial must be one of {', '.join(INERTIAL_PARAMETERIZATIONS)}, got {inertial!r}",
                          context="derivation options")
+    if geometry not in ("nonzero", "all"):
+        raise ModelError(f"geometry must be 'nonzero' or 'all', got {geometry!r}", context="derivation options")
+    zeros_symbolic = geometry == "all"
     if not (np.isfinite(coulomb_smoothing) and coulomb_smoothing >= 0):
         raise ModelError(f"coulomb_smoothing must be a finite number >= 0, got {coulomb_smoothing}",
                          context="derivation options")
@@ -245,7 +274,8 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     builder = ParameterBuilder()
     theta = ca.mtimes(ca.SX(desc.joint_map_matrix()), q)
 
-    frame = _origin_transform("base", desc.base, builder)
+    # The chain as (R, p) pairs: R_k = R_{k-1} R_origin R_joint(theta), p_k = p_{k-1} + R_{k-1} xyz (+ prismatic).
+    R, p = _origin("base", desc.base, builder, zeros_symbolic, ca.SX.eye(3), ca.SX.zeros(3, 1))
     omega_jac = ca.SX.zeros(3, n)  # world angular velocity = omega_jac @ qd
     T_map = desc.joint_map_matrix()
     links: list[LinkKinematics] = []
@@ -253,47 +283,47 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     k_mov = 0
     for k, link in enumerate(desc.links):
         j = link.joint
-        frame = ca.mtimes(frame, _origin_transform(j.name, j.origin, builder))
+        R, p = _origin(j.name, j.origin, builder, zeros_symbolic, R, p)
         if j.movable:
             axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
+            world_axis = ca.mtimes(R, ca.DM(axis))
             if j.type == "revolute":
-                motion = kin.transform(kin.axis_rotation(axis, theta[k_mov]), np.zeros(3))
-                world_axis = ca.mtimes(kin.rotation_of(frame), ca.SX(axis))
-                omega_jac = omega_jac + ca.mtimes(world_axis, ca.SX(T_map[k_mov : k_mov + 1, :]))
+                omega_jac = omega_jac + ca.mtimes(world_axis, ca.DM(T_map[k_mov : k_mov + 1, :]))
+                R = ca.mtimes(R, kin.axis_rotation(axis, theta[k_mov]))
             else:
-                motion = kin.transform(np.eye(3), ca.SX(axis) * theta[k_mov])
-            frame = ca.mtimes(frame, motion)
+                p = p + world_axis * theta[k_mov]
             k_mov += 1
-        links.append(LinkKinematics(link.name, frame, omega_jac, _link_is_planar(desc, k)))
-        inertials.append(_barycentric(link, builder, inertial))
+        links.append(LinkKinematics(link.name, kin.transform(R, p), omega_jac, _link_is_planar(desc, k)))
+        inertials.append((R, p, *_barycentric(link, builder, inertial, zeros_symbolic)))
 
-    ee_frame = ca.mtimes(frame, _origin_transform("tool", desc.tool, builder))
+    R_ee, p_ee = _origin("tool", desc.tool, builder, zeros_symbolic, R, p)
+    ee_frame = kin.transform(R_ee, p_ee)
     for coord in desc.coordinates:
         builder.add(f"{coord.name}.viscous", coord.viscous)
         builder.add(f"{coord.name}.coulomb", coord.coulomb)
     rotor_syms = [builder.add(f"{r.name}.inertia", r.inertia) for r in desc.rotors]
-    gravity = ca.SX(np.asarray(desc.gravity, float))
+    gravity = ca.DM(np.asarray(desc.gravity, float))
     params = builder.build()
 
-    # Energies in barycentric form: T_k = m |v_o|^2 / 2 + v_o . (omega x R mc) + omega_l^T I_o omega_l / 2.
-    kinetic = ca.SX(0)
+    # Kinetic energy of link k in barycentric form, with v_o = Jo qd and omega = Jw qd (world):
+    #   T_k = m |v_o|^2 / 2 + v_o . (omega x R mc) + omega^T R I_o R^T omega / 2, hence
+    #   M_k = m Jo^T Jo - (Jo^T S(R mc) Jw + its transpose) + Jw^T R I_o R^T Jw.
+    M = ca.SX.zeros(n, n)
     potential = ca.SX(0)
-    for lk, (m, mc, inertia_o) in zip(links, inertials):
-        R = kin.rotation_of(lk.frame)
-        p = kin.position_of(lk.frame)
-        v_o = ca.mtimes(ca.jacobian(p, q), qd)
-        omega = ca.mtimes(lk.angular_jacobian, qd)
-        omega_l = ca.mtimes(R.T, omega)
-        kinetic += 0.5 * m * ca.dot(v_o, v_o) + ca.dot(v_o, ca.cross(omega, ca.mtimes(R, mc)))
-        kinetic += 0.5 * ca.mtimes(omega_l.T, ca.mtimes(inertia_o, omega_l))
-        potential -= ca.dot(gravity, m * p + ca.mtimes(R, mc))
+    for lk, (R_k, p_k, m, mc, inertia_o) in zip(links, inertials):
+        Jo = ca.jacobian(p_k, q)
+        Jw = lk.angular_jacobian
+        a = ca.mtimes(R_k, mc)
+        cross = ca.mtimes(Jo.T, ca.mtimes(kin.skew(a), Jw))
+        RJw = ca.mtimes(R_k.T, Jw)
+        M += m * ca.mtimes(Jo.T, Jo) - cross - cross.T + ca.mtimes(RJw.T, ca.mtimes(inertia_o, RJw))
+        potential -= ca.dot(gravity, m * p_k + a)
     coord_index = {c.name: i for i, c in enumerate(desc.coordinates)}
     for rotor, inertia in zip(desc.rotors, rotor_syms):
-        w = rotor.ratio * qd[coord_index[rotor.coordinate]]
-        kinetic += 0.5 * inertia * w * w
+        i = coord_index[rotor.coordinate]
+        M[i, i] += inertia * rotor.ratio**2
+    kinetic = 0.5 * ca.mtimes(qd.T, ca.mtimes(M, qd))
 
-    M = ca.jacobian(ca.jacobian(kinetic, qd).T, qd)
-    M = 0.5 * (M + M.T)  # exact already; removes any asymmetric round-off in the graph
     M_dot = kin.time_derivative(M, q, qd)
     dMqd = ca.jacobian(ca.mtimes(M, qd), q)
     C = 0.5 * (M_dot + dMqd - dMqd.T)
@@ -305,7 +335,6 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     F_v = ca.diag(viscous)
     coulomb = coulomb_coef * sgn
 
-    p_ee = kin.position_of(ee_frame)
     J = ca.vertcat(ca.jacobian(p_ee, q), links[-1].angular_jacobian)
     if all(lk.planar for lk in links) and _link_is_planar(desc, len(desc.links) - 1) and desc.tool.rpy[0] == 0 and desc.tool.rpy[1] == 0:
         # Planar: psi accumulates exactly (no atan2 wrapping): psi = yaw offsets + sum of signed joint angles.

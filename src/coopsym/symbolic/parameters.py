@@ -79,8 +79,12 @@ class ParameterBuilder:
         self._values.append(float(value))
         return sym
 
-    def vec3(self, prefix: str, values: Sequence[float], suffixes: Sequence[str] = ("x", "y", "z")) -> ca.SX:
-        return ca.vertcat(*[self.add(f"{prefix}{s}", v) for s, v in zip(suffixes, values)])
+    def vec3(self, prefix: str, values: Sequence[float], suffixes: Sequence[str] = ("x", "y", "z"),
+             *, zeros_symbolic: bool = True) -> ca.SX:
+        """Three named parameters; with ``zeros_symbolic=False`` a zero value stays the constant 0 (no symbol),
+        which keeps expression graphs small when most offsets vanish."""
+        return ca.vertcat(*[self.add(f"{prefix}{s}", v) if (v != 0.0 or zeros_symbolic) else ca.SX(0.0)
+                            for s, v in zip(suffixes, values)])
 
     def build(self) -> ParameterSet:
         symbols = ca.vertcat(*self._symbols) if self._symbols else ca.SX(0, 1)

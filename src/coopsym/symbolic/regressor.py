@@ -62,7 +62,6 @@ class Regressor:
             [self.Y, self.Y_known],
             ["q", "qd", "qr_dot", "qr_ddot"],
             ["Y", "Y_known"],
-            {"cse": True},
         )
 
 
@@ -100,7 +99,7 @@ def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Reg
     tau = model.nominal(reference_torque(model, qr_dot, qr_ddot), keep=names)
     Y = ca.jacobian(tau, phi)
 
-    suspects = [k for k in range(len(names)) if ca.depends_on(Y, phi[k])]
+    suspects = [k for k in range(len(names)) if ca.depends_on(Y, phi[k])] if ca.depends_on(Y, phi) else []
     nonlinear: list[str] = []
     products: list[tuple[str, str]] = []
     if suspects:
@@ -125,7 +124,8 @@ def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Reg
     if nonlinear or products:
         raise NonlinearParameterError(nonlinear, products)
     phi_nominal = model.params.nominal[idx]
-    Y = ca.substitute(Y, phi, ca.SX(phi_nominal))  # removes dependences that cancel numerically
+    if suspects:  # dependences that cancel numerically: evaluate them at the nominal values
+        Y = ca.substitute(Y, phi, ca.SX(phi_nominal))
     Y_known = ca.substitute(tau, phi, ca.SX.zeros(len(names)))
     return Regressor(model.name, names, phi, phi_nominal, model.q, model.qd, qr_dot, qr_ddot, Y, Y_known)
 
