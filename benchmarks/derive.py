@@ -17,8 +17,8 @@ What is timed (all on the same model, arm 1 of Sec. 3.5, in one process):
   its regressor is in (q, qd, qdd) rather than (q, qd, qr_dot, qr_ddot)), so the speed-up is a lower bound.
 * ``regressor_eval_us``: Y(q, qd, qr_dot, qr_ddot) through the compiled C path,
   ``compile_function(reg.function()).batch(...)`` on ``n_states`` random states: the call alone, after a
-  warm-up, per state (numpy reshaping in ``batch`` included). Compilation goes to a fresh temporary cache so
-  ``regressor_compile_s`` is a real compile every run.
+  warm-up, per state (input checks and numpy reshaping in ``batch`` included). Compilation goes to a fresh
+  temporary cache so ``regressor_compile_s`` is a real compile every run.
 * ``pinocchio_regressor_eval_us``: ``pin.computeJointTorqueRegressor`` on the same arm built with relative RZ
   joints (the column's inertia as a massless body on joint 2, which spins at the absolute q2 rate), called in a
   Python loop over the same number of states, per state.
@@ -215,29 +215,12 @@ def main() -> int:
         t = time.perf_counter()
         num = compile_function(reg.function())
         compile_point = time.perf_counter() - t
-        t = time.perf_counter()
-        Y_c, _ = num.batch(q, qd, qr_dot, qr_ddot)  # first call at this size: generates and compiles the map
-        first_batch = time.perf_counter() - t
+        Y_c, _ = num.batch(q, qd, qr_dot, qr_ddot)  # warm-up (no compile: one library serves every size)
         batch_runs = []
         for _ in range(5):
             t = time.perf_counter()
             Y_c, Yk_c = num.batch(q, qd, qr_dot, qr_ddot)
             batch_runs.append(time.perf_counter() - t)
-        # Where batch's time goes: the same compiled map (a cache hit: same source) called on casadi.DM inputs,
-        # with numpy -> DM of the inputs and DM -> numpy of the outputs timed apart.
-        kernel = compile_function(reg.function().map(N_STATES, "serial")).function
-        cols = [np.ascontiguousarray(a.T) for a in (q, qd, qr_dot, qr_ddot)]
-        split = {"numpy_to_dm_inputs": [], "compiled_call_dm_io": [], "dm_to_numpy_outputs": []}
-        for _ in range(5):
-            t = time.perf_counter()
-            dms = [ca.DM(c) for c in cols]
-            t1 = time.perf_counter()
-            res = kernel(*dms)
-            t2 = time.perf_counter()
-            _ = [np.array(r.full()) for r in res]
-            t3 = time.perf_counter()
-            for key, v in zip(split, (t1 - t, t2 - t1, t3 - t2)):
-                split[key].append(v)
     finally:
         if old_cache is None:
             os.environ.pop("COOPSYM_CACHE", None)
@@ -248,14 +231,10 @@ def main() -> int:
     out["n_states"] = N_STATES
     out["regressor_backend"] = num.backend
     out["regressor_eval_us"] = batch_s / N_STATES * 1e6
-    out["regressor_compile_s"] = compile_point + max(first_batch - batch_s, 0.0)
-    out["regressor_compile_breakdown_s"] = {"point_function": compile_point,
-                                            "batch_map_first_call": first_batch}
-    out["regressor_eval_breakdown_us"] = {k: statistics.median(v) / N_STATES * 1e6 for k, v in split.items()}
+    out["regressor_compile_s"] = compile_point
     out["regressor_output_nnz_per_state"] = int(reg.function().nnz_out(0))
     log(f"coopsym regressor ({num.backend}): {out['regressor_eval_us']:.3f} us/state "
-        f"(batch of {N_STATES}: {batch_s * 1e3:.2f} ms), compile {out['regressor_compile_s']:.2f} s; breakdown "
-        + ", ".join(f"{k} {v:.3f} us" for k, v in out["regressor_eval_breakdown_us"].items()))
+        f"(batch of {N_STATES}: {batch_s * 1e3:.2f} ms), compile {out['regressor_compile_s']:.2f} s")
 
     # the same Y on CasADi's virtual machine (no compiler), for reference, and agreement with the C path
     t = time.perf_counter()
@@ -301,9 +280,8 @@ def main() -> int:
     out["notes"] = ("sympy scope: Lagrange equations, M, forcing, regressor d tau/d phi in (q, qd, qdd), trigsimp(M); "
                     "no kinematics/Jacobian/Christoffel C (coopsym's timing includes them), so derive_speedup is a "
                     "lower bound. Pinocchio: 3 x 30 regressor (10 barycentric parameters per joint), Python loop, "
-                    "one call per state; coopsym: 3 x 13 regressor, one batched call (numpy reshaping included); "
-                    "regressor_eval_breakdown_us splits that call into numpy->DM inputs, the compiled map itself and "
-                    "DM->numpy outputs.")
+                    "one call per state; coopsym: 3 x 13 regressor, one batched call (numpy reshaping included), a "
+                    "compiled C loop over the states called through ctypes on the numpy buffers.")
     out["machine"] = {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),

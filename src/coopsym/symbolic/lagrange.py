@@ -198,7 +198,7 @@ def _origin(prefix: str, origin, builder: ParameterBuilder, zeros_symbolic: bool
     xyz = builder.vec3(f"{prefix}.origin_", origin.xyz, zeros_symbolic=zeros_symbolic)
     p = p + ca.mtimes(R, xyz)
     if any(origin.rpy):
-        R = ca.mtimes(R, ca.DM(kin._clean(kin.rpy_matrix(origin.rpy))))
+        R = ca.mtimes(R, ca.SX(kin._clean(kin.rpy_matrix(origin.rpy))))
     return R, p
 
 
@@ -286,9 +286,9 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         R, p = _origin(j.name, j.origin, builder, zeros_symbolic, R, p)
         if j.movable:
             axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
-            world_axis = ca.mtimes(R, ca.DM(axis))
+            world_axis = ca.mtimes(R, ca.SX(axis))
             if j.type == "revolute":
-                omega_jac = omega_jac + ca.mtimes(world_axis, ca.DM(T_map[k_mov : k_mov + 1, :]))
+                omega_jac = omega_jac + ca.mtimes(world_axis, ca.SX(T_map[k_mov : k_mov + 1, :]))
                 R = ca.mtimes(R, kin.axis_rotation(axis, theta[k_mov]))
             else:
                 p = p + world_axis * theta[k_mov]
@@ -302,7 +302,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         builder.add(f"{coord.name}.viscous", coord.viscous)
         builder.add(f"{coord.name}.coulomb", coord.coulomb)
     rotor_syms = [builder.add(f"{r.name}.inertia", r.inertia) for r in desc.rotors]
-    gravity = ca.DM(np.asarray(desc.gravity, float))
+    gravity = ca.SX(np.asarray(desc.gravity, float))
     params = builder.build()
 
     # Kinetic energy of link k in barycentric form, with v_o = Jo qd and omega = Jw qd (world):
@@ -310,8 +310,10 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     #   M_k = m Jo^T Jo - (Jo^T S(R mc) Jw + its transpose) + Jw^T R I_o R^T Jw.
     M = ca.SX.zeros(n, n)
     potential = ca.SX(0)
-    for lk, (R_k, p_k, m, mc, inertia_o) in zip(links, inertials):
-        Jo = ca.jacobian(p_k, q)
+    # One Jacobian of every link origin (and the end effector) at once: one pass over the shared graph.
+    origins_jac = ca.jacobian(ca.vertcat(*[ine[1] for ine in inertials], p_ee), q)
+    for k, (lk, (R_k, p_k, m, mc, inertia_o)) in enumerate(zip(links, inertials)):
+        Jo = origins_jac[3 * k : 3 * k + 3, :]
         Jw = lk.angular_jacobian
         a = ca.mtimes(R_k, mc)
         cross = ca.mtimes(Jo.T, ca.mtimes(kin.skew(a), Jw))
@@ -335,7 +337,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     F_v = ca.diag(viscous)
     coulomb = coulomb_coef * sgn
 
-    J = ca.vertcat(ca.jacobian(p_ee, q), links[-1].angular_jacobian)
+    J = ca.vertcat(origins_jac[-3:, :], links[-1].angular_jacobian)
     if all(lk.planar for lk in links) and _link_is_planar(desc, len(desc.links) - 1) and desc.tool.rpy[0] == 0 and desc.tool.rpy[1] == 0:
         # Planar: psi accumulates exactly (no atan2 wrapping): psi = yaw offsets + sum of signed joint angles.
         psi = ca.SX(desc.base.rpy[2] + desc.tool.rpy[2])
