@@ -33,19 +33,17 @@ def _clean(matrix: np.ndarray, tol: float = 1e-15) -> np.ndarray:
     return out
 
 
+_BOTTOM_ROW = ca.SX(ca.DM([[0.0, 0.0, 0.0, 1.0]]))
+
+
 def transform(rotation: ca.SX | np.ndarray, translation: ca.SX | np.ndarray) -> ca.SX:
     """The homogeneous transform [[R, p], [0, 1]]."""
-    top = ca.horzcat(ca.SX(rotation), ca.SX(translation))
-    return ca.vertcat(top, ca.SX(np.array([[0.0, 0.0, 0.0, 1.0]])))
+    return ca.vertcat(ca.horzcat(ca.SX(rotation), ca.SX(translation)), _BOTTOM_ROW)
 
 
 def skew(v: ca.SX) -> ca.SX:
     """[v]x, the cross-product matrix: skew(a) @ b = a x b."""
-    return ca.vertcat(
-        ca.horzcat(0, -v[2], v[1]),
-        ca.horzcat(v[2], 0, -v[0]),
-        ca.horzcat(-v[1], v[0], 0),
-    )
+    return ca.skew(v)
 
 
 def axis_rotation(axis: Sequence[float], angle: ca.SX) -> ca.SX:
