@@ -24,13 +24,6 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.abs(np.asarray(a) - np.asarray(b)).max() / max(np.abs(b).max(), 1.0))
 
 
-class _Printed:
-    """Adapter giving the printed velocity matrix Q the interface of a coriolis function."""
-
-    def __call__(self, q, qd):
-        return th.printed_Q(q, qd)
-
-
 def audit_thesis(*, samples: int = 20, seed: int = 0) -> CheckReport:
     """Compare the printed M, Q, W, forward and inverse kinematics of Sec. 3.5 with the derived model."""
     desc = th.thesis_arm(1)
@@ -59,7 +52,7 @@ def audit_thesis(*, samples: int = 20, seed: int = 0) -> CheckReport:
                               "Mdot - 2C with C from Christoffel symbols: " + skew.detail, samples,
                               "skew symmetry (Christoffel C)"))
 
-    printed = check_skew(fns, states, "thesis.skew.printed_Q", coriolis=_Printed())
+    printed = check_skew(fns, states, "thesis.skew.printed_Q", coriolis=th.printed_Q)
     quad_max, sym_err = -math.inf, 0.0
     for q, qd, _, _, x in states:
         N = fns.mass_matrix_dot(q, qd) - 2 * th.printed_Q(q, qd)

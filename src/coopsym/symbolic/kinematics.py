@@ -63,14 +63,6 @@ def axis_rotation(axis: Sequence[float], angle: ca.SX) -> ca.SX:
     return ca.SX(np.eye(3)) + ca.sin(angle) * ca.SX(K) + (1 - ca.cos(angle)) * ca.SX(K2)
 
 
-def rotation_of(frame: ca.SX) -> ca.SX:
-    return frame[:3, :3]
-
-
-def position_of(frame: ca.SX) -> ca.SX:
-    return frame[:3, 3]
-
-
 def time_derivative(expr: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     """d/dt expr(q(t)) with q' = qd, for a matrix or vector expression (``jtimes`` column by column)."""
     n_rows, n_cols = expr.shape

@@ -351,7 +351,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         pose = ca.vertcat(p_ee[0], p_ee[1], psi)
         pose_kind = "planar"
     else:
-        pose = ca.vertcat(p_ee, kin.zyx_euler(kin.rotation_of(ee_frame)))
+        pose = ca.vertcat(p_ee, kin.zyx_euler(R_ee))
         pose_kind = "spatial"
     J_analytic = ca.jacobian(pose, q)
     return ArmModel(

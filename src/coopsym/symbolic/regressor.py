@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from ..errors import NonlinearParameterError
 from .lagrange import BARYCENTRIC_SUFFIXES, ArmModel
 
 _LINEAR_SUFFIXES = {"mass", "ixx", "iyy", "izz", "ixy", "ixz", "iyz", "inertia", "viscous", "coulomb",
@@ -88,8 +89,6 @@ def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Reg
     NonlinearParameterError
         naming every parameter the dynamics are nonlinear in.
     """
-    from ..errors import NonlinearParameterError
-
     names = tuple(names)
     idx = model.params.indices(names)
     n = model.dof
