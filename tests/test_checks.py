@@ -9,7 +9,8 @@ from coopsym.checks import (ArmFunctions, CheckReport, arm_checks, check_regress
                             sample_states)
 from coopsym.codegen import numeric
 
-ARM_CHECK_IDS = {"arm.mass_symmetric", "arm.mass_positive_definite", "arm.skew", "arm.mass_dot_fd",
+ARM_CHECK_IDS = {"arm.mass_symmetric", "arm.mass_positive_definite", "arm.mass_matrix_hessian", "arm.skew",
+                 "arm.mass_dot_fd",
                  "arm.regressor_identity", "arm.jacobian_fd", "arm.analytic_jacobian_fd", "arm.jacobian_dot_fd"}
 
 
@@ -28,6 +29,7 @@ def _broken(model, **fields):
 @pytest.mark.parametrize("field, make, failing", [
     ("C", lambda m: m.C + ca.SX(np.diag([1.0, 0.0, 0.0])), "arm.skew"),
     ("M", lambda m: m.M - 50.0 * ca.SX.eye(3), "arm.mass_positive_definite"),
+    ("M", lambda m: m.M * 1.001, "arm.mass_matrix_hessian"),
     ("M", lambda m: m.M + ca.SX(np.triu(np.ones((3, 3)), 1)), "arm.mass_symmetric"),
     ("M_dot", lambda m: 1.01 * m.M_dot, "arm.mass_dot_fd"),
     ("J", lambda m: ca.vertcat(1.001 * m.J[:3, :], m.J[3:, :]), "arm.jacobian_fd"),

@@ -9,6 +9,7 @@ Checks on an arm (ids ``{prefix}.<name>``):
 
 * ``mass_symmetric``            max |M - M^T| / max |M|
 * ``mass_positive_definite``    lambda_min(M) > tol * lambda_max(M) at every sample
+* ``mass_matrix_hessian``       M equals the Hessian in qd of the kinetic energy written from its definition
 * ``skew``                      x^T (Mdot - 2C) x = 0, i.e. Mdot - 2C skew-symmetric (used by (3.13))
 * ``mass_dot_fd``               Mdot against a central difference of M along qd
 * ``regressor_identity``        Y phi + Y_known equals M qr_ddot + C qr_dot + G + friction, each evaluated apart
@@ -116,6 +117,7 @@ class ArmFunctions:
     coriolis: NumericFunction
     gravity: NumericFunction
     friction: NumericFunction
+    kinetic_hessian: NumericFunction
 
     @classmethod
     def of(cls, model: ArmModel, *, backend: str = "vm") -> "ArmFunctions":
@@ -150,6 +152,16 @@ def check_mass_positive_definite(fns: ArmFunctions, states, prefix: str) -> Chec
         f"min over samples of lambda_min(M) / lambda_max(M) = {worst:.4g} (must exceed {tol:g})",
         len(states), "M positive definite", passed=worst > tol,
     )
+
+
+def check_mass_matrix_hessian(fns: ArmFunctions, states, prefix: str) -> CheckResult:
+    worst = 0.0
+    for q, qd, *_ in states:
+        M = fns.mass_matrix(q)
+        worst = max(worst, np.abs(fns.kinetic_hessian(q, qd) - M).max() / max(np.abs(M).max(), 1e-300))
+    return result(f"{prefix}.mass_matrix_hessian", worst, 1e3 * _EPS,
+                  "max |d^2 T / d qd^2 - M| / max |M|, T from the link velocities (not from M)", len(states),
+                  "M is the Hessian of T")
 
 
 def check_skew(fns: ArmFunctions, states, prefix: str, *, coriolis=None) -> CheckResult:
@@ -249,6 +261,7 @@ def arm_checks(model: ArmModel, *, samples: int = 20, seed: int = 0, prefix: str
     checks = (
         check_mass_symmetric(fns, states, prefix),
         check_mass_positive_definite(fns, states, prefix),
+        check_mass_matrix_hessian(fns, states, prefix),
         check_skew(fns, states, prefix),
         check_mass_dot_fd(fns, states, prefix),
         check_regressor_identity(model, fns, states, prefix, regressor_names, backend=backend),

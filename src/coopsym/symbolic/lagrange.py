@@ -4,7 +4,10 @@ Canonical form (joint space, n generalized coordinates q)::
 
     M(q) qdd + C(q, qd) qd + G(q) + F_v qd + F_c sgn(qd) = tau                                     (3.4)
 
-* ``M = d^2 T / d qd^2`` (the Hessian of the kinetic energy T in qd), symmetric positive definite;
+* ``M = d^2 T / d qd^2``, the Hessian of the kinetic energy T in qd, symmetric positive definite. It is
+  assembled link by link in closed form from T's quadratic structure (cheaper than differentiating T twice),
+  and T itself is kept as written from its definition, so the check ``arm.mass_matrix_hessian`` verifies
+  ``M = d^2 T / d qd^2`` numerically;
 * ``C`` from the Christoffel symbols of the first kind, c_kji = (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) / 2,
   C_kj = sum_i c_kji qd_i, computed as ``C = (Mdot + d(M qd)/dq - d(M qd)/dq^T) / 2``, so that
   ``Mdot - 2 C`` is skew-symmetric by construction (the property (3.13) rests on);
@@ -83,7 +86,6 @@ class ArmModel:
     J_dot: ca.SX
     J_analytic: ca.SX
     J_analytic_dot: ca.SX
-    kinetic_energy: ca.SX
     potential_energy: ca.SX
     M: ca.SX
     M_dot: ca.SX
@@ -91,7 +93,24 @@ class ArmModel:
     G: ca.SX
     F_v: ca.SX
     coulomb: ca.SX
+    energy_terms: tuple = field(default=(), compare=False, repr=False)
     _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False)
+
+    @property
+    def kinetic_energy(self) -> ca.SX:
+        """T written from its definition, sum over links of m |v_o|^2 / 2 + v_o . (omega x R mc)
+        + omega_l^T I_o omega_l / 2, plus the rotors' J w^2 / 2 (built on first use: only checks need it)."""
+        if "kinetic" not in self._cache:
+            qd = self.qd
+            kinetic = ca.SX(0)
+            for Jo, Jw, RJw, a, m, inertia_o in self.energy_terms[0]:
+                v_o, omega_l = ca.mtimes(Jo, qd), ca.mtimes(RJw, qd)
+                kinetic += (0.5 * m * ca.dot(v_o, v_o) + ca.dot(v_o, ca.cross(ca.mtimes(Jw, qd), a))
+                            + 0.5 * ca.dot(omega_l, ca.mtimes(inertia_o, omega_l)))
+            for i, inertia, ratio in self.energy_terms[1]:
+                kinetic += 0.5 * inertia * (ratio * qd[i]) ** 2
+            self._cache["kinetic"] = kinetic
+        return self._cache["kinetic"]
 
     @property
     def dof(self) -> int:
@@ -130,7 +149,8 @@ class ArmModel:
         Names: ``fk`` (q -> T_ee, pose), ``jacobian`` (q -> J, J_analytic), ``jacobian_dot`` (q, qd -> J_dot,
         J_analytic_dot), ``mass_matrix`` (q -> M), ``mass_matrix_dot`` (q, qd -> M_dot), ``coriolis``
         (q, qd -> C), ``gravity`` (q -> G), ``friction`` (qd, v -> friction), ``inverse_dynamics``
-        (q, qd, qdd -> tau), ``energy`` (q, qd -> T, V), ``link_frames`` (q -> one 4x4 per link).
+        (q, qd, qdd -> tau), ``energy`` (q, qd -> T, V), ``kinetic_hessian`` (q, qd -> d^2 T / d qd^2),
+        ``link_frames`` (q -> one 4x4 per link).
         """
         key = (name, with_params)
         if key in self._cache:
@@ -138,25 +158,30 @@ class ArmModel:
         e = self._expressions(nominal=not with_params)
         q, qd, qdd = self.q, self.qd, self.qdd
         v = ca.SX.sym("v", self.dof)
-        friction_v = ca.mtimes(e["F_v"], v) + e["coulomb"]
-        tau = ca.mtimes(e["M"], qdd) + ca.mtimes(e["C"], qd) + e["G"] + ca.mtimes(e["F_v"], qd) + e["coulomb"]
-        specs = {
-            "fk": ([q], ["q"], [e["ee_frame"], e["pose"]], ["T_ee", "pose"]),
-            "jacobian": ([q], ["q"], [e["J"], e["J_analytic"]], ["J", "J_analytic"]),
-            "jacobian_dot": ([q, qd], ["q", "qd"], [e["J_dot"], e["J_analytic_dot"]], ["J_dot", "J_analytic_dot"]),
-            "mass_matrix": ([q], ["q"], [e["M"]], ["M"]),
-            "mass_matrix_dot": ([q, qd], ["q", "qd"], [e["M_dot"]], ["M_dot"]),
-            "coriolis": ([q, qd], ["q", "qd"], [e["C"]], ["C"]),
-            "gravity": ([q], ["q"], [e["G"]], ["G"]),
-            "friction": ([qd, v], ["qd", "v"], [friction_v], ["friction"]),
-            "inverse_dynamics": ([q, qd, qdd], ["q", "qd", "qdd"], [tau], ["tau"]),
-            "energy": ([q, qd], ["q", "qd"], [e["kinetic_energy"], e["potential_energy"]], ["T", "V"]),
-            "link_frames": ([q], ["q"], [e[f"frame:{lk.name}"] for lk in self.links],
-                            [f"T_{lk.name}" for lk in self.links]),
+
+        def tau():
+            return ca.mtimes(e["M"], qdd) + ca.mtimes(e["C"], qd) + e["G"] + ca.mtimes(e["F_v"], qd) + e["coulomb"]
+
+        specs = {  # built on request only: name -> (inputs, input names, outputs, output names)
+            "fk": lambda: ([q], ["q"], [e["ee_frame"], e["pose"]], ["T_ee", "pose"]),
+            "jacobian": lambda: ([q], ["q"], [e["J"], e["J_analytic"]], ["J", "J_analytic"]),
+            "jacobian_dot": lambda: ([q, qd], ["q", "qd"], [e["J_dot"], e["J_analytic_dot"]],
+                                     ["J_dot", "J_analytic_dot"]),
+            "mass_matrix": lambda: ([q], ["q"], [e["M"]], ["M"]),
+            "mass_matrix_dot": lambda: ([q, qd], ["q", "qd"], [e["M_dot"]], ["M_dot"]),
+            "coriolis": lambda: ([q, qd], ["q", "qd"], [e["C"]], ["C"]),
+            "gravity": lambda: ([q], ["q"], [e["G"]], ["G"]),
+            "friction": lambda: ([qd, v], ["qd", "v"], [ca.mtimes(e["F_v"], v) + e["coulomb"]], ["friction"]),
+            "inverse_dynamics": lambda: ([q, qd, qdd], ["q", "qd", "qdd"], [tau()], ["tau"]),
+            "energy": lambda: ([q, qd], ["q", "qd"], [e["kinetic_energy"], e["potential_energy"]], ["T", "V"]),
+            "kinetic_hessian": lambda: ([q, qd], ["q", "qd"],
+                                        [ca.jacobian(ca.jacobian(e["kinetic_energy"], qd).T, qd)], ["M"]),
+            "link_frames": lambda: ([q], ["q"], [e[f"frame:{lk.name}"] for lk in self.links],
+                                    [f"T_{lk.name}" for lk in self.links]),
         }
         if name not in specs:
             raise ModelError(f"unknown function {name!r}; available: {', '.join(specs)}", context="function request")
-        inputs, in_names, outputs, out_names = specs[name]
+        inputs, in_names, outputs, out_names = specs[name]()
         if with_params:
             inputs, in_names = inputs + [self.params.symbols], in_names + ["p"]
         fn = ca.Function(f"{self.name}_{name}", inputs, outputs, in_names, out_names)
@@ -164,16 +189,38 @@ class ArmModel:
         return fn
 
     def _expressions(self, *, nominal: bool) -> dict[str, ca.SX]:
-        """The model's expressions by name; with ``nominal``, all substituted in one pass and cached."""
-        names = ("ee_frame", "pose", "J", "J_analytic", "J_dot", "J_analytic_dot", "M", "M_dot", "C", "G", "F_v",
-                 "coulomb", "kinetic_energy", "potential_energy")
-        exprs = {n: getattr(self, n) for n in names}
-        exprs.update({f"frame:{lk.name}": lk.frame for lk in self.links})
-        if not nominal:
-            return exprs
-        if "nominal" not in self._cache:
-            self._cache["nominal"] = dict(zip(exprs, self._nominal_list(list(exprs.values()))))
-        return self._cache["nominal"]
+        """The model's expressions by name; with ``nominal``, substituted and cached, in two passes (kinematics
+        and dynamics together; energies and link frames, which fewer functions need, on first use)."""
+        main = ("ee_frame", "pose", "J", "J_analytic", "J_dot", "J_analytic_dot", "M", "M_dot", "C", "G", "F_v",
+                "coulomb")
+        exprs = {n: getattr(self, n) for n in main}
+        cache = self._cache.setdefault("nominal", {})
+        if nominal and "M" not in cache:
+            cache.update(zip(exprs, self._nominal_list(list(exprs.values()))))
+        return _Expressions(self, cache if nominal else exprs, nominal)
+
+
+class _Expressions(dict):
+    """Expressions by name; the rarely used group (energies, link frames) is built, and substituted, on first
+    access."""
+
+    def __init__(self, model: "ArmModel", known: dict, nominal: bool):
+        super().__init__(known)
+        self._model, self._nominal = model, nominal
+
+    def __missing__(self, key):
+        m = self._model
+        extra = {"kinetic_energy": m.kinetic_energy, "potential_energy": m.potential_energy}
+        extra.update({f"frame:{lk.name}": lk.frame for lk in m.links})
+        if key not in extra:
+            raise KeyError(key)
+        if self._nominal:
+            cache = m._cache["nominal"]
+            if key not in cache:
+                cache.update(zip(extra, m._nominal_list(list(extra.values()))))
+            extra = {k: cache[k] for k in extra}
+        self.update(extra)
+        return extra[key]
 
 
 # ------------------------------------------------------------------------------------------------ derivation
@@ -310,6 +357,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     #   M_k = m Jo^T Jo - (Jo^T S(R mc) Jw + its transpose) + Jw^T R I_o R^T Jw.
     M = ca.SX.zeros(n, n)
     potential = ca.SX(0)
+    link_energy, rotor_energy = [], []
     # One Jacobian of every link origin (and the end effector) at once: one pass over the shared graph.
     origins_jac = ca.jacobian(ca.vertcat(*[ine[1] for ine in inertials], p_ee), q)
     for k, (lk, (R_k, p_k, m, mc, inertia_o)) in enumerate(zip(links, inertials)):
@@ -319,12 +367,13 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         cross = ca.mtimes(Jo.T, ca.mtimes(kin.skew(a), Jw))
         RJw = ca.mtimes(R_k.T, Jw)
         M += m * ca.mtimes(Jo.T, Jo) - cross - cross.T + ca.mtimes(RJw.T, ca.mtimes(inertia_o, RJw))
+        link_energy.append((Jo, Jw, RJw, a, m, inertia_o))
         potential -= ca.dot(gravity, m * p_k + a)
     coord_index = {c.name: i for i, c in enumerate(desc.coordinates)}
     for rotor, inertia in zip(desc.rotors, rotor_syms):
         i = coord_index[rotor.coordinate]
         M[i, i] += inertia * rotor.ratio**2
-    kinetic = 0.5 * ca.mtimes(qd.T, ca.mtimes(M, qd))
+        rotor_energy.append((i, inertia, rotor.ratio))
 
     M_dot = kin.time_derivative(M, q, qd)
     dMqd = ca.jacobian(ca.mtimes(M, qd), q)
@@ -370,7 +419,6 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         J_dot=kin.time_derivative(J, q, qd),
         J_analytic=J_analytic,
         J_analytic_dot=kin.time_derivative(J_analytic, q, qd),
-        kinetic_energy=kinetic,
         potential_energy=potential,
         M=M,
         M_dot=M_dot,
@@ -378,4 +426,5 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         G=G,
         F_v=F_v,
         coulomb=coulomb,
+        energy_terms=(tuple(link_energy), tuple(rotor_energy)),
     )
