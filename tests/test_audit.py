@@ -17,6 +17,7 @@ EXPECTED = {  # id -> does the printed text agree?
     "thesis.fk_position": True,
     "thesis.fk_orientation": False,
     "thesis.ik_roundtrip": True,
+    "thesis.initial_offset": False,
     "thesis.regressor_identity": True,
     "thesis.base_parameters": True,
     "thesis.unused_parameters": False,
@@ -50,6 +51,25 @@ def test_markdown_notes_match_the_outcomes(report):
     failing = {c.id for c in report.checks if not c.passed}
     assert failing <= named
     assert "| `thesis.mass_matrix` | pass |" in md
+
+
+def test_initial_configuration_is_consistent(report):
+    config = report.meta["initial_configuration"]
+    ends = np.array(config["payload"])
+    for arm, end in (("arm1", ends[0]), ("arm2", ends[1])):
+        pts = np.array(config[arm]["points"])
+        assert pts[-1] == pytest.approx(end, abs=1e-12)  # each end effector at its end of the payload
+        assert np.linalg.norm(pts[1] - pts[0]) == pytest.approx(th.ARM["l1"])
+    assert np.linalg.norm(ends[1] - ends[0]) == pytest.approx(th.PAYLOAD["d"])
+
+
+def test_configuration_figure_has_units(report):
+    from coopsym.report.figures import thesis_configuration_figure
+
+    fig = thesis_configuration_figure(report.meta["initial_configuration"])
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+    assert len(ax.lines) >= 5
 
 
 def test_printed_ik_rejects_unreachable_pose():

@@ -34,6 +34,7 @@ def _load_model(spec: str):
 def _cmd_audit(args: argparse.Namespace) -> int:
     from .io import atomic_write_text
     from .models.audit import audit_thesis
+    from .report.figures import thesis_configuration_figure
     from .report.markdown import audit_markdown
 
     report = audit_thesis(samples=args.samples, seed=args.seed)
@@ -41,9 +42,31 @@ def _cmd_audit(args: argparse.Namespace) -> int:
         out = Path(args.out)
         atomic_write_text(out / "audit.json", report.to_json(indent=2) + "\n")
         atomic_write_text(out / "AUDIT.md", audit_markdown(report))
-        print(f"wrote {out / 'AUDIT.md'} and {out / 'audit.json'}", file=sys.stderr)
+        _save_figure(thesis_configuration_figure(report.meta["initial_configuration"]),
+                     out / "thesis_configuration.png")
+        print(f"wrote {out / 'AUDIT.md'}, {out / 'audit.json'} and {out / 'thesis_configuration.png'}",
+              file=sys.stderr)
     print(report.to_json(indent=2) if args.json else report.table())
     return 0
+
+
+def _save_figure(fig, path: Path) -> None:
+    """Save atomically (temporary file in the same folder, then rename)."""
+    import os
+    import tempfile
+
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
 
 
 def _cmd_check(args: argparse.Namespace) -> int:

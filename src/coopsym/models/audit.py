@@ -87,14 +87,40 @@ def audit_thesis(*, samples: int = 20, seed: int = 0) -> CheckReport:
     ))
 
     checks.append(_ik_roundtrip(fns, samples))
+    checks.append(_initial_offset())
     checks.append(check_regressor_identity(
         model, fns, states, "thesis", [th.PARAMETER_NAMES[p] for p in TABLE_3_2_PARAMETERS]))
     checks.append(_base_parameters(model))
     checks.append(_unused_parameters(model))
     checks.append(_rule_counts())
     meta = {"model": model.name, "samples": samples, "seed": seed, "grasp_offsets": th.GRASP_OFFSETS,
-            "note": "numeric comparisons at seeded random states; passed = the printed text agrees"}
+            "note": "numeric comparisons at seeded random states; passed = the printed text agrees",
+            "initial_configuration": initial_configuration()}
     return CheckReport("audit of the thesis's printed model (Sec. 3.5) against the derivation", tuple(checks), meta)
+
+
+def initial_configuration() -> dict:
+    """Both arms at the initial payload pose (printed IK, derived FK): joint angles and the points to draw."""
+    config: dict = {}
+    for arm in (1, 2):
+        frames = ArmFunctions.of(derive_arm(th.thesis_arm(arm)))
+        q = th.printed_ik(th.end_effector_pose(th.INITIAL_PAYLOAD_POSE, arm), arm)
+        link_frames = numeric_link_frames(arm, q)
+        points = [f[:2, 3].tolist() for f in link_frames] + [frames.fk(q)[0][:2, 3].tolist()]
+        config[f"arm{arm}"] = {"q": q.tolist(), "points": points}
+    x, y, psi = th.INITIAL_PAYLOAD_POSE
+    half = th.PAYLOAD["d"] / 2 * np.array([math.cos(psi), math.sin(psi)])
+    config["payload"] = [[x - half[0], y - half[1]], [x + half[0], y + half[1]]]
+    config["desired_path"] = [th.desired_payload_pose(t)[:2].tolist() for t in np.linspace(0.0, 30.0, 61)]
+    return config
+
+
+def numeric_link_frames(arm: int, q: np.ndarray) -> list[np.ndarray]:
+    from ..codegen import numeric
+
+    fn = numeric(derive_arm(th.thesis_arm(arm)).function("link_frames"), backend="vm")
+    out = fn(q)
+    return list(out) if isinstance(out, tuple) else [out]
 
 
 def _ik_roundtrip(fns: ArmFunctions, samples: int) -> CheckResult:
@@ -117,6 +143,21 @@ def _ik_roundtrip(fns: ArmFunctions, samples: int) -> CheckResult:
         f"and 7 poses of x_d(t)), then derived FK: max error {worst:.2g}; through the printed FK (psi = q1 + q2) "
         f"the orientation misses by up to {worst_printed:.3g} rad",
         2 * len(poses), "inverse kinematics round trip",
+    )
+
+
+def _initial_offset() -> CheckResult:
+    """Sec. 3.5: the payload 'initially starts at (0.6, 0.6/sqrt3 - 0.2, pi/3 - 0.1), that is (0.1 m, 0.1 m,
+    0.1 rad) off its desired initial position'."""
+    offset = th.desired_payload_pose(0.0) - th.INITIAL_PAYLOAD_POSE
+    stated = np.array([0.1, 0.1, 0.1])
+    residual = float(np.abs(np.abs(offset) - stated).max())
+    return result(
+        "thesis.initial_offset", residual, 1e-12,
+        f"x_d(0) - x(0) = ({offset[0]:.4f} m, {offset[1]:.4f} m, {offset[2]:.4f} rad); the text says "
+        f"(0.1 m, 0.1 m, 0.1 rad). The y offset is 0.1/sqrt(3) = {0.1 / math.sqrt(3):.4f} m: the printed initial "
+        f"pose and desired trajectory are used as printed",
+        1, "initial pose offset",
     )
 
 

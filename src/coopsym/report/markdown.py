@@ -29,6 +29,9 @@ AUDIT_NOTES = """\
   axis and I1 is its inertia about that axis. It is harmless, but it is not a parameter of the model.
 * `thesis.rule_counts` — the reduced-AFC example of Sec. 6.3 prints 3 * 3^4 = 234; it is 243. The other printed
   counts, and the 34.13 % of the HIC against the AFC (16,000 / 46,875 rules per arm), hold.
+* `thesis.initial_offset` — the text says the payload starts (0.1 m, 0.1 m, 0.1 rad) off its desired initial
+  pose; from the printed numbers the y offset is 0.1/sqrt(3) = 0.0577 m. The simulations use the printed
+  initial pose and trajectory.
 * `thesis.base_parameters` — of the seven inertial parameters of Table 3.2 only four combinations are
   identifiable, exactly the four constants (a, b, c, I3) of the printed M.
 """
@@ -45,6 +48,12 @@ def audit_markdown(report: CheckReport) -> str:
         f"states, seed {meta.get('seed')}).",
         "",
         AUDIT_INTRO,
+        "![The two arms at the initial payload pose](thesis_configuration.png)",
+        "",
+        "*The two arms at the initial payload pose (0.6, 0.6/sqrt(3) - 0.2, pi/3 - 0.1), from the printed IK and "
+        "the derived FK; arm 1 holds the payload's end at -d/2 along its axis, arm 2 the end at +d/2 (our choice: "
+        "the thesis does not say). Dashed: the desired path of the payload's centre.*",
+        "",
         report.markdown(),
         "",
         AUDIT_NOTES,
