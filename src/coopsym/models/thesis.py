@@ -24,6 +24,8 @@ import numpy as np
 
 from ..errors import ModelError
 from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+from ..symbolic.cooperative import CooperativeDescription
+from ..symbolic.payload import Grasp, PayloadDescription
 
 # Table 3.1 — the payload.
 PAYLOAD = {"m": 11.2, "d": 0.24, "k_c": 300.0}
@@ -168,3 +170,17 @@ def end_effector_pose(payload_pose: np.ndarray, index: int) -> np.ndarray:
     ox, oy, opsi = GRASP_OFFSETS[index - 1]
     c, s = math.cos(psi), math.sin(psi)
     return np.array([x + c * ox - s * oy, y + s * ox + c * oy, psi + opsi])
+
+
+LOAD_DISTRIBUTION = ((0.5, 0.5, 0.5), (0.5, 0.5, 0.5))  # c_i = 0.5 I (Sec. 3.5)
+
+
+def thesis_payload() -> PayloadDescription:
+    """Table 3.1's payload: m = 11.2 kg, I_c = m d^2 / 12, in the horizontal plane."""
+    return PayloadDescription(mass=PAYLOAD["m"], inertia=PAYLOAD["I_c"], gravity=(0.0, 0.0, 0.0))
+
+
+def thesis_system() -> CooperativeDescription:
+    """The two arms of Sec. 3.5 holding the payload, with the grasps of :data:`GRASP_OFFSETS`."""
+    grasps = tuple(Grasp(ox, oy, angle) for ox, oy, angle in GRASP_OFFSETS)
+    return CooperativeDescription((thesis_arm(1), thesis_arm(2)), grasps, thesis_payload(), LOAD_DISTRIBUTION)

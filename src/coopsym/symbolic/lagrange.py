@@ -125,6 +125,15 @@ class ArmModel:
         v = self.qd if velocity is None else velocity
         return ca.mtimes(self.F_v, v) + self.coulomb
 
+    @property
+    def extra_inputs(self) -> tuple[tuple[str, ca.SX], ...]:
+        """Inputs besides (q, qd, qr_dot, qr_ddot) that a regressor Function takes (none for a lone arm)."""
+        return ()
+
+    def reference_torque(self, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
+        """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1)."""
+        return ca.mtimes(self.M, qr_ddot) + ca.mtimes(self.C, qr_dot) + self.G + self.friction(qr_dot)
+
     def inverse_dynamics(self, qdd: ca.SX | None = None) -> ca.SX:
         """tau = M qdd + C qd + G + friction, SX (n, 1)."""
         a = self.qdd if qdd is None else qdd

@@ -35,13 +35,15 @@ def linear_parameter_names(model: ArmModel) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class Regressor:
-    """``tau = Y_known + Y phi``; SX expressions in q, qd, qr_dot, qr_ddot (each (n, 1)).
+    """``tau = Y_known + Y phi``; SX expressions in q, qd, qr_dot, qr_ddot (each (n, 1)) and ``extra`` inputs
+    (the decentralized model's load share c).
 
     Attributes
     ----------
     names : tuple of str, the parameters in phi (length p)
     phi : SX (p, 1) their symbols;  phi_nominal : ndarray (p,)
     Y : SX (n, p);  Y_known : SX (n, 1)
+    extra : tuple of (name, SX) further inputs of :meth:`function`
     """
 
     model_name: str
@@ -54,22 +56,22 @@ class Regressor:
     qr_ddot: ca.SX
     Y: ca.SX
     Y_known: ca.SX
+    extra: tuple = ()
 
     def function(self) -> ca.Function:
-        """``{model}_regressor``: (q, qd, qr_dot, qr_ddot) -> (Y, Y_known)."""
+        """``{model}_regressor``: (q, qd, qr_dot, qr_ddot[, c]) -> (Y, Y_known)."""
         return ca.Function(
             f"{self.model_name}_regressor",
-            [self.q, self.qd, self.qr_dot, self.qr_ddot],
+            [self.q, self.qd, self.qr_dot, self.qr_ddot, *[s for _, s in self.extra]],
             [self.Y, self.Y_known],
-            ["q", "qd", "qr_dot", "qr_ddot"],
+            ["q", "qd", "qr_dot", "qr_ddot", *[n for n, _ in self.extra]],
             ["Y", "Y_known"],
         )
 
 
 def reference_torque(model: ArmModel, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
-    """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1)."""
-    return (ca.mtimes(model.M, qr_ddot) + ca.mtimes(model.C, qr_dot) + model.G + ca.mtimes(model.F_v, qr_dot)
-            + model.coulomb)
+    """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1) (the model's own definition)."""
+    return model.reference_torque(qr_dot, qr_ddot)
 
 
 def random_states(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -79,8 +81,13 @@ def random_states(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
     return np.hstack([q, rest])
 
 
-def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Regressor:
-    """The regressor of ``model`` with respect to the parameters ``names`` (see the module docstring).
+def _random_extra(extra, rng: np.random.Generator) -> list[np.ndarray]:
+    """Values for extra inputs: a load share c in (0.2, 0.8) per component."""
+    return [rng.uniform(0.2, 0.8, sym.shape[0]) for _, sym in extra]
+
+
+def regressor(model, names, *, samples: int = 6, seed: int = 0) -> Regressor:
+    """The regressor of ``model`` (an :class:`ArmModel` or a decentralized model) with respect to ``names``.
 
     Raises
     ------
@@ -92,10 +99,11 @@ def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Reg
     names = tuple(names)
     idx = model.params.indices(names)
     n = model.dof
+    extra = tuple(model.extra_inputs)
     qr_dot = ca.SX.sym("qr_dot", n)
     qr_ddot = ca.SX.sym("qr_ddot", n)
     phi = ca.vertcat(*[model.params.symbols[k] for k in idx]) if idx else ca.SX(0, 1)
-    tau = model.nominal(reference_torque(model, qr_dot, qr_ddot), keep=names)
+    tau = model.nominal(model.reference_torque(qr_dot, qr_ddot), keep=names)
     Y = ca.jacobian(tau, phi)
 
     suspects = [k for k in range(len(names)) if ca.depends_on(Y, phi[k])] if ca.depends_on(Y, phi) else []
@@ -104,14 +112,15 @@ def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Reg
     if suspects:
         rng = np.random.default_rng(seed)
         hess = ca.jacobian(ca.reshape(Y, -1, 1), phi)
-        fn = ca.Function("regressor_second_derivative", [model.q, model.qd, qr_dot, qr_ddot, phi], [hess, Y])
+        fn = ca.Function("regressor_second_derivative",
+                         [model.q, model.qd, qr_dot, qr_ddot, *[s for _, s in extra], phi], [hess, Y])
         nominal = model.params.nominal[idx]
         p_count = len(names)
         worst = np.zeros((p_count, p_count))  # max |d^2 tau / d phi_j d phi_k| over samples
         y_scale = 1.0
         for s in random_states(n, samples, rng):
             p = nominal * (1.0 + 0.3 * rng.standard_normal(p_count)) + 0.1 * rng.standard_normal(p_count)
-            h, y = fn(*np.split(s, 4), p)
+            h, y = fn(*np.split(s, 4), *_random_extra(extra, rng), p)
             h = np.abs(np.array(h)).reshape(n, p_count, p_count, order="F")
             worst = np.maximum(worst, h.max(axis=0))
             y_scale = max(y_scale, float(np.abs(np.array(y)).max()))
@@ -126,7 +135,7 @@ def regressor(model: ArmModel, names, *, samples: int = 6, seed: int = 0) -> Reg
     if suspects:  # dependences that cancel numerically: evaluate them at the nominal values
         Y = ca.substitute(Y, phi, ca.SX(phi_nominal))
     Y_known = ca.substitute(tau, phi, ca.SX.zeros(len(names)))
-    return Regressor(model.name, names, phi, phi_nominal, model.q, model.qd, qr_dot, qr_ddot, Y, Y_known)
+    return Regressor(model.name, names, phi, phi_nominal, model.q, model.qd, qr_dot, qr_ddot, Y, Y_known, extra)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,118 @@
+"""The conventional adaptive controller (CAC) of Sec. 4.3 (after the thesis's ref. [70]), decentralized.
+
+For arm i, with its own view of the payload x_i = phi_i(q_i), J = J_phi_i, J^+ = J^T (J J^T)^-1:
+
+    x~ = x_i - x_d,  x~dot = J qd - xd_d
+    qr_dot  = J^+ (xd_d - gamma x~)                                                                 (4.13)
+    qr_ddot = J^+ (xdd_d - gamma x~dot) + (d/dt J^+) (xd_d - gamma x~)                                (4.15)
+    s = qd - qr_dot                                                                                  (4.16)
+    tau = Y(q, qd, qr_dot, qr_ddot, c) phi^ + Y_known - K_s s - J^T (K_i x~ + f_d) - tau_d^            (4.19)
+    phi^dot = -Gamma^-1 Y^T s                                                                       (4.20)
+
+Y is derived automatically for the unknown parameters (the payload's mass, hence its inertia); every other
+parameter is known at its nominal value and enters through Y_known. tau_d^ = 0: the controller has no model of
+the disturbance (Theorem 4.3.1 assumes tau_d^ - tau_d = 0, which then holds only at alpha = 0). The adaptation
+law is integrated at the controller's rate by explicit Euler: phi^_{k+1} = phi^_k - dt Gamma^-1 Y^T s.
+
+The desired internal force on arm i acts along the line from its grasp point through the payload's centre
+(for the thesis: the line joining the end effectors), f_d_i = f_squeeze R(psi) o_i / |o_i| (o_i: grasp offset),
+so a positive ``squeeze`` pushes each arm away from the payload: the arms squeeze it, and sum_i f_d_i = 0 for
+the thesis's symmetric grasps (f_d1 = -f_d2, |f_d_i| = 10 N, Sec. 3.5).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
+from ..symbolic.regressor import regressor
+from .base import DecentralizedController
+from .reference import ExponentialTrajectory
+
+
+@dataclass(frozen=True)
+class CACGains:
+    """gamma [1/s]; K_s, K_i diagonals; Gamma (diagonal of the adaptation gain matrix); squeeze [N]."""
+
+    gamma: float
+    K_s: tuple[float, ...]
+    K_i: tuple[float, ...]
+    Gamma: tuple[float, ...]
+    squeeze: float = 10.0
+
+    def problems(self, n: int, k0: int, p: int) -> list[str]:
+        out = []
+        if not (math.isfinite(self.gamma) and self.gamma > 0):
+            out.append(f"gamma must be > 0, got {self.gamma}")
+        for name, vec, size in (("K_s", self.K_s, n), ("K_i", self.K_i, k0), ("Gamma", self.Gamma, p)):
+            if len(vec) != size:
+                out.append(f"{name}: expected {size} diagonal entries, got {len(vec)}")
+            elif not all(math.isfinite(v) and v > 0 for v in vec):
+                out.append(f"{name}: entries must be > 0 (positive definite), got {list(vec)}")
+        return out
+
+
+def desired_internal_force(grasp, psi: ca.SX, squeeze: float) -> ca.SX:
+    """f_d_i = squeeze * R(psi) o_i / |o_i| (force components), no moment."""
+    ox, oy = grasp.offset_x, grasp.offset_y
+    norm = math.hypot(ox, oy)
+    if norm == 0.0:
+        return ca.SX.zeros(3)
+    c, s = ca.cos(psi), ca.sin(psi)
+    return squeeze / norm * ca.vertcat(c * ox - s * oy, s * ox + c * oy, 0.0)
+
+
+def cac_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: CACGains, c_value, dt: float,
+            *, unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> tuple[ca.Function, tuple]:
+    """Arm ``dm.index``'s CAC law as a Function (q, qd, t, phi_hat) -> (tau, phi_hat_next, log)."""
+    reg = regressor(dm, unknown)
+    problems = gains.problems(dm.dof, dm.payload.k0, len(unknown))
+    if problems:
+        raise ConfigError("CAC gains: " + "; ".join(problems))
+    q, qd = dm.q, dm.qd
+    t = ca.SX.sym("t")
+    phi_hat = ca.SX.sym("phi_hat", len(unknown))
+    x_d, xd_d, xdd_d = trajectory.expressions(t)
+    x_i, J, J_dot = dm.nominal(dm.phi, dm.J_phi, dm.J_phi_dot)
+    J_pinv = ca.mtimes(J.T, ca.inv(ca.mtimes(J, J.T)))
+    J_pinv_dot = ca.reshape(ca.jtimes(ca.reshape(J_pinv, -1, 1), q, qd), J_pinv.shape[0], J_pinv.shape[1])
+    x_err = x_i - x_d
+    x_err_dot = ca.mtimes(J, qd) - xd_d
+    v = xd_d - gains.gamma * x_err
+    qr_dot = ca.mtimes(J_pinv, v)
+    qr_ddot = ca.mtimes(J_pinv, xdd_d - gains.gamma * x_err_dot) + ca.mtimes(J_pinv_dot, v)
+    s = qd - qr_dot
+    c = ca.SX(np.asarray(c_value, float))
+    regf = reg.function()
+    Y, Y_known = regf(q, qd, qr_dot, qr_ddot, c)
+    f_d = desired_internal_force(dm.grasp, x_i[2], gains.squeeze)
+    K_s, K_i = ca.diag(ca.SX(gains.K_s)), ca.diag(ca.SX(gains.K_i))
+    tau = ca.mtimes(Y, phi_hat) + Y_known - ca.mtimes(K_s, s) - ca.mtimes(J.T, ca.mtimes(K_i, x_err) + f_d)
+    rate = -ca.mtimes(ca.diag(ca.SX([1.0 / g for g in gains.Gamma])), ca.mtimes(Y.T, s))
+    phi_next = phi_hat + dt * rate if adapt else phi_hat
+    log = ca.vertcat(x_err, s, phi_hat, f_d)
+    name = f"cac_arm{dm.index + 1}"
+    fn = ca.Function(name, [q, qd, t, phi_hat], [tau, phi_next, log], ["q", "qd", "t", "state"],
+                     ["tau", "state_next", "log"])
+    signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", dm.dof, "rad/s"),
+               ("phi_hat", len(unknown), "kg"), ("f_d", dm.payload.k0, "N, N, N m"))
+    return fn, signals
+
+
+def cac_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: CACGains, dt: float, *,
+                   unknown: tuple[str, ...] = ("payload.mass",), phi0: float = 0.0,
+                   adapt: bool = True) -> DecentralizedController:
+    """The CAC for every arm (same gains), phi^(0) = ``phi0`` (the thesis: 0)."""
+    laws, logs = [], []
+    for dm, c_i in zip(model.arms, model.description.load_distribution):
+        fn, signals = cac_law(dm, trajectory, gains, c_i, dt, unknown=unknown, adapt=adapt)
+        laws.append(fn)
+        logs.append(signals)
+    config = {"controller": "cac", "gains": asdict(gains), "unknown": list(unknown), "phi0": phi0, "adapt": adapt,
+              "dt": dt, "tau_d_hat": 0.0}
+    return DecentralizedController("cac" if adapt else "cac_frozen", tuple(laws),
+                                   tuple(np.full(len(unknown), phi0) for _ in laws), tuple(logs), dt, config)

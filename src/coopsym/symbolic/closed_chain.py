@@ -1,0 +1,227 @@
+"""The plant: m arms and the payload as one physical system ("reality" in every experiment).
+
+State ``X = [q_1; ...; q_m; x0; qd_1; ...; qd_m; xd0]`` (arm joints, then the payload's own pose x0 and
+their rates). Each arm obeys its Lagrangian dynamics with the contact wrench F_ce_i that the payload exerts on it
+(in payload coordinates, so on the joints it acts as J_phi_i^T F_ce_i, (3.4), (3.6)); the payload obeys (3.5):
+
+    M_i qdd_i + C_i qd_i + G_i + friction_i = tau_i + tau_d_i + J_phi_i^T F_ce_i
+    M0 xdd0 + Q0 xd0 + W0 = -sum_i F_ce_i
+
+* **rigid grasp** (Assumption 3.1.1, the default): the grasps are holonomic constraints g_i = phi_i(q_i) - x0 = 0.
+  F_ce_i are their multipliers, solved exactly at every evaluation from the KKT system through its Schur
+  complement (block-diagonal M, so each arm's M_i is factored on its own). Drift is stabilized with Baumgarte's
+  method, gdd + 2 w_b gd + w_b^2 g = 0 (critically damped, w_b = ``baumgarte`` [rad/s]); the remaining drift is
+  measured along every run.
+* **compliant grasp** (an option): each grasp is a spring-damper between the end effector and the payload,
+  acting on the pose mismatch g_i: F_ce_i = -(K g_i + B gd_i), K = diag(k_c, k_c, k_r), B = diag(b_c, b_c, b_r).
+
+Disturbances (3.16)-(3.17): tau_d_i = alpha * sign_i * (F_r qd_i + rho sin(omega t) + lambda), with alpha a
+run-time input (a sweep over alpha reuses one compiled plant).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ModelError
+from .cooperative import CooperativeModel
+
+GRASPS = ("rigid", "compliant")
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """tau_d_i = alpha * signs[i] * (friction * qd_i + rho * sin(omega t) + lam); vectors have one entry per joint
+    (the same for every arm)."""
+
+    friction: tuple[float, ...]
+    rho: tuple[float, ...]
+    omega: float
+    lam: tuple[float, ...]
+    signs: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class Compliance:
+    """Grasp spring-damper: translational ``k_c`` [N/m] and ``b_c`` [N s/m], rotational ``k_r`` [N m/rad] and
+    ``b_r`` [N m s/rad]."""
+
+    k_c: float
+    k_r: float
+    b_c: float
+    b_r: float
+
+    def __post_init__(self) -> None:
+        bad = [f"{k} = {getattr(self, k)!r}" for k in ("k_c", "k_r", "b_c", "b_r")
+               if not (isinstance(getattr(self, k), (int, float)) and math.isfinite(getattr(self, k))
+                       and getattr(self, k) >= 0)]
+        if bad:
+            raise ModelError([f"compliance: {b} must be a finite number >= 0" for b in bad],
+                             context="plant options")
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Where each part of the plant state lives: arm i's q in ``X[q_slices[i]]`` and so on."""
+
+    dofs: tuple[int, ...]
+    k0: int
+
+    @property
+    def n_q(self) -> int:
+        return sum(self.dofs) + self.k0
+
+    @property
+    def size(self) -> int:
+        return 2 * self.n_q
+
+    def _offsets(self) -> list[int]:
+        return list(np.cumsum([0, *self.dofs]))
+
+    @property
+    def q_slices(self) -> tuple[slice, ...]:
+        o = self._offsets()
+        return tuple(slice(o[i], o[i + 1]) for i in range(len(self.dofs)))
+
+    @property
+    def qd_slices(self) -> tuple[slice, ...]:
+        return tuple(slice(s.start + self.n_q, s.stop + self.n_q) for s in self.q_slices)
+
+    @property
+    def x_slice(self) -> slice:
+        return slice(sum(self.dofs), self.n_q)
+
+    @property
+    def xd_slice(self) -> slice:
+        return slice(self.n_q + sum(self.dofs), self.size)
+
+    @property
+    def tau_slices(self) -> tuple[slice, ...]:
+        return self.q_slices
+
+
+@dataclass(frozen=True)
+class ClosedChainPlant:
+    """The plant's Functions (nominal parameters):
+
+    * ``ode``: (X, tau, t, alpha) -> (Xdot, F_ce (k0 x m: column i is arm i's contact wrench), tau_d)
+    * ``energy``: (X) -> (T, V) total kinetic and potential energy (springs included when compliant)
+    * ``constraint``: (X) -> g (k0 x m), column i = phi_i(q_i) - x0, the grasp mismatch (drift when rigid)
+    * ``payload_views``: (X) -> phi (k0 x m), the payload pose through each arm's kinematics
+    """
+
+    model: CooperativeModel
+    grasp: str
+    layout: StateLayout
+    baumgarte: float
+    compliance: Compliance | None
+    disturbance: Disturbance | None
+    ode: ca.Function
+    energy: ca.Function
+    constraint: ca.Function
+    payload_views: ca.Function
+    _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False)
+
+
+def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: float = 50.0,
+                compliance: Compliance | None = None, disturbance: Disturbance | None = None) -> ClosedChainPlant:
+    """The closed-chain plant of ``model`` (see the module docstring)."""
+    if grasp not in GRASPS:
+        raise ModelError(f"grasp must be one of {', '.join(GRASPS)}, got {grasp!r}", context="plant options")
+    if grasp == "compliant" and compliance is None:
+        raise ModelError("a compliant grasp needs a Compliance (k_c, k_r, b_c, b_r)", context="plant options")
+    if not (math.isfinite(baumgarte) and baumgarte >= 0):
+        raise ModelError(f"baumgarte must be a finite rate >= 0 [rad/s], got {baumgarte}", context="plant options")
+    arms = model.arms
+    k0 = model.k0
+    layout = StateLayout(tuple(a.dof for a in arms), k0)
+    if disturbance is not None:
+        lengths = {len(disturbance.friction), len(disturbance.rho), len(disturbance.lam)}
+        if lengths != set(layout.dofs) or len(disturbance.signs) != len(arms):
+            raise ModelError(f"disturbance: expected vectors of {layout.dofs[0]} entries and {len(arms)} signs",
+                             context="plant options")
+
+    X = ca.SX.sym("X", layout.size)
+    tau = ca.SX.sym("tau", sum(layout.dofs))
+    t = ca.SX.sym("t")
+    alpha = ca.SX.sym("alpha")
+    x0, xd0 = X[layout.x_slice], X[layout.xd_slice]
+
+    # Per arm: its dynamics at (q_i, qd_i), its view of the payload and the constraint Jacobian.
+    per_arm = []
+    for i, dm in enumerate(arms):
+        arm = dm.arm
+        qi, qdi = X[layout.q_slices[i]], X[layout.qd_slices[i]]
+        exprs = dm.nominal(arm.M, arm.C, arm.G, arm.F_v, arm.coulomb, dm.phi, dm.J_phi, dm.J_phi_dot)
+        exprs = [ca.substitute(e, ca.vertcat(arm.q, arm.qd), ca.vertcat(qi, qdi)) for e in exprs]
+        M, C, G, F_v, coulomb, phi, J, J_dot = exprs
+        tau_d = ca.SX.zeros(dm.dof)
+        if disturbance is not None:
+            tau_d = alpha * disturbance.signs[i] * (ca.SX(np.asarray(disturbance.friction)) * qdi
+                                                    + ca.SX(np.asarray(disturbance.rho)) * ca.sin(disturbance.omega * t)
+                                                    + ca.SX(np.asarray(disturbance.lam)))
+        f = tau[layout.tau_slices[i]] + tau_d - ca.mtimes(C, qdi) - G - ca.mtimes(F_v, qdi) - coulomb
+        per_arm.append(dict(q=qi, qd=qdi, M=M, f=f, phi=phi, J=J, J_dot=J_dot, tau_d=tau_d))
+
+    pm = model.payload
+    M0, Q0, W0 = _payload_nominal(pm, x0, xd0)
+    f0 = -ca.mtimes(Q0, xd0) - W0
+    g = ca.horzcat(*[a["phi"] - x0 for a in per_arm])
+    gd = ca.horzcat(*[ca.mtimes(a["J"], a["qd"]) - xd0 for a in per_arm])
+
+    if grasp == "rigid":
+        # KKT through the Schur complement: with a_i = M_i^-1 (f_i + J_i^T lam_i), xdd0 = M0^-1 (f0 - sum lam_i),
+        # the constraints J_i a_i + Jdot_i qd_i - xdd0 = -2 w gd_i - w^2 g_i give S lam = r.
+        w = baumgarte
+        Minv_f = [ca.solve(a["M"], a["f"]) for a in per_arm]
+        Minv_JT = [ca.solve(a["M"], a["J"].T) for a in per_arm]
+        M0inv = ca.inv(M0)
+        m_arms = len(per_arm)
+        blocks, rhs = [], []
+        M0inv_f0 = ca.mtimes(M0inv, f0)
+        for i, a in enumerate(per_arm):
+            row = []
+            for j in range(m_arms):
+                S_ij = M0inv + (ca.mtimes(a["J"], Minv_JT[i]) if i == j else 0)
+                row.append(S_ij)
+            blocks.append(row)
+            rhs.append(-(ca.mtimes(a["J"], Minv_f[i]) + ca.mtimes(a["J_dot"], a["qd"]) - M0inv_f0)
+                       - 2 * w * gd[:, i] - w * w * g[:, i])
+        S = ca.vertcat(*[ca.horzcat(*row) for row in blocks])
+        lam = ca.solve(S, ca.vertcat(*rhs))
+        F_ce = ca.reshape(lam, k0, m_arms)
+        spring_energy = ca.SX(0)
+    else:
+        K = ca.diag(ca.SX([compliance.k_c, compliance.k_c, compliance.k_r]))
+        B = ca.diag(ca.SX([compliance.b_c, compliance.b_c, compliance.b_r]))
+        F_ce = -(ca.mtimes(K, g) + ca.mtimes(B, gd))
+        spring_energy = 0.5 * ca.sum2(ca.sum1(g * ca.mtimes(K, g)))
+
+    qdd = [ca.solve(a["M"], a["f"] + ca.mtimes(a["J"].T, F_ce[:, i])) for i, a in enumerate(per_arm)]
+    xdd0 = ca.solve(M0, f0 - ca.sum2(F_ce))
+    Xdot = ca.vertcat(X[layout.n_q:], *qdd, xdd0)
+    tau_d_all = ca.vertcat(*[a["tau_d"] for a in per_arm])
+    ode = ca.Function("plant_ode", [X, tau, t, alpha], [Xdot, F_ce, tau_d_all], ["X", "tau", "t", "alpha"],
+                      ["Xdot", "F_ce", "tau_d"])
+
+    kinetic = 0.5 * ca.mtimes(xd0.T, ca.mtimes(M0, xd0))
+    potential = ca.dot(W0, x0)  # planar payload: W0 = -m g is constant, so V0 = W0 . x0 = -m g . p
+    for a, dm in zip(per_arm, arms):
+        arm = dm.arm
+        T_i, V_i = dm.nominal(arm.kinetic_energy, arm.potential_energy)
+        T_i, V_i = (ca.substitute(e, ca.vertcat(arm.q, arm.qd), ca.vertcat(a["q"], a["qd"])) for e in (T_i, V_i))
+        kinetic += T_i
+        potential += V_i
+    energy = ca.Function("plant_energy", [X], [kinetic, potential + spring_energy], ["X"], ["T", "V"])
+    constraint = ca.Function("plant_constraint", [X], [g], ["X"], ["g"])
+    views = ca.Function("plant_payload_views", [X], [ca.horzcat(*[a["phi"] for a in per_arm])], ["X"], ["phi"])
+    return ClosedChainPlant(model, grasp, layout, baumgarte, compliance, disturbance, ode, energy, constraint, views)
+
+
+def _payload_nominal(pm, x0: ca.SX, xd0: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    syms, vals = pm.params.symbols, ca.SX(pm.params.nominal)
+    out = ca.substitute([pm.M0, pm.Q0, pm.W0], [syms], [vals])
+    return tuple(ca.substitute(ca.substitute(e, pm.x, x0), pm.xd, xd0) for e in out)
