@@ -1,0 +1,245 @@
+"""The thesis's experiments as data: a :class:`SimulationConfig` names everything a run depends on, and
+:func:`simulate` turns it into a :class:`~coopsym.sim.results.SimResult`.
+
+Choices the thesis leaves open (THESIS.md §6), made here and reported with every result:
+
+* CAC gains (none are given): gamma = 2 1/s (the sliding surface's time constant 0.5 s, fast against the
+  trajectory's 6.6 s), K_s = diag(20, 20, 5) N m s/rad, K_i = diag(100, 100, 10) (N/m, N/m, N m/rad),
+  Gamma = 1e-4 (adaptation rate 1e4 kg per unit of Y^T s; the estimate of the 11.2 kg payload reaches about
+  60 % in 30 s — the trajectory is a decaying exponential, not persistently exciting, so parameter convergence
+  is not expected, only tracking); f_d squeeze 10 N.
+* Sampling and integration: the controller at 1 kHz with zero-order hold; the plant by fixed-step RK4 with one
+  substep per sample (checked against smaller steps in the tests); adaptation by explicit Euler at 1 kHz.
+* The rigid grasp is the default plant (Assumption 3.1.1), Baumgarte rate 50 rad/s; the compliant grasp uses
+  k_c = 300 N/m (Table 3.1) on (x, y), k_r = k_c (d/2)^2 = 4.32 N m/rad on psi (the rotational stiffness that
+  the two translational springs at the bar's ends would give), and damping ratio 1 on each against half the
+  payload (b_c = 2 sqrt(k_c m / 2), b_r = 2 sqrt(k_r I_c / 2)).
+* Coulomb friction: sign(qd), as printed (no smoothing).
+* Which end each arm holds, and the direction of f_d: see :mod:`coopsym.models.thesis` and
+  :mod:`coopsym.control.cac`.
+* tau_d^ = 0 in the CAC.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import __version__
+from .control.base import zero_controller
+from .control.cac import CACGains, cac_controller
+from .control.reference import ExponentialTrajectory
+from .errors import ConfigError, SimulationDiverged
+from .models import thesis as th
+from .sim.engine import CompiledLoop, build_loop
+from .sim.results import SimResult, git_revision, summarize
+from .symbolic.bodies import Coordinate
+from .symbolic.closed_chain import Compliance, Disturbance, build_plant
+from .symbolic.cooperative import derive_cooperative, internal_forces
+
+CONTROLLERS = ("cac", "none")
+PLANTS = ("rigid", "compliant")
+STARTS = ("thesis", "moving")
+
+THESIS_CAC_GAINS = CACGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), Gamma=(1e-4,), squeeze=10.0)
+
+_S3 = math.sqrt(3.0)
+THESIS_TRAJECTORY = ExponentialTrajectory((
+    (0.4, -0.2, 6.6, 0.5, 6.8),
+    (0.4 / _S3 - 0.2, -0.2 / _S3, 6.6, 0.5 / _S3, 6.8),
+    (math.pi / 3, 0.0, 1.0, 0.0, 1.0),
+))
+
+THESIS_DISTURBANCE = Disturbance(friction=(0.15, 0.06, 0.015), rho=(0.1, 0.1, 0.05), omega=10.0,
+                                 lam=(0.2, 0.1, 0.1), signs=(1.0, -1.0))  # (3.16)-(3.17)
+
+
+def thesis_compliance(k_c: float = th.PAYLOAD["k_c"]) -> Compliance:
+    """Grasp compliance from k_c (see the module docstring for the rotational part and the damping)."""
+    m, d = th.PAYLOAD["m"], th.PAYLOAD["d"]
+    k_r = k_c * (d / 2) ** 2
+    return Compliance(k_c=k_c, k_r=k_r, b_c=2 * math.sqrt(k_c * m / 2), b_r=2 * math.sqrt(k_r * th.PAYLOAD["I_c"] / 2))
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Everything a thesis-system run depends on (its JSON form is saved with every result)."""
+
+    controller: str = "cac"
+    alpha: float = 0.0
+    duration: float = 30.0
+    dt: float = 1e-3
+    substeps: int = 1
+    plant: str = "rigid"
+    friction: bool = True
+    start: str = "thesis"
+    gains: CACGains = THESIS_CAC_GAINS
+    adapt: bool = True
+    k_c: float = th.PAYLOAD["k_c"]
+    baumgarte: float = 50.0
+    backend: str = "c"
+
+    def problems(self) -> list[str]:
+        out = []
+        if self.controller not in CONTROLLERS:
+            out.append(f"controller: unknown {self.controller!r}; valid: {', '.join(CONTROLLERS)}")
+        if self.plant not in PLANTS:
+            out.append(f"plant: unknown {self.plant!r}; valid: {', '.join(PLANTS)}")
+        if self.start not in STARTS:
+            out.append(f"start: unknown {self.start!r}; valid: {', '.join(STARTS)}")
+        if not (math.isfinite(self.alpha)):
+            out.append(f"alpha: must be finite, got {self.alpha}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            out.append(f"duration: must be > 0 s, got {self.duration}")
+        if not (math.isfinite(self.dt) and 0 < self.dt <= self.duration):
+            out.append(f"dt: must be in (0, duration], got {self.dt}")
+        if self.substeps < 1:
+            out.append(f"substeps: must be >= 1, got {self.substeps}")
+        if not (math.isfinite(self.k_c) and self.k_c > 0):
+            out.append(f"k_c: must be > 0 N/m, got {self.k_c}")
+        if self.backend not in ("c", "vm"):
+            out.append(f"backend: 'c' or 'vm', got {self.backend!r}")
+        return out
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.dt))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def thesis_system(*, friction: bool = True):
+    desc = th.thesis_system()
+    if friction:
+        return desc
+    bare = tuple(dataclasses.replace(a, coordinates=tuple(Coordinate(c.name) for c in a.coordinates))
+                 for a in desc.arms)
+    return dataclasses.replace(desc, arms=bare)
+
+
+_LOOPS: dict = {}
+
+
+def compiled_loop(config: SimulationConfig) -> CompiledLoop:
+    """The compiled loop for ``config`` (alpha is a run-time input: one loop serves every alpha); memoized."""
+    key = dataclasses.replace(config, alpha=0.0)
+    if key not in _LOOPS:
+        model = derive_cooperative(thesis_system(friction=config.friction))
+        compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
+        plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
+                            disturbance=THESIS_DISTURBANCE)
+        if config.controller == "cac":
+            ctrl = cac_controller(model, THESIS_TRAJECTORY, config.gains, config.dt, adapt=config.adapt)
+        else:
+            ctrl = zero_controller(plant.layout.dofs, config.dt)
+        _LOOPS[key] = build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend)
+    return _LOOPS[key]
+
+
+def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
+    """Plant state at t = 0: the thesis's initial payload pose at rest ('thesis'), or the chain moving with the
+    desired trajectory's initial velocity ('moving'); joint angles from the printed IK, rates qd_i = J_phi^+ xd0."""
+    plant = loop.plant
+    L = plant.layout
+    X0 = np.zeros(L.size)
+    pose = th.INITIAL_PAYLOAD_POSE
+    velocity = THESIS_TRAJECTORY.velocity(0.0) if start == "moving" else np.zeros(L.k0)
+    for i, dm in enumerate(plant.model.arms):
+        q = th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1)
+        _, J, *_ = dm.function("kinematics")(q, np.zeros(dm.dof))
+        J = np.asarray(J)
+        X0[L.q_slices[i]] = q
+        X0[L.qd_slices[i]] = J.T @ np.linalg.solve(J @ J.T, velocity)
+    X0[L.x_slice] = pose
+    X0[L.xd_slice] = velocity
+    return X0
+
+
+def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:
+    """Run ``config`` on the thesis system; raises SimulationDiverged (with the partial result) on divergence."""
+    problems = config.problems()
+    if problems:
+        raise ConfigError("invalid simulation configuration:\n" + "\n".join(f"  - {p}" for p in problems))
+    loop = compiled_loop(config)
+    X0 = initial_state(loop, config.start)
+    start = _time.perf_counter()
+    Z, logs = loop.run(X0, config.alpha)
+    wall = _time.perf_counter() - start
+    result = package(loop, config, Z, logs, wall)
+    if result.diverged is not None:
+        err = SimulationDiverged(
+            f"simulation diverged at t = {result.diverged['time']:.4f} s ({result.diverged['reason']}); the partial "
+            f"result up to the last finite sample is attached (.result)")
+        err.result = result
+        err.time = result.diverged["time"]
+        err.last_state = result.diverged["last_state"]
+        raise err
+    return result
+
+
+def package(loop: CompiledLoop, config: SimulationConfig, Z: np.ndarray, logs: np.ndarray, wall: float) -> SimResult:
+    """Split the loop's log into named signals, compute the summary, and attach the configuration."""
+    plant, ctrl = loop.plant, loop.controller
+    L = plant.layout
+    m, k0 = len(L.dofs), L.k0
+    flags = Z[:, -1]
+    diverged = None
+    n = logs.shape[0]
+    if flags.any():
+        n = int(np.argmax(flags > 0))  # samples before the first non-finite or out-of-bound state
+        diverged = {"time": float(n * loop.dt), "reason": "non-finite state or |X| above bound",
+                    "last_state": logs[n - 1, loop.layout.log_slices()["X"]].tolist() if n else None}
+    logs = logs[: max(n, 1)]
+    time = np.arange(logs.shape[0]) * loop.dt
+    sl = loop.layout.log_slices()
+    X = logs[:, sl["X"]]
+    signals: dict = {}
+    units: dict = {}
+
+    def put(name, arr, unit):
+        signals[name] = np.ascontiguousarray(arr)
+        units[name] = unit
+
+    F = logs[:, sl["F_ce"]].reshape(-1, m, k0)  # F_ce is k0 x m, column-major: arm i's wrench is contiguous
+    c = np.asarray(plant.model.description.load_distribution)
+    f = internal_forces(F, c)
+    x_d = np.array([THESIS_TRAJECTORY(t) for t in time])
+    put("x", X[:, L.x_slice], "m, m, rad")
+    put("xd", X[:, L.xd_slice], "m/s, m/s, rad/s")
+    put("x_d", x_d, "m, m, rad")
+    put("x_err", X[:, L.x_slice] - x_d, "m, m, rad")
+    put("grasp_mismatch", logs[:, sl["g"]].reshape(-1, m, k0), "m, m, rad")
+    put("energy_T", logs[:, sl["T"]][:, 0], "J")
+    put("energy_V", logs[:, sl["V"]][:, 0], "J")
+    tau = logs[:, sl["tau"]]
+    tau_d = logs[:, sl["tau_d"]]
+    for i in range(m):
+        k = str(i + 1)
+        put("q" + k, X[:, L.q_slices[i]], "rad")
+        put("qd" + k, X[:, L.qd_slices[i]], "rad/s")
+        put("tau" + k, tau[:, L.tau_slices[i]], "N m")
+        put("tau_d" + k, tau_d[:, L.tau_slices[i]], "N m")
+        put("F_ce" + k, F[:, i], "N, N, N m")
+        put("f" + k, f[:, i], "N, N, N m")
+        for name, size, unit in ctrl.log_signals[i]:
+            put(name + k, logs[:, sl[name + k]], unit)
+        f_d = signals.get("f_d" + k, np.zeros_like(f[:, i]))
+        put("f_err" + k, f[:, i] - f_d, "N, N, N m")
+    summary = summarize(time, signals, m, loop.dt) if logs.shape[0] else {}
+    summary.update({"wall_time_s": wall, "steps": int(logs.shape[0]), "compile_s": loop.compile_s,
+                    "build_s": loop.build_s, "backend": loop.function.backend})
+    if config.controller == "none":
+        E = signals["energy_T"] + signals["energy_V"]
+        summary["energy_drift_rel"] = float(np.abs(E - E[0]).max() / max(abs(E[0]), 1e-300))
+    meta = {"config": config.to_dict(), "controller": ctrl.config, "plant": {
+        "grasp": plant.grasp, "baumgarte": plant.baumgarte,
+        "compliance": asdict(plant.compliance) if plant.compliance else None,
+        "disturbance": asdict(plant.disturbance) if plant.disturbance else None},
+        "system": {"payload": asdict(plant.model.description.payload), "grasps": [asdict(g) for g in
+                   plant.model.description.grasps], "load_distribution": c.tolist()},
+        "coopsym": __version__, "git": git_revision()}
+    return SimResult(time, signals, units, meta, summary, diverged)

@@ -1,0 +1,143 @@
+"""The simulation engine: digital controllers and the plant compiled into one loop, run in one call.
+
+One *sample* (period ``controller.dt``): every arm's law reads its own (q_i, qd_i) and the time and returns a
+torque, held over the sample (zero-order hold), and its next state (adaptation integrated at the controller's rate);
+the plant is then integrated over the sample with ``substeps`` fixed RK4 steps. The step is a CasADi Function
+(MX, calling the plant's and the laws' SX Functions), and ``mapaccum`` strings ``n_steps`` of them into one
+Function whose time input really advances (t_k = t0 + k dt). That Function is compiled to C (cached), so a run is
+a single call: no Python per step.
+
+Divergence: a sample whose next state is non-finite or leaves ``bound`` (max |X|) sets a flag carried in the loop
+state; from then on the state is frozen. The run returns everything up to the last finite sample and raises
+:class:`~coopsym.errors.SimulationDiverged` with the time, the last good state and the partial result.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import NumericFunction, compile_function, numeric
+from ..control.base import DecentralizedController
+from ..errors import ConfigError
+from ..symbolic.closed_chain import ClosedChainPlant
+
+
+@dataclass(frozen=True)
+class LoopLayout:
+    """The loop state Z = [X; controller states; diverged flag] and the per-sample log vector."""
+
+    n_x: int
+    state_sizes: tuple[int, ...]
+    log_fields: tuple[tuple[str, int], ...]
+
+    @property
+    def n_z(self) -> int:
+        return self.n_x + sum(self.state_sizes) + 1
+
+    def log_slices(self) -> dict[str, slice]:
+        out, k = {}, 0
+        for name, size in self.log_fields:
+            out[name] = slice(k, k + size)
+            k += size
+        return out
+
+    @property
+    def n_log(self) -> int:
+        return sum(size for _, size in self.log_fields)
+
+
+@dataclass(frozen=True)
+class CompiledLoop:
+    """A simulation loop ready to run: ``run(X0, alpha, t0)`` -> (Z (n_steps, n_z), logs (n_steps, n_log))."""
+
+    plant: ClosedChainPlant
+    controller: DecentralizedController
+    layout: LoopLayout
+    n_steps: int
+    substeps: int
+    bound: float
+    function: NumericFunction
+    build_s: float
+    compile_s: float
+    _meta: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def dt(self) -> float:
+        return self.controller.dt
+
+    def run(self, X0: np.ndarray, alpha: float, t0: float = 0.0):
+        Z0 = np.concatenate([np.asarray(X0, float), *self.controller.initial_states, [0.0]])
+        Z, logs = self.function(Z0, alpha, t0)
+        return np.asarray(Z).T, np.asarray(logs).T
+
+
+def _rk4(ode: ca.Function, X, tau, t, alpha, h: float, substeps: int):
+    for k in range(substeps):
+        tk = t + k * h
+        k1 = ode(X, tau, tk, alpha)[0]
+        k2 = ode(X + h / 2 * k1, tau, tk + h / 2, alpha)[0]
+        k3 = ode(X + h / 2 * k2, tau, tk + h / 2, alpha)[0]
+        k4 = ode(X + h * k3, tau, tk + h, alpha)[0]
+        X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return X
+
+
+def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_steps: int, *, substeps: int = 1,
+               bound: float = 1e6, backend: str = "c") -> CompiledLoop:
+    """Compose controller and plant into one compiled loop of ``n_steps`` samples (see the module docstring)."""
+    if controller.m != len(plant.layout.dofs):
+        raise ConfigError(f"controller has {controller.m} arm laws, the plant {len(plant.layout.dofs)} arms")
+    if n_steps < 1 or substeps < 1:
+        raise ConfigError(f"n_steps and substeps must be >= 1, got {n_steps} and {substeps}")
+    start = _time.perf_counter()
+    L = plant.layout
+    sizes = tuple(int(s.size) for s in controller.initial_states)
+    log_fields = [("X", L.size), ("tau", sum(L.dofs)), ("F_ce", L.k0 * len(L.dofs)), ("tau_d", sum(L.dofs)),
+                  ("g", L.k0 * len(L.dofs)), ("T", 1), ("V", 1)]
+    for i, sigs in enumerate(controller.log_signals):
+        log_fields += [(f"{name}{i + 1}", size) for name, size, _ in sigs]
+    layout = LoopLayout(L.size, sizes, tuple(log_fields))
+
+    Z = ca.MX.sym("Z", layout.n_z)
+    t = ca.MX.sym("t")
+    alpha = ca.MX.sym("alpha")
+    X = Z[: L.size]
+    offs = np.cumsum([L.size, *sizes])
+    states = [Z[offs[i] : offs[i + 1]] for i in range(len(sizes))]
+    flag = Z[layout.n_z - 1]
+
+    taus, next_states, ctrl_logs = [], [], []
+    for i, law in enumerate(controller.laws):
+        tau_i, st_next, log_i = law(X[L.q_slices[i]], X[L.qd_slices[i]], t, states[i])
+        taus.append(tau_i)
+        next_states.append(st_next)
+        ctrl_logs.append(log_i)
+    tau = ca.vertcat(*taus)
+    _, F_ce, tau_d = plant.ode(X, tau, t, alpha)
+    X_next = _rk4(plant.ode, X, tau, t, alpha, controller.dt / substeps, substeps)
+    Tk, Vk = plant.energy(X)
+    g = plant.constraint(X)
+
+    Z_candidate = ca.vertcat(X_next, *next_states)
+    finite = ca.logic_and(ca.mmin(ca.fabs(Z_candidate - Z_candidate) == 0) , ca.mmax(ca.fabs(X_next)) < bound)
+    ok = ca.logic_and(flag == 0, finite)
+    Z_next = ca.if_else(ok, ca.vertcat(Z_candidate, 0), ca.vertcat(Z[: layout.n_z - 1], 1))
+    log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs)
+    step = ca.Function("sim_step", [Z, t, alpha], [Z_next, log], ["Z", "t", "alpha"], ["Z_next", "log"])
+    loop = step.mapaccum("sim_loop", n_steps)
+
+    Z0 = ca.MX.sym("Z0", layout.n_z)
+    a = ca.MX.sym("alpha")
+    t0 = ca.MX.sym("t0")
+    times = t0 + controller.dt * ca.DM(np.arange(n_steps)).T
+    Z_all, logs = loop(Z0, times, ca.repmat(a, 1, n_steps))
+    name = f"sim_{controller.name}_{plant.grasp}_{n_steps}"
+    sim = ca.Function(name, [Z0, a, t0], [Z_all, logs], ["Z0", "alpha", "t0"], ["Z", "logs"])
+    build_s = _time.perf_counter() - start
+    start = _time.perf_counter()
+    fn = compile_function(sim) if backend == "c" else numeric(sim, backend="vm")
+    compile_s = _time.perf_counter() - start
+    return CompiledLoop(plant, controller, layout, n_steps, substeps, bound, fn, build_s, compile_s)

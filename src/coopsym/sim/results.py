@@ -1,0 +1,144 @@
+"""Simulation results: named signals with units, a summary, and open-format files.
+
+A :class:`SimResult` holds one array per signal, sampled at the controller's instants t_k (the state at the start
+of each sample and the torque held over it). Files: ``run.npz`` (the arrays, ``numpy.savez``, loaded with
+``allow_pickle=False``) and ``run.json`` beside it (units, every parameter and gain, versions, git revision,
+summary), both written atomically (temporary file, then rename). Nothing is ever pickled.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ConfigError
+from ..io import atomic_write_text
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """Named signals of one run.
+
+    Attributes
+    ----------
+    time : ndarray (N,) [s]
+    signals : dict name -> ndarray (N, ...) ; e.g. ``q1`` (N, k_1) [rad], ``x`` (N, k0) payload pose,
+        ``x_err`` = x - x_d, ``f1`` internal force on arm 1, ``f_err1`` = f1 - f_d1, ``tau1`` [N m]
+    units : dict name -> unit string
+    meta : dict, the configuration that made the run (JSON-serializable)
+    summary : dict of scalar metrics (see :func:`summarize`)
+    diverged : None, or {"time": t, "reason": ...} when the run stopped early
+    """
+
+    time: np.ndarray
+    signals: dict
+    units: dict
+    meta: dict
+    summary: dict = field(default_factory=dict)
+    diverged: dict | None = None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.time
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(sorted(self.signals))}") from None
+
+    def label(self, name: str) -> str:
+        """Display name with units, e.g. ``'f_err1 [N, N, N m]'``."""
+        return f"{name} [{self.units.get(name, '-')}]"
+
+    @property
+    def steps(self) -> int:
+        return int(self.time.size)
+
+    def save(self, path: str | os.PathLike) -> tuple[Path, Path]:
+        """Write ``path`` (.npz) and its JSON sidecar (same stem, .json), atomically."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
+        os.close(fd)
+        try:
+            np.savez(tmp, time=self.time, **self.signals)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        side = {"units": self.units, "meta": self.meta, "summary": self.summary, "diverged": self.diverged,
+                "signals": sorted(self.signals)}
+        sidecar = atomic_write_text(path.with_suffix(".json"), json.dumps(side, indent=2, default=_jsonable) + "\n")
+        return path, sidecar
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "SimResult":
+        """Read a result written by :meth:`save` (no pickle: ``allow_pickle=False``)."""
+        path = Path(path)
+        sidecar = path.with_suffix(".json")
+        if not path.exists() or not sidecar.exists():
+            raise ConfigError(f"{path}: expected {path.with_suffix('.npz').name} and {sidecar.name} side by side")
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+        side = json.loads(sidecar.read_text())
+        time = arrays.pop("time")
+        return cls(time, arrays, side["units"], side["meta"], side.get("summary", {}), side.get("diverged"))
+
+
+def _jsonable(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    raise TypeError(f"not JSON-serializable: {type(obj).__name__}")
+
+
+def git_revision() -> str | None:
+    """The checkout's commit (with '+dirty' when it has changes), or None outside a git checkout."""
+    root = Path(__file__).resolve().parents[3]
+    try:
+        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10)
+        if rev.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return rev.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def summarize(result_time: np.ndarray, signals: dict, m: int, dt: float, *, window: float = 5.0) -> dict:
+    """Scalar metrics of a run.
+
+    * ``final_position_error`` [m]: |(x, y) of x - x_d| at the last sample; ``final_orientation_error`` [rad]
+    * ``final_force_error`` [N]: max over arms of |force part of f_i - f_d_i| at the last sample
+    * ``max_abs_position_error_last_5s``, ``max_abs_force_error_last_5s``: the same maxima over the last
+      ``window`` seconds
+    * ``effort_per_joint``: beta_i^(j) = integral of tau_i^(j)^2 dt (Tables 6.1, 7.1; exact for the held
+      torque); ``effort_per_arm``, ``effort_total``
+    * ``constraint_drift_max``: max |phi_i(q_i) - x0| over the run (rigid grasp: the drift)
+    """
+    last = result_time >= result_time[-1] - window + 1e-12
+    x_err = signals["x_err"]
+    pos = np.linalg.norm(x_err[:, :2], axis=1)
+    f_err = np.stack([np.linalg.norm(signals[f"f_err{i + 1}"][:, :2], axis=1) for i in range(m)], axis=1)
+    effort = {f"arm{i + 1}": (np.sum(signals[f"tau{i + 1}"] ** 2, axis=0) * dt).tolist() for i in range(m)}
+    per_arm = {k: float(sum(v)) for k, v in effort.items()}
+    return {
+        "final_position_error": float(pos[-1]),
+        "final_orientation_error": float(abs(x_err[-1, 2])),
+        "final_force_error": float(f_err[-1].max()),
+        "max_abs_position_error_last_5s": float(pos[last].max()),
+        "max_abs_force_error_last_5s": float(f_err[last].max()),
+        "effort_per_joint": effort,
+        "effort_per_arm": per_arm,
+        "effort_total": float(sum(per_arm.values())),
+        "constraint_drift_max": float(np.abs(signals["grasp_mismatch"]).max()),
+    }
