@@ -3,6 +3,7 @@
     coopsym audit thesis [--json] [--out DIR]      compare the thesis's printed model with the derivation
     coopsym check MODEL [--json]                    property checks of an arm (MODEL: 'thesis' or a .toml file)
     coopsym derive MODEL [--json] [--c-source DIR]  derive an arm: parameters, base parameters, generated C
+    coopsym simulate [--controller cac|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
 
 Errors in the input are reported in one message, with exit status 2 and no traceback.
 """
@@ -75,8 +76,21 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
     model = derive_arm(_load_model(args.model))
     report = arm_checks(model, samples=args.samples, seed=args.seed)
+    if args.model != "thesis":
+        print(report.to_json(indent=2) if args.json else report.table())
+        return 0 if report.all_passed else 1
+    # The thesis: arm 1's checks and the cooperative system's, in one report; a '*.printed_form' failure is a
+    # finding about the thesis's text and leaves the exit status at 0.
+    from .checks import CheckReport
+    from .coop_checks import cooperative_checks, required_checks_passed
+    from .models.thesis import thesis_system
+    from .symbolic.cooperative import derive_cooperative
+
+    coop = cooperative_checks(derive_cooperative(thesis_system()), samples=args.samples, seed=args.seed)
+    report = CheckReport(f"{report.title}; {coop.title}", report.checks + coop.checks,
+                         {"arm": report.meta, "cooperative": coop.meta})
     print(report.to_json(indent=2) if args.json else report.table())
-    return 0 if report.all_passed else 1
+    return 0 if required_checks_passed(report) else 1
 
 
 def _cmd_derive(args: argparse.Namespace) -> int:
@@ -122,6 +136,38 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from .errors import SimulationDiverged
+    from .experiments import SimulationConfig, simulate
+
+    config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
+                              substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
+                              start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
+                              adapt=not args.frozen, backend=args.backend)
+    status = 0
+    try:
+        result = simulate(config)
+    except SimulationDiverged as err:
+        result, status = err.result, 3
+        print(f"coopsym: {err}", file=sys.stderr)
+    if args.out:
+        npz, side = result.save(args.out)
+        print(f"wrote {npz} and {side}", file=sys.stderr)
+    if args.plot:
+        from .report.figures import simulation_figure
+
+        _save_figure(simulation_figure(result), Path(args.plot))
+        print(f"wrote {args.plot}", file=sys.stderr)
+    summary = dict(result.summary, diverged=result.diverged and {k: v for k, v in result.diverged.items()
+                                                                    if k != "last_state"})
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for key, value in summary.items():
+            print(f"{key:34s} {value}")
+    return status
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
@@ -160,6 +206,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--c-source", metavar="DIR", help="write the generated C of the main functions to DIR")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=_cmd_derive)
+
+    p = sub.add_parser("simulate", help="simulate the thesis system (closed chain, compiled loop)",
+                       description="Simulate the two thesis arms carrying the payload along the desired "
+                                   "trajectory of Sec. 3.5, in one compiled call. Prints the summary; exit status 3 "
+                                   "if the run diverged (the partial result is still saved).")
+    p.add_argument("--controller", choices=("cac", "none"), default="cac",
+                   help="cac (Sec. 4.3) or none (zero torque, chain started moving: the plant's sanity check)")
+    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s] (default 0.001)")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per sample (default 1)")
+    p.add_argument("--plant", choices=("rigid", "compliant"), default="rigid", help="grasp model (default rigid)")
+    p.add_argument("--k-c", dest="k_c", type=float, default=300.0, help="compliant grasp stiffness [N/m]")
+    p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
+    p.add_argument("--frozen", action="store_true", help="freeze the adaptation at phi^(0) (ablation)")
+    p.add_argument("--backend", choices=("c", "vm"), default="c", help="compiled C (default) or the CasADi VM")
+    p.add_argument("--out", metavar="RUN.npz", help="save the result (.npz plus a .json sidecar)")
+    p.add_argument("--plot", metavar="FIG.png", help="plot pose errors, internal-force errors and torques")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_simulate)
     return parser
 
 

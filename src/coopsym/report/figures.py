@@ -29,3 +29,33 @@ def thesis_configuration_figure(config: dict):
     ax.set_title("Initial configuration from the printed IK (Sec. 3.5)", fontsize=9)
     fig.tight_layout()
     return fig
+
+
+def simulation_figure(result, *, title: str | None = None):
+    """Payload pose errors, internal-force errors and joint torques of a SimResult (Fig. 4.8-4.11 style)."""
+    t = result.time
+    m = sum(1 for k in result.signals if k.startswith("tau") and not k.startswith("tau_d"))
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.0), sharex=True)
+    err = result["x_err"]
+    for j, (lab, unit) in enumerate((("x", "m"), ("y", "m"), ("psi", "rad"))):
+        axes[0].plot(t, err[:, j], label=f"{lab} error [{unit}]")
+    axes[0].set_ylabel("payload pose error\n[m, m, rad]")
+    for i in range(m):
+        f_err = result[f"f_err{i + 1}"]
+        for j, lab in enumerate(("x", "y")):
+            axes[1].plot(t, f_err[:, j], label=f"arm {i + 1}, f_{lab} error")
+    axes[1].set_ylabel("internal force error [N]")
+    for i in range(m):
+        tau = result[f"tau{i + 1}"]
+        for j in range(tau.shape[1]):
+            axes[2].plot(t, tau[:, j], label=f"arm {i + 1}, joint {j + 1}")
+    axes[2].set_ylabel("torque [N m]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, ncol=3, loc="upper right")
+    cfg = result.meta.get("config", {})
+    fig.suptitle(title or f"{cfg.get('controller', '?').upper()}, alpha = {cfg.get('alpha', '?')}, "
+                          f"{cfg.get('plant', '?')} grasp", fontsize=10)
+    fig.tight_layout()
+    return fig
