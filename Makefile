@@ -20,12 +20,14 @@ $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
 
 demo: $(VENV)/.installed
 	$(VENV)/bin/coopsym audit thesis --out reports/
+	$(PY) analysis/closed_chain.py --out reports/
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest
 
 bench: $(VENV)/.installed-test
 	$(PY) benchmarks/derive.py
+	$(PY) benchmarks/simulate.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
