@@ -190,10 +190,14 @@ def package(loop: CompiledLoop, config: SimulationConfig, Z: np.ndarray, logs: n
     diverged = None
     n = logs.shape[0]
     if flags.any():
-        n = int(np.argmax(flags > 0))  # samples before the first non-finite or out-of-bound state
+        # Flag row k set: the sample from X_k (finite, kept) produced a non-finite or out-of-bound state at
+        # t_(k+1); the loop froze at X_k. Keep samples 0..k, report t_(k+1) as the divergence time.
+        k = int(np.argmax(flags > 0))
+        n = k + 1
         diverged = {"time": float(n * loop.dt), "reason": "non-finite state or |X| above bound",
-                    "last_state": logs[n - 1, loop.layout.log_slices()["X"]].tolist() if n else None}
-    logs = logs[: max(n, 1)]
+                    "last_good_time": float(k * loop.dt),
+                    "last_state": logs[k, loop.layout.log_slices()["X"]].tolist()}
+    logs = logs[:n]
     time = np.arange(logs.shape[0]) * loop.dt
     sl = loop.layout.log_slices()
     X = logs[:, sl["X"]]

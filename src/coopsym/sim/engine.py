@@ -74,10 +74,11 @@ class CompiledLoop:
         return np.asarray(Z).T, np.asarray(logs).T
 
 
-def _rk4(ode: ca.Function, X, tau, t, alpha, h: float, substeps: int):
+def _rk4(ode: ca.Function, X, tau, t, alpha, h: float, substeps: int, first_stage=None):
+    """``substeps`` RK4 steps of size h; ``first_stage`` is ode's Xdot at (X, t) when already evaluated."""
     for k in range(substeps):
         tk = t + k * h
-        k1 = ode(X, tau, tk, alpha)[0]
+        k1 = first_stage if (k == 0 and first_stage is not None) else ode(X, tau, tk, alpha)[0]
         k2 = ode(X + h / 2 * k1, tau, tk + h / 2, alpha)[0]
         k3 = ode(X + h / 2 * k2, tau, tk + h / 2, alpha)[0]
         k4 = ode(X + h * k3, tau, tk + h, alpha)[0]
@@ -116,17 +117,18 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         next_states.append(st_next)
         ctrl_logs.append(log_i)
     tau = ca.vertcat(*taus)
-    _, F_ce, tau_d = plant.ode(X, tau, t, alpha)
-    X_next = _rk4(plant.ode, X, tau, t, alpha, controller.dt / substeps, substeps)
+    Xdot, F_ce, tau_d = plant.ode(X, tau, t, alpha)  # logged, and RK4's first stage
+    X_next = _rk4(plant.ode, X, tau, t, alpha, controller.dt / substeps, substeps, first_stage=Xdot)
     Tk, Vk = plant.energy(X)
     g = plant.constraint(X)
 
     Z_candidate = ca.vertcat(X_next, *next_states)
-    finite = ca.logic_and(ca.mmin(ca.fabs(Z_candidate - Z_candidate) == 0) , ca.mmax(ca.fabs(X_next)) < bound)
+    finite = ca.logic_and(ca.mmin(ca.fabs(Z_candidate - Z_candidate) == 0), ca.mmax(ca.fabs(X_next)) < bound)
     ok = ca.logic_and(flag == 0, finite)
     Z_next = ca.if_else(ok, ca.vertcat(Z_candidate, 0), ca.vertcat(Z[: layout.n_z - 1], 1))
     log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs)
-    step = ca.Function("sim_step", [Z, t, alpha], [Z_next, log], ["Z", "t", "alpha"], ["Z_next", "log"])
+    step = ca.Function("sim_step", [Z, t, alpha], [Z_next, log], ["Z", "t", "alpha"], ["Z_next", "log"],
+                       {"cse": True})
     loop = step.mapaccum("sim_loop", n_steps)
 
     Z0 = ca.MX.sym("Z0", layout.n_z)
