@@ -110,7 +110,8 @@ def _run(cache: str) -> dict:
         vm_walls.append(time.perf_counter() - t)
     wall_vm = statistics.median(vm_walls)
     x_sl = loop.plant.layout.x_slice
-    dx = float(np.abs(Z_vm[:, : loop.layout.n_x] - Z[:, : loop.layout.n_x]).max())
+    dx = float(max(np.abs(Z_vm[: loop.layout.n_x] - Z[: loop.layout.n_x]).max(),
+                   np.abs(logs_vm - logs).max()))
     log(f"      median {wall_vm:.3f} s; max |X_vm - X_c| = {dx:.2e}")
     ex._LOOPS.clear()
 

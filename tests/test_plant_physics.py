@@ -229,11 +229,11 @@ def test_divergence_keeps_the_last_finite_state():
     partial result keeps samples 0..n, ``last_state`` is X_n and ``time`` is t_(n+1), when the bad state arose."""
     config = DIVERGING["huge_alpha"][0]
     loop = compiled_loop(config)
-    Z, logs = loop.run(initial_state(loop, config.start), config.alpha)
+    Z_final, logs = loop.run(initial_state(loop, config.start), config.alpha)
     n_x = loop.layout.n_x
-    n = int(np.argmax(Z[:, -1] > 0))
+    n = int(np.argmax(logs[:, loop.layout.log_slices()["diverged"]][:, 0] > 0))
     assert n > 0 and np.isfinite(logs[n]).all()
-    last_good = Z[-1, :n_x]  # frozen: X_n
+    last_good = Z_final[:n_x]  # frozen: X_n
     np.testing.assert_array_equal(last_good, logs[n, loop.layout.log_slices()["X"]])
     with pytest.raises(SimulationDiverged) as info:
         simulate(config)

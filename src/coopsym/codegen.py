@@ -254,6 +254,36 @@ class NumericFunction:
         return outs[0] if len(outs) == 1 else tuple(outs)
 
 
+def _library(name: str, source: str, flags: tuple[str, ...], directory, cc: str) -> Path:
+    """Compile ``source`` into a shared library in the cache (a hit when the same source and flags were built)."""
+    key = hashlib.sha256("\n".join([source, " ".join(flags), _compiler_version(cc), ca.__version__]).encode())
+    root = Path(directory) if directory is not None else cache_dir()
+    root.mkdir(parents=True, exist_ok=True)
+    library = root / f"{name}_{key.hexdigest()[:20]}.so"
+    if not library.exists():
+        with tempfile.TemporaryDirectory(dir=root) as tmp:
+            src = Path(tmp) / f"{name}.c"
+            src.write_text(source)
+            out = Path(tmp) / "lib.so"
+            proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"], capture_output=True, text=True)
+            if proc.returncode != 0:
+                raise CompileError(
+                    f"compiling {name} with {cc} {' '.join(flags)} failed (exit {proc.returncode}):\n"
+                    f"{proc.stderr[-4000:]}"
+                )
+            os.replace(out, library)  # atomic: a concurrent reader sees no library or the whole library
+    return library
+
+
+def _no_compiler_warning(name: str) -> None:
+    warnings.warn(
+        f"no C compiler found (looked for $CC, cc, gcc, clang): {name} runs on the CasADi virtual machine, "
+        f"which is slower; install gcc or set CC to compile",
+        CompilerNotFoundWarning,
+        stacklevel=3,
+    )
+
+
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
                      directory: str | os.PathLike | None = None, compiler: str | None = None) -> NumericFunction:
     """Compile ``fn`` to a shared library (cached), or fall back to the VM with a warning if no compiler exists.
@@ -265,35 +295,88 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
     """
     cc = compiler or find_compiler()
     if cc is None:
-        warnings.warn(
-            f"no C compiler found (looked for $CC, cc, gcc, clang): {fn.name()} runs on the CasADi virtual machine, "
-            f"which is slower; install gcc or set CC to compile",
-            CompilerNotFoundWarning,
-            stacklevel=2,
-        )
+        _no_compiler_warning(fn.name())
         return NumericFunction(fn, fn, "vm")
     dense = densified(fn)
-    source = batch_source(dense)
-    key = hashlib.sha256(
-        "\n".join([source, " ".join(flags), _compiler_version(cc), ca.__version__]).encode()
-    ).hexdigest()[:20]
-    root = Path(directory) if directory is not None else cache_dir()
-    root.mkdir(parents=True, exist_ok=True)
-    library = root / f"{fn.name()}_{key}.so"
-    if not library.exists():
-        with tempfile.TemporaryDirectory(dir=root) as tmp:
-            src = Path(tmp) / f"{fn.name()}.c"
-            src.write_text(source)
-            out = Path(tmp) / "lib.so"
-            proc = subprocess.run([cc, *flags, "-o", str(out), str(src), "-lm"], capture_output=True, text=True)
-            if proc.returncode != 0:
-                raise CompileError(
-                    f"compiling {fn.name()} with {cc} {' '.join(flags)} failed (exit {proc.returncode}):\n"
-                    f"{proc.stderr[-4000:]}"
-                )
-            os.replace(out, library)  # atomic: a concurrent reader sees no library or the whole library
+    library = _library(fn.name(), batch_source(dense), flags, directory, cc)
     compiled = ca.external(fn.name(), str(library))
     return NumericFunction(compiled, dense, "c", str(library), _CompiledLoop(str(library), dense))
+
+
+def time_loop_source(step: ca.Function) -> str:
+    """Generated C of ``step``: (Z, t, alpha) -> (Z_next, log) (dense), plus
+    ``coopsym_time_loop_<name>(n, z0, t0, dt, alpha, z_final, logs)``, which runs n steps with t_k = t0 + k dt,
+    keeps only two state buffers (swapped each step; the state may be large, e.g. fuzzy parameters) and writes one
+    log column per step into ``logs`` (n_log x n, column-major)."""
+    name = step.name()
+    n_z, n_log = step.nnz_out(0), step.nnz_out(1)
+    loop = f"""
+#include <stdlib.h>
+#include <string.h>
+CASADI_SYMBOL_EXPORT int coopsym_time_loop_{name}(casadi_int n, const casadi_real* z0, casadi_real t0,
+    casadi_real dt, casadi_real alpha, casadi_real* z_final, casadi_real* logs) {{
+  const casadi_real* arg[{max(step.sz_arg(), 3)}] = {{0}};
+  casadi_real* res[{max(step.sz_res(), 2)}] = {{0}};
+  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * {max(step.sz_iw(), 1)});
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * {max(step.sz_w(), 1)});
+  casadi_real* za = (casadi_real*) malloc(sizeof(casadi_real) * {n_z});
+  casadi_real* zb = (casadi_real*) malloc(sizeof(casadi_real) * {n_z});
+  casadi_real t, *swap;
+  casadi_int k;
+  int flag = 0;
+  if (!iw || !w || !za || !zb) flag = 2;
+  if (!flag) memcpy(za, z0, sizeof(casadi_real) * {n_z});
+  for (k = 0; k < n && !flag; ++k) {{
+    t = t0 + k * dt;
+    arg[0] = za; arg[1] = &t; arg[2] = &alpha;
+    res[0] = zb; res[1] = logs + k * {n_log};
+    flag = {name}(arg, res, iw, w, 0);
+    swap = za; za = zb; zb = swap;
+  }}
+  if (!flag) memcpy(z_final, za, sizeof(casadi_real) * {n_z});
+  free(iw); free(w); free(za); free(zb);
+  return flag;
+}}
+"""
+    return generate_source(step) + loop
+
+
+@dataclass(frozen=True)
+class TimeLoop:
+    """A compiled time loop over ``step`` (see :func:`time_loop_source`); ``run(z0, n, t0, dt, alpha)`` returns
+    (z_final (n_z,), logs (n, n_log))."""
+
+    step: ca.Function
+    library: str
+    _lib: object = field(compare=False, repr=False)
+
+    def run(self, z0: np.ndarray, n: int, t0: float, dt: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+        n_z, n_log = self.step.nnz_out(0), self.step.nnz_out(1)
+        z0 = np.ascontiguousarray(z0, dtype=float)
+        if z0.size != n_z:
+            raise ConfigError(f"{self.step.name()}: initial state has {z0.size} entries, expected {n_z}")
+        z_final = np.empty(n_z)
+        logs = np.empty((n, n_log))  # row k = log column k of the column-major n_log x n buffer
+        entry = getattr(self._lib, f"coopsym_time_loop_{self.step.name()}")
+        entry.restype = ctypes.c_int
+        entry.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                          ctypes.c_void_p, ctypes.c_void_p]
+        flag = entry(n, z0.ctypes.data, t0, dt, alpha, z_final.ctypes.data, logs.ctypes.data)
+        if flag:
+            raise CompileError(f"{self.step.name()}: the compiled loop returned error flag {flag} (2: out of memory)")
+        return z_final, logs
+
+
+def compile_time_loop(step: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+                      directory: str | os.PathLike | None = None, compiler: str | None = None) -> TimeLoop | None:
+    """Compile a time loop over ``step``; None (with a warning) when no compiler exists."""
+    cc = compiler or find_compiler()
+    if cc is None:
+        _no_compiler_warning(step.name())
+        return None
+    dense = densified(step)
+    library = _library(f"{step.name()}_loop", time_loop_source(dense), flags, directory, cc)
+    return TimeLoop(dense, str(library), ctypes.CDLL(str(library)))
 
 
 def numeric(fn: ca.Function, *, backend: str = "c") -> NumericFunction:

@@ -167,9 +167,9 @@ def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:
     loop = compiled_loop(config)
     X0 = initial_state(loop, config.start)
     start = _time.perf_counter()
-    Z, logs = loop.run(X0, config.alpha)
+    Z_final, logs = loop.run(X0, config.alpha)
     wall = _time.perf_counter() - start
-    result = package(loop, config, Z, logs, wall)
+    result = package(loop, config, Z_final, logs, wall)
     if result.diverged is not None:
         err = SimulationDiverged(
             f"simulation diverged at t = {result.diverged['time']:.4f} s ({result.diverged['reason']}); the partial "
@@ -181,12 +181,13 @@ def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:
     return result
 
 
-def package(loop: CompiledLoop, config: SimulationConfig, Z: np.ndarray, logs: np.ndarray, wall: float) -> SimResult:
+def package(loop: CompiledLoop, config: SimulationConfig, Z_final: np.ndarray, logs: np.ndarray,
+            wall: float) -> SimResult:
     """Split the loop's log into named signals, compute the summary, and attach the configuration."""
     plant, ctrl = loop.plant, loop.controller
     L = plant.layout
     m, k0 = len(L.dofs), L.k0
-    flags = Z[:, -1]
+    flags = logs[:, loop.layout.log_slices()["diverged"]][:, 0]
     diverged = None
     n = logs.shape[0]
     if flags.any():
@@ -235,7 +236,7 @@ def package(loop: CompiledLoop, config: SimulationConfig, Z: np.ndarray, logs: n
         put("f_err" + k, f[:, i] - f_d, "N, N, N m")
     summary = summarize(time, signals, m, loop.dt) if logs.shape[0] else {}
     summary.update({"wall_time_s": wall, "steps": int(logs.shape[0]), "compile_s": loop.compile_s,
-                    "build_s": loop.build_s, "backend": loop.function.backend})
+                    "build_s": loop.build_s, "backend": loop.backend})
     if config.controller == "none":
         E = signals["energy_T"] + signals["energy_V"]
         summary["energy_drift_rel"] = float(np.abs(E - E[0]).max() / max(abs(E[0]), 1e-300))

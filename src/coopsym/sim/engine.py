@@ -3,9 +3,11 @@
 One *sample* (period ``controller.dt``): every arm's law reads its own (q_i, qd_i) and the time and returns a
 torque, held over the sample (zero-order hold), and its next state (adaptation integrated at the controller's rate);
 the plant is then integrated over the sample with ``substeps`` fixed RK4 steps. The step is a CasADi Function
-(MX, calling the plant's and the laws' SX Functions), and ``mapaccum`` strings ``n_steps`` of them into one
-Function whose time input really advances (t_k = t0 + k dt). That Function is compiled to C (cached), so a run is
-a single call: no Python per step.
+(MX, calling the plant's and the laws' SX Functions), compiled to C together with a loop over the samples
+(:func:`coopsym.codegen.compile_time_loop`, cached) whose time really advances (t_k = t0 + k dt): a run is a
+single call, no Python per step, and the loop keeps only two copies of the state (which may be large: the fuzzy
+controllers adapt ~10^5 parameters) while it logs a small vector per sample. Without a compiler, or with
+``backend='vm'``, the same step runs under ``Function.mapaccum`` on CasADi's virtual machine.
 
 Divergence: a sample whose next state is non-finite or leaves ``bound`` (max |X|) sets a flag carried in the loop
 state; from then on the state is frozen. The run returns everything up to the last finite sample and raises
@@ -14,12 +16,12 @@ state; from then on the state is frozen. The run returns everything up to the la
 from __future__ import annotations
 
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from ..codegen import NumericFunction, compile_function, numeric
+from ..codegen import compile_time_loop
 from ..control.base import DecentralizedController
 from ..errors import ConfigError
 from ..symbolic.closed_chain import ClosedChainPlant
@@ -51,7 +53,8 @@ class LoopLayout:
 
 @dataclass(frozen=True)
 class CompiledLoop:
-    """A simulation loop ready to run: ``run(X0, alpha, t0)`` -> (Z (n_steps, n_z), logs (n_steps, n_log))."""
+    """A simulation loop ready to run: ``run(X0, alpha, t0)`` -> (Z_final (n_z,), logs (n_steps, n_log)); the log's
+    last field ``diverged`` is 1 from the first sample whose successor state was non-finite or out of bound."""
 
     plant: ClosedChainPlant
     controller: DecentralizedController
@@ -59,19 +62,25 @@ class CompiledLoop:
     n_steps: int
     substeps: int
     bound: float
-    function: NumericFunction
+    step: ca.Function
+    backend: str
+    runner: object
     build_s: float
     compile_s: float
-    _meta: dict = field(default_factory=dict, compare=False)
 
     @property
     def dt(self) -> float:
         return self.controller.dt
 
-    def run(self, X0: np.ndarray, alpha: float, t0: float = 0.0):
-        Z0 = np.concatenate([np.asarray(X0, float), *self.controller.initial_states, [0.0]])
-        Z, logs = self.function(Z0, alpha, t0)
-        return np.asarray(Z).T, np.asarray(logs).T
+    def initial(self, X0: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(X0, float), *self.controller.initial_states, [0.0]])
+
+    def run(self, X0: np.ndarray, alpha: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        Z0 = self.initial(X0)
+        if self.backend == "c":
+            return self.runner.run(Z0, self.n_steps, t0, self.dt, alpha)
+        Z_all, logs = self.runner(Z0, t0, alpha)
+        return np.asarray(Z_all)[:, -1], np.asarray(logs).T
 
 
 def _rk4(ode: ca.Function, X, tau, t, alpha, h: float, substeps: int, first_stage=None):
@@ -100,6 +109,7 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
                   ("g", L.k0 * len(L.dofs)), ("T", 1), ("V", 1)]
     for i, sigs in enumerate(controller.log_signals):
         log_fields += [(f"{name}{i + 1}", size) for name, size, _ in sigs]
+    log_fields.append(("diverged", 1))
     layout = LoopLayout(L.size, sizes, tuple(log_fields))
 
     Z = ca.MX.sym("Z", layout.n_z)
@@ -126,20 +136,19 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     finite = ca.logic_and(ca.mmin(ca.fabs(Z_candidate - Z_candidate) == 0), ca.mmax(ca.fabs(X_next)) < bound)
     ok = ca.logic_and(flag == 0, finite)
     Z_next = ca.if_else(ok, ca.vertcat(Z_candidate, 0), ca.vertcat(Z[: layout.n_z - 1], 1))
-    log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs)
-    step = ca.Function("sim_step", [Z, t, alpha], [Z_next, log], ["Z", "t", "alpha"], ["Z_next", "log"],
-                       {"cse": True})
-    loop = step.mapaccum("sim_loop", n_steps)
-
-    Z0 = ca.MX.sym("Z0", layout.n_z)
-    a = ca.MX.sym("alpha")
-    t0 = ca.MX.sym("t0")
-    times = t0 + controller.dt * ca.DM(np.arange(n_steps)).T
-    Z_all, logs = loop(Z0, times, ca.repmat(a, 1, n_steps))
-    name = f"sim_{controller.name}_{plant.grasp}_{n_steps}"
-    sim = ca.Function(name, [Z0, a, t0], [Z_all, logs], ["Z0", "alpha", "t0"], ["Z", "logs"])
+    log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
+                     Z_next[layout.n_z - 1])
+    name = f"sim_{controller.name}_{plant.grasp}"
+    step = ca.Function(name, [Z, t, alpha], [Z_next, log], ["Z", "t", "alpha"], ["Z_next", "log"], {"cse": True})
     build_s = _time.perf_counter() - start
     start = _time.perf_counter()
-    fn = compile_function(sim) if backend == "c" else numeric(sim, backend="vm")
+    runner = compile_time_loop(step) if backend == "c" else None
+    if runner is None:  # the VM: mapaccum over the samples, one call
+        backend = "vm"
+        loop = step.mapaccum(f"{name}_loop", n_steps)
+        Z0, t0, a = ca.MX.sym("Z0", layout.n_z), ca.MX.sym("t0"), ca.MX.sym("alpha")
+        times = t0 + controller.dt * ca.DM(np.arange(n_steps)).T
+        runner = ca.Function(f"{name}_run", [Z0, t0, a], list(loop(Z0, times, ca.repmat(a, 1, n_steps))))
     compile_s = _time.perf_counter() - start
-    return CompiledLoop(plant, controller, layout, n_steps, substeps, bound, fn, build_s, compile_s)
+    return CompiledLoop(plant, controller, layout, n_steps, substeps, bound, step, backend, runner, build_s,
+                        compile_s)
