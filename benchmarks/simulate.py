@@ -66,7 +66,7 @@ def _run(cache: str) -> dict:
     loop = ex.compiled_loop(config)
     derive_cold = time.perf_counter() - t
     build_cold, compile_cold = loop.build_s, loop.compile_s
-    assert loop.function.backend == "c", "no C compiler: the benchmark needs the compiled path"
+    assert loop.backend == "c", "no C compiler: the benchmark needs the compiled path"
     n_libs = len([f for f in os.listdir(cache) if f.endswith(".so")])
     log(f"      build {build_cold:.3f} s, compile {compile_cold:.3f} s, libraries in cache: {n_libs}")
 
@@ -102,7 +102,7 @@ def _run(cache: str) -> dict:
     vm_config = ex.SimulationConfig(backend="vm")
     log(f"[4/4] {VM_REPEATS} VM runs ...")
     vm_loop = ex.compiled_loop(vm_config)
-    assert vm_loop.function.backend == "vm"
+    assert vm_loop.backend == "vm"
     vm_walls = []
     for _ in range(VM_REPEATS):
         t = time.perf_counter()
