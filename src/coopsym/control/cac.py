@@ -66,9 +66,35 @@ def desired_internal_force(grasp, psi: ca.SX, squeeze: float) -> ca.SX:
     return squeeze / norm * ca.vertcat(c * ox - s * oy, s * ox + c * oy, 0.0)
 
 
+def sliding_reference(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gamma: float, K_i, squeeze: float):
+    """Arm ``dm.index``'s reference signals (4.13)-(4.16), shared by the CAC, AFC and HIC: a Function
+    (q, qd, t) -> (x_err, s, qr_dot, qr_ddot, coupling = J^T (K_i x~ + f_d), f_d)."""
+    q, qd = dm.q, dm.qd
+    t = ca.SX.sym("t")
+    x_d, xd_d, xdd_d = trajectory.expressions(t)
+    x_i, J = dm.nominal(dm.phi, dm.J_phi)
+    J_pinv = ca.mtimes(J.T, ca.inv(ca.mtimes(J, J.T)))
+    J_pinv_dot = ca.reshape(ca.jtimes(ca.reshape(J_pinv, -1, 1), q, qd), J_pinv.shape[0], J_pinv.shape[1])
+    x_err = x_i - x_d
+    x_err_dot = ca.mtimes(J, qd) - xd_d
+    v = xd_d - gamma * x_err
+    qr_dot = ca.mtimes(J_pinv, v)
+    qr_ddot = ca.mtimes(J_pinv, xdd_d - gamma * x_err_dot) + ca.mtimes(J_pinv_dot, v)
+    s = qd - qr_dot
+    f_d = desired_internal_force(dm.grasp, x_i[2], squeeze)
+    coupling = ca.mtimes(J.T, ca.mtimes(ca.diag(ca.SX(list(K_i))), x_err) + f_d)
+    return ca.Function(f"reference_arm{dm.index + 1}", [q, qd, t], [x_err, s, qr_dot, qr_ddot, coupling, f_d],
+                       ["q", "qd", "t"], ["x_err", "s", "qr_dot", "qr_ddot", "coupling", "f_d"])
+
+
 def cac_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: CACGains, c_value, dt: float,
-            *, unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> tuple[ca.Function, tuple]:
-    """Arm ``dm.index``'s CAC law as a Function (q, qd, t, phi_hat) -> (tau, phi_hat_next, log)."""
+            *, unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
+            model_scale: float = 1.0) -> tuple[ca.Function, tuple]:
+    """Arm ``dm.index``'s CAC law as a Function (q, qd, t, phi_hat) -> (tau, phi_hat_next, log).
+
+    ``model_scale`` scales the controller's model, Y phi = model_scale (D qr_ddot + C qr_dot + G + friction):
+    1 for the CAC of Sec. 4.3, 0.5 for the HIC's partial model D* = 0.5 D, C* = 0.5 C, G* = 0.5 G (7.6)-(7.7).
+    """
     reg = regressor(dm, unknown)
     problems = gains.problems(dm.dof, dm.payload.k0, len(unknown))
     if problems:
@@ -76,31 +102,26 @@ def cac_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: CA
     q, qd = dm.q, dm.qd
     t = ca.SX.sym("t")
     phi_hat = ca.SX.sym("phi_hat", len(unknown))
-    x_d, xd_d, xdd_d = trajectory.expressions(t)
-    x_i, J, J_dot = dm.nominal(dm.phi, dm.J_phi, dm.J_phi_dot)
-    J_pinv = ca.mtimes(J.T, ca.inv(ca.mtimes(J, J.T)))
-    J_pinv_dot = ca.reshape(ca.jtimes(ca.reshape(J_pinv, -1, 1), q, qd), J_pinv.shape[0], J_pinv.shape[1])
-    x_err = x_i - x_d
-    x_err_dot = ca.mtimes(J, qd) - xd_d
-    v = xd_d - gains.gamma * x_err
-    qr_dot = ca.mtimes(J_pinv, v)
-    qr_ddot = ca.mtimes(J_pinv, xdd_d - gains.gamma * x_err_dot) + ca.mtimes(J_pinv_dot, v)
-    s = qd - qr_dot
+    x_err, s, qr_dot, qr_ddot, coupling, f_d = sliding_reference(dm, trajectory, gains.gamma, gains.K_i,
+                                                                 gains.squeeze)(q, qd, t)
     c = ca.SX(np.asarray(c_value, float))
-    regf = reg.function()
-    Y, Y_known = regf(q, qd, qr_dot, qr_ddot, c)
-    f_d = desired_internal_force(dm.grasp, x_i[2], gains.squeeze)
-    K_s, K_i = ca.diag(ca.SX(gains.K_s)), ca.diag(ca.SX(gains.K_i))
-    tau = ca.mtimes(Y, phi_hat) + Y_known - ca.mtimes(K_s, s) - ca.mtimes(J.T, ca.mtimes(K_i, x_err) + f_d)
-    rate = -ca.mtimes(ca.diag(ca.SX([1.0 / g for g in gains.Gamma])), ca.mtimes(Y.T, s))
+    Y, Y_known = reg.function()(q, qd, qr_dot, qr_ddot, c)
+    Y, Y_known = model_scale * Y, model_scale * Y_known
+    K_s = ca.diag(ca.SX(gains.K_s))
+    tau = ca.mtimes(Y, phi_hat) + Y_known - ca.mtimes(K_s, s) - coupling                          # (4.19)
+    rate = -ca.mtimes(ca.diag(ca.SX([1.0 / g for g in gains.Gamma])), ca.mtimes(Y.T, s))            # (4.20)
     phi_next = phi_hat + dt * rate if adapt else phi_hat
     log = ca.vertcat(x_err, s, phi_hat, f_d)
     name = f"cac_arm{dm.index + 1}"
     fn = ca.Function(name, [q, qd, t, phi_hat], [tau, phi_next, log], ["q", "qd", "t", "state"],
                      ["tau", "state_next", "log"])
-    signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", dm.dof, "rad/s"),
-               ("phi_hat", len(unknown), "kg"), ("f_d", dm.payload.k0, "N, N, N m"))
-    return fn, signals
+    return fn, CAC_SIGNALS(dm, len(unknown))
+
+
+def CAC_SIGNALS(dm: DecentralizedModel, p: int) -> tuple:
+    """The CAC's log layout: (name, size, unit)."""
+    return (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", dm.dof, "rad/s"), ("phi_hat", p, "kg"),
+            ("f_d", dm.payload.k0, "N, N, N m"))
 
 
 def cac_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: CACGains, dt: float, *,
