@@ -132,10 +132,12 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     Tk, Vk = plant.energy(X)
     g = plant.constraint(X)
 
-    Z_candidate = ca.vertcat(X_next, *next_states)
-    finite = ca.logic_and(ca.mmin(ca.fabs(Z_candidate - Z_candidate) == 0), ca.mmax(ca.fabs(X_next)) < bound)
+    # Divergence: X_next non-finite or out of bound (a non-finite controller state reaches X through tau). Only
+    # the plant state is frozen: controller states may be large (fuzzy parameters), and after divergence nothing
+    # but the last good plant state is kept.
+    finite = ca.logic_and(ca.mmin(ca.fabs(X_next - X_next) == 0), ca.mmax(ca.fabs(X_next)) < bound)
     ok = ca.logic_and(flag == 0, finite)
-    Z_next = ca.if_else(ok, ca.vertcat(Z_candidate, 0), ca.vertcat(Z[: layout.n_z - 1], 1))
+    Z_next = ca.vertcat(ca.if_else(ok, X_next, X), *next_states, 1 - ok)
     log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
                      Z_next[layout.n_z - 1])
     name = f"sim_{controller.name}_{plant.grasp}"

@@ -1,0 +1,123 @@
+"""The adaptive fuzzy controller (AFC) of Ch. 6, decentralized, with no model of the dynamics.
+
+For arm i, with the sliding reference (4.13)-(4.16) of :func:`coopsym.control.cac.sliding_reference`:
+
+    tau = U^1(q, qd) + U^2(q, qdd) + U^3(q, qr_ddot) - K_s s - J^T (K_i x~ + f_d)                      (6.8)
+    U^k = (Theta^k)^T xi^k,   Theta^k_dot = -(Gamma^k)^-1 xi^k s^T,   Theta^k(0) = 0                  (6.6), (6.7)
+
+Each xi^k is the normalized basis of a zero-order Sugeno system with 2k inputs and the thesis's five labels per
+input (Sec. 6.5; :func:`coopsym.symbolic.fuzzy.thesis_partition`), kappa^(2k) = 15,625 rules for k = 3, so
+Theta^k is 15,625 x 3 and the AFC adapts 140,625 parameters per arm.
+
+Choices the thesis leaves open:
+
+* "qdd_i", the input of U^2, depends on the torque being computed (an algebraic loop). The law uses a causal
+  signal: the backward difference (qd_k - qd_(k-1)) / dt, i.e. the mean acceleration over the previous sample
+  (zero at the first sample).
+* Gamma^k = Gamma I (one scalar per system); the laws are integrated by explicit Euler at the controller's rate.
+* The optional robust term -W sgn(s) of (6.24) is off unless ``robust`` gives W's diagonal.
+
+The laws are CasADi MX Functions: the bases are Kronecker products and Theta^T xi, xi s^T matrix products, so
+the generated C loops over the 15,625 rules instead of unrolling them.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
+from ..symbolic.fuzzy import basis, thesis_partition
+from .base import DecentralizedController
+from .cac import sliding_reference
+from .reference import ExponentialTrajectory
+
+
+@dataclass(frozen=True)
+class AFCGains:
+    """gamma [1/s], K_s and K_i diagonals, squeeze [N] (as the CAC); ``rates`` = 1 / Gamma^k for the three
+    systems; ``robust`` = diagonal of W in -W sgn(s) (6.24), or () for none."""
+
+    gamma: float
+    K_s: tuple[float, ...]
+    K_i: tuple[float, ...]
+    rates: tuple[float, float, float]
+    squeeze: float = 10.0
+    robust: tuple[float, ...] = ()
+
+    def problems(self, n: int, k0: int) -> list[str]:
+        out = []
+        if not self.gamma > 0:
+            out.append(f"gamma must be > 0, got {self.gamma}")
+        for name, vec, size in (("K_s", self.K_s, n), ("K_i", self.K_i, k0), ("rates", self.rates, 3)):
+            if len(vec) != size or not all(v > 0 for v in vec):
+                out.append(f"{name}: expected {size} entries > 0, got {list(vec)}")
+        if self.robust and (len(self.robust) != n or any(v < 0 for v in self.robust)):
+            out.append(f"robust: expected {n} entries >= 0, got {list(self.robust)}")
+        return out
+
+
+def fuzzy_term(xi: ca.MX, theta: ca.MX, s: ca.MX, rate: float, dt: float) -> tuple[ca.MX, ca.MX]:
+    """(U = Theta^T xi, Theta - dt rate xi s^T): a system's output and its Euler-integrated law (6.7).
+
+    Written as (xi^T Theta)^T and a multiply-accumulate into Theta, so the generated C makes one pass over
+    Theta for each (no transposed copy of Theta, no temporary outer product)."""
+    return ca.mtimes(xi.T, theta).T, ca.mac(xi, (-dt * rate) * s.T, theta)
+
+
+def afc_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: AFCGains, dt: float,
+            *, adapt: bool = True) -> tuple[ca.Function, tuple, int]:
+    """Arm ``dm.index``'s AFC law (q, qd, t, state) -> (tau, state_next, log); also returns the state size.
+
+    state = [vec(Theta^1); vec(Theta^2); vec(Theta^3); qd_prev].
+    """
+    problems = gains.problems(dm.dof, dm.payload.k0)
+    if problems:
+        raise ConfigError("AFC gains: " + "; ".join(problems))
+    n = dm.dof
+    part = thesis_partition()
+    L = part.kappa ** (2 * n)
+    ref = sliding_reference(dm, trajectory, gains.gamma, gains.K_i, gains.squeeze)
+    q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
+    state = ca.MX.sym("state", 3 * L * n + n)
+    thetas = [ca.reshape(state[k * L * n : (k + 1) * L * n], L, n) for k in range(3)]
+    qd_prev = state[3 * L * n :]
+    x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
+    qdd_est = (qd - qd_prev) / dt
+    inputs = (ca.vertcat(q, qd), ca.vertcat(q, qdd_est), ca.vertcat(q, qr_ddot))
+    U = ca.MX.zeros(n)
+    nexts = []
+    for theta, x, rate in zip(thetas, inputs, gains.rates):
+        u, theta_next = fuzzy_term(basis(part, x), theta, s, rate, dt)
+        U = U + u
+        nexts.append(ca.vec(theta_next) if adapt else ca.vec(theta))
+    tau = U - ca.mtimes(ca.diag(ca.DM(list(gains.K_s))), s) - coupling                               # (6.8)
+    if gains.robust:
+        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                         # (6.24)
+    state_next = ca.vertcat(*nexts, qd)
+    theta_norm = ca.sqrt(sum(ca.sumsqr(th) for th in thetas))
+    log = ca.vertcat(x_err, s, f_d, U, theta_norm)
+    fn = ca.Function(f"afc_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
+                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
+    signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", n, "rad/s"), ("f_d", dm.payload.k0, "N, N, N m"),
+               ("U_fuzzy", n, "N m"), ("theta_norm", 1, "N m"))
+    return fn, signals, int(state.shape[0])
+
+
+def afc_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: AFCGains, dt: float, *,
+                   adapt: bool = True) -> DecentralizedController:
+    """The AFC for every arm, Theta^k(0) = 0 (the thesis); qd_prev starts at zero, which is the measured rate
+    when the chain starts at rest (every experiment of the thesis)."""
+    laws, logs, states = [], [], []
+    for dm in model.arms:
+        fn, signals, size = afc_law(dm, trajectory, gains, dt, adapt=adapt)
+        laws.append(fn)
+        logs.append(signals)
+        states.append(np.zeros(size))
+    config = {"controller": "afc", "gains": asdict(gains), "adapt": adapt, "dt": dt,
+              "rules_per_system": thesis_partition().kappa ** (2 * model.arms[0].dof),
+              "qdd_input": "backward difference of qd over the previous sample"}
+    return DecentralizedController("afc" if adapt else "afc_frozen", tuple(laws), tuple(states), tuple(logs), dt,
+                                   config)
