@@ -84,7 +84,7 @@ def test_config_errors_list_every_problem():
     with pytest.raises(ConfigError) as exc:
         simulate(SimulationConfig(controller="pid", plant="soft", duration=-1.0))
     text = str(exc.value)
-    assert "unknown 'pid'; valid: cac, none" in text and "unknown 'soft'" in text and "duration" in text
+    assert "unknown 'pid'; valid: fl, cac, afc, hic, none" in text and "unknown 'soft'" in text and "duration" in text
 
 
 def test_cli_simulate_json(tmp_path, capsys):

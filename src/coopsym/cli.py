@@ -3,7 +3,7 @@
     coopsym audit thesis [--json] [--out DIR]      compare the thesis's printed model with the derivation
     coopsym check MODEL [--json]                    property checks of an arm (MODEL: 'thesis' or a .toml file)
     coopsym derive MODEL [--json] [--c-source DIR]  derive an arm: parameters, base parameters, generated C
-    coopsym simulate [--controller cac|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
+    coopsym simulate [--controller fl|cac|afc|hic|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
 
 Errors in the input are reported in one message, with exit status 2 and no traceback.
 """
@@ -143,7 +143,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
                               start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
-                              adapt=not args.frozen, backend=args.backend)
+                              adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale)
     status = 0
     try:
         result = simulate(config)
@@ -211,8 +211,11 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Simulate the two thesis arms carrying the payload along the desired "
                                    "trajectory of Sec. 3.5, in one compiled call. Prints the summary; exit status 3 "
                                    "if the run diverged (the partial result is still saved).")
-    p.add_argument("--controller", choices=("cac", "none"), default="cac",
-                   help="cac (Sec. 4.3) or none (zero torque, chain started moving: the plant's sanity check)")
+    p.add_argument("--controller", choices=("fl", "cac", "afc", "hic", "none"), default="cac",
+                   help="fl (Sec. 4.2), cac (Sec. 4.3), afc (Ch. 6), hic (Ch. 7), or none (zero torque, chain "
+                        "started moving: the plant's sanity check)")
+    p.add_argument("--fl-model-scale", type=float, default=1.0,
+                   help="FL's model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01)")
     p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
     p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
     p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s] (default 0.001)")

@@ -29,8 +29,11 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import __version__
+from .control.afc import AFCGains, afc_controller
 from .control.base import zero_controller
 from .control.cac import CACGains, cac_controller
+from .control.feedback_linearization import fl_controller
+from .control.hic import HICGains, hic_controller
 from .control.reference import ExponentialTrajectory
 from .errors import ConfigError, SimulationDiverged
 from .models import thesis as th
@@ -40,11 +43,16 @@ from .symbolic.bodies import Coordinate
 from .symbolic.closed_chain import Compliance, Disturbance, build_plant
 from .symbolic.cooperative import derive_cooperative, internal_forces
 
-CONTROLLERS = ("cac", "none")
+CONTROLLERS = ("fl", "cac", "afc", "hic", "none")
 PLANTS = ("rigid", "compliant")
 STARTS = ("thesis", "moving")
 
 THESIS_CAC_GAINS = CACGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), Gamma=(1e-4,), squeeze=10.0)
+# The AFC and HIC share the CAC's sliding-surface and coupling gains, so the comparison isolates what models the
+# dynamics; their learning rates 1/Gamma^k = 50 (torque [N m] per unit of basis x s [rad/s] per second).
+THESIS_AFC_GAINS = AFCGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), rates=(50.0, 50.0, 50.0),
+                            squeeze=10.0)
+THESIS_HIC_GAINS = HICGains(cac=THESIS_CAC_GAINS, rates=(50.0, 50.0), afc_every=4, model_scale=0.5)
 
 _S3 = math.sqrt(3.0)
 THESIS_TRAJECTORY = ExponentialTrajectory((
@@ -77,6 +85,10 @@ class SimulationConfig:
     friction: bool = True
     start: str = "thesis"
     gains: CACGains = THESIS_CAC_GAINS
+    afc: AFCGains = THESIS_AFC_GAINS
+    hic: HICGains = THESIS_HIC_GAINS
+    fl_omega: float = 3.6
+    fl_model_scale: float = 1.0
     adapt: bool = True
     k_c: float = th.PAYLOAD["k_c"]
     baumgarte: float = 50.0
@@ -132,12 +144,24 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
         compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
         plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
                             disturbance=THESIS_DISTURBANCE)
-        if config.controller == "cac":
-            ctrl = cac_controller(model, THESIS_TRAJECTORY, config.gains, config.dt, adapt=config.adapt)
-        else:
-            ctrl = zero_controller(plant.layout.dofs, config.dt)
+        ctrl = make_controller(config, model, plant)
         _LOOPS[key] = build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend)
     return _LOOPS[key]
+
+
+def make_controller(config: SimulationConfig, model, plant):
+    """The controller ``config`` names, on ``model`` (decentralized: one law per arm)."""
+    c, dt = config.controller, config.dt
+    if c == "cac":
+        return cac_controller(model, THESIS_TRAJECTORY, config.gains, dt, adapt=config.adapt)
+    if c == "afc":
+        return afc_controller(model, THESIS_TRAJECTORY, config.afc, dt, adapt=config.adapt)
+    if c == "hic":
+        return hic_controller(model, THESIS_TRAJECTORY, config.hic, dt, adapt=config.adapt)
+    if c == "fl":
+        return fl_controller(model, THESIS_TRAJECTORY, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
+                             duration=config.duration, squeeze=config.gains.squeeze)
+    return zero_controller(plant.layout.dofs, dt)
 
 
 def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:

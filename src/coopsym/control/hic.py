@@ -1,0 +1,141 @@
+"""The hierarchical hybrid controller (HIC) of Ch. 7: a CAC on a partial model plus an AFC offset.
+
+For arm i, with the sliding reference (4.13)-(4.16):
+
+    tau = tau^(c) + tau^(f)                                                                            (7.14)
+    tau^(c) = Y* phi*^ - K_s s - J^T (K_i x~ + f_d),   phi*^_dot = -Gamma^-1 Y*^T s                       (7.6), (7.7)
+    tau^(f) = sum_j U^1_j(q) qr_ddot_j + U^2(q, qd)                                                      (7.13)
+    Theta^1_j_dot = -(Gamma^1)^-1 xi^1(q) s^T qr_ddot_j,   Theta^2_dot = -(Gamma^2)^-1 xi^2(q, qd) s^T    (7.11), (7.12)
+
+Y* phi* is the CAC's partial model D* qr_ddot + C* qr_dot + G* with D* = 0.5 D, C* = 0.5 C, G* = 0.5 G (and half
+the friction, which the thesis folds into Q and W), the payload's mass unknown (phi*^(0) = 0). U^1_j is a fuzzy
+system of q (kappa^k = 125 rules, k outputs: the j-th column of D - D*), U^2 one of (q, qd) (kappa^(2k) = 15,625
+rules); Theta(0) = 0. The CAC part runs at every sample; the fuzzy part at one sample in ``afc_every`` (4 in the
+thesis): it evaluates tau^(f) and integrates its laws with the period afc_every * dt, and tau^(f) is held in
+between (a short-circuit branch in the generated C, so the skipped samples cost nothing). The optional robust
+term -W sgn(s) (7.35) is off unless ``robust`` gives W's diagonal.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
+from ..symbolic.fuzzy import basis, thesis_partition
+from ..symbolic.regressor import regressor
+from .afc import fuzzy_term
+from .base import DecentralizedController
+from .cac import CACGains, sliding_reference
+from .reference import ExponentialTrajectory
+
+
+@dataclass(frozen=True)
+class HICGains:
+    """The CAC part's gains, the fuzzy part's ``rates`` = (1/Gamma^1, 1/Gamma^2), its period in samples
+    ``afc_every``, the partial model's ``model_scale`` (0.5 in the thesis) and ``robust`` (W's diagonal or ())."""
+
+    cac: CACGains
+    rates: tuple[float, float]
+    afc_every: int = 4
+    model_scale: float = 0.5
+    robust: tuple[float, ...] = ()
+
+    def problems(self, n: int, k0: int) -> list[str]:
+        out = [f"cac.{p}" for p in self.cac.problems(n, k0, len(self.cac.Gamma))]
+        if len(self.rates) != 2 or not all(r > 0 for r in self.rates):
+            out.append(f"rates: expected 2 entries > 0, got {list(self.rates)}")
+        if int(self.afc_every) != self.afc_every or self.afc_every < 1:
+            out.append(f"afc_every: expected an integer >= 1, got {self.afc_every}")
+        if not 0 <= self.model_scale:
+            out.append(f"model_scale: expected >= 0, got {self.model_scale}")
+        return out
+
+
+def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value, dt: float, *,
+            unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> tuple[ca.Function, tuple, int]:
+    """Arm ``dm.index``'s HIC law (q, qd, t, state) -> (tau, state_next, log) and the state size.
+
+    state = [phi*^ (p); vec(Theta^1_1) ... vec(Theta^1_k) (125 x k each); vec(Theta^2) (15,625 x k);
+    tau^(f) held (k)].
+    """
+    problems = gains.problems(dm.dof, dm.payload.k0)
+    if problems:
+        raise ConfigError("HIC gains: " + "; ".join(problems))
+    n, p = dm.dof, len(unknown)
+    part = thesis_partition()
+    L1, L2 = part.kappa**n, part.kappa ** (2 * n)
+    cg = gains.cac
+    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
+    reg = regressor(dm, unknown).function()
+    q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
+    size = p + n * L1 * n + L2 * n + n
+    state = ca.MX.sym("state", size)
+    phi = state[:p]
+    off = p
+    theta1 = []
+    for _ in range(n):
+        theta1.append(ca.reshape(state[off : off + L1 * n], L1, n))
+        off += L1 * n
+    theta2 = ca.reshape(state[off : off + L2 * n], L2, n)
+    off += L2 * n
+    tau_f_held = state[off : off + n]
+
+    x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
+    Y, Y_known = reg(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
+    Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known
+    tau_c = ca.mtimes(Y, phi) + Y_known - ca.mtimes(ca.diag(ca.DM(list(cg.K_s))), s) - coupling         # (7.6)
+    phi_next = phi - dt * ca.mtimes(ca.diag(ca.DM([1.0 / g for g in cg.Gamma])), ca.mtimes(Y.T, s))    # (7.7)
+
+    # The fuzzy part, as a Function evaluated only on its samples (period afc_every * dt).
+    dt_f = gains.afc_every * dt
+    fq, fqd, fs, fqr = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("s", n), ca.MX.sym("qr_ddot", n)
+    fth1 = [ca.MX.sym(f"theta1_{j}", L1, n) for j in range(n)]
+    fth2 = ca.MX.sym("theta2", L2, n)
+    xi1 = basis(part, fq)
+    tau_f = ca.MX.zeros(n)
+    th1_next = []
+    for j in range(n):
+        u, nxt = fuzzy_term(xi1, fth1[j], fs * fqr[j], gains.rates[0], dt_f)                            # (7.11)
+        tau_f = tau_f + u * fqr[j]
+        th1_next.append(nxt if adapt else fth1[j])
+    u2, th2_next = fuzzy_term(basis(part, ca.vertcat(fq, fqd)), fth2, fs, gains.rates[1], dt_f)           # (7.12)
+    tau_f = tau_f + u2                                                                                 # (7.13)
+    fuzzy = ca.Function(f"hic_fuzzy_arm{dm.index + 1}", [fq, fqd, fs, fqr, *fth1, fth2],
+                        [tau_f, *[ca.vec(x) for x in th1_next], ca.vec(th2_next if adapt else fth2)])
+    hold = ca.Function(f"hic_hold_arm{dm.index + 1}", [fq, fqd, fs, fqr, *fth1, fth2],
+                       [ca.MX.zeros(n), *[ca.vec(x) for x in fth1], ca.vec(fth2)])
+    k = ca.floor(t / dt + 0.5)
+    now = ca.fmod(k, gains.afc_every) == 0
+    branch = ca.Function.conditional(f"hic_switch_arm{dm.index + 1}", [hold], fuzzy)
+    outs = branch(now, q, qd, s, qr_ddot, *theta1, theta2)
+    tau_f_new = ca.if_else(now, outs[0], tau_f_held)
+    tau = tau_c + tau_f_new                                                                            # (7.14)
+    if gains.robust:
+        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
+    state_next = ca.vertcat(phi_next if adapt else phi, *outs[1:], tau_f_new)
+    log = ca.vertcat(x_err, s, phi, f_d, tau_f_new)
+    fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
+                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
+    signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", n, "rad/s"), ("phi_hat", p, "kg"),
+               ("f_d", dm.payload.k0, "N, N, N m"), ("tau_fuzzy", n, "N m"))
+    return fn, signals, size
+
+
+def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: HICGains, dt: float, *,
+                   unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> DecentralizedController:
+    """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis)."""
+    laws, logs, states = [], [], []
+    for dm, c_i in zip(model.arms, model.description.load_distribution):
+        fn, signals, size = hic_law(dm, trajectory, gains, c_i, dt, unknown=unknown, adapt=adapt)
+        laws.append(fn)
+        logs.append(signals)
+        states.append(np.zeros(size))
+    part = thesis_partition()
+    n = model.arms[0].dof
+    config = {"controller": "hic", "gains": asdict(gains), "unknown": list(unknown), "adapt": adapt, "dt": dt,
+              "rules": {"U1_per_joint": part.kappa**n, "U2": part.kappa ** (2 * n)}}
+    return DecentralizedController("hic" if adapt else "hic_frozen", tuple(laws), tuple(states), tuple(logs), dt,
+                                   config)
