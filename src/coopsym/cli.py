@@ -168,6 +168,66 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return status
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .report.reproduce import reproduce
+
+    reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress)
+    return 0
+
+
+def _parse_range(text: str) -> list[float]:
+    """'0:2.5:0.1' -> [0, 0.1, ..., 2.5]; '0,1,2' -> [0, 1, 2]."""
+    from .errors import ConfigError
+
+    try:
+        if ":" in text:
+            a, b, step = (float(v) for v in text.split(":"))
+            if step <= 0 or b < a:
+                raise ValueError
+            n = int(round((b - a) / step))
+            return [round(a + k * step, 12) for k in range(n + 1)]
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"--alpha: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list, got {text!r}") from None
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import csv
+    import io
+
+    from .errors import ConfigError
+    from .experiments import CONTROLLERS, run_many, sweep_jobs
+    from .io import atomic_write_text
+    from .report.figures import plt
+    from .report.reproduce import _sweep_figure
+
+    controllers = [c.strip() for c in args.controller.split(",") if c.strip()]
+    bad = [c for c in controllers if c not in CONTROLLERS]
+    if bad:
+        raise ConfigError(f"--controller: unknown {', '.join(bad)}; valid: {', '.join(CONTROLLERS)}")
+    alphas = _parse_range(args.alpha)
+    jobs = sweep_jobs(controllers, alphas, duration=args.duration)
+    out = Path(args.out)
+    res = run_many(jobs, str(out / "runs"), processes=args.jobs, progress=not args.no_progress)
+    buf = io.StringIO()
+    keys = ("final_position_error", "final_force_error", "max_abs_position_error_last_5s",
+            "max_abs_force_error_last_5s", "effort_total", "wall_time_s")
+    writer = csv.writer(buf)
+    writer.writerow(["controller", "alpha", *keys, "diverged_at"])
+    rows = []
+    for cfg, name in jobs:
+        summary, diverged = res[name]
+        writer.writerow([cfg.controller, cfg.alpha, *[summary.get(k) for k in keys],
+                         diverged["time"] if diverged else ""])
+        rows.append((cfg.controller, cfg.alpha, summary, diverged))
+    atomic_write_text(out / "sweep.csv", buf.getvalue())
+    fig = _sweep_figure(rows)
+    _save_figure(fig, out / "sweep.png")
+    plt.close("all")
+    print(f"wrote {out / 'sweep.csv'} and {out / 'sweep.png'}", file=sys.stderr)
+    return 0
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
@@ -229,6 +289,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FIG.png", help="plot pose errors, internal-force errors and torques")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="run every experiment of the thesis and write reports/REPORT.md",
+                       description="Run (or load from the cache under OUT/runs) every experiment of Chapters 4, 6 "
+                                   "and 7, the ablations and the compliant repeats, and write OUT/REPORT.md with "
+                                   "figures, the effort tables beside the thesis's, rule counts and CPU times.")
+    p.add_argument("--out", default="reports", help="output folder (default reports/)")
+    p.add_argument("--quick", action="store_true", help="5 s runs and a 3-point sweep (says so in the report)")
+    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="robustness sweep over alpha, in parallel (CSV + plot)",
+                       description="Run each controller at each alpha over local processes; write OUT/sweep.csv "
+                                   "and OUT/sweep.png (Fig. 6.10/7.10 style).")
+    p.add_argument("--controller", default="cac,afc,hic", help="comma list (default cac,afc,hic)")
+    p.add_argument("--alpha", default="0:2.5:0.5", help="START:STOP:STEP or a comma list (default 0:2.5:0.5)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
+    p.add_argument("--out", default="reports", help="output folder (default reports/)")
+    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_sweep)
     return parser
 
 

@@ -272,3 +272,132 @@ def package(loop: CompiledLoop, config: SimulationConfig, Z_final: np.ndarray, l
                    plant.model.description.grasps], "load_distribution": c.tolist()},
         "coopsym": __version__, "git": git_revision()}
     return SimResult(time, signals, units, meta, summary, diverged)
+
+
+# ------------------------------------------------------------------------------------ the thesis's experiments
+@dataclass(frozen=True)
+class Experiment:
+    """One run of the report: an id, what it reproduces (thesis figures), and its configuration."""
+
+    id: str
+    title: str
+    figures: str
+    config: SimulationConfig
+
+
+def thesis_experiments(*, quick: bool = False) -> tuple[Experiment, ...]:
+    """Every run of Chapters 4, 6 and 7, the ablations (adaptation frozen) and the compliant-plant repeats."""
+    T = 5.0 if quick else 30.0
+    base = SimulationConfig(duration=T)
+    rp = dataclasses.replace
+    out = [
+        Experiment("fl_exact", "FL, exact model", "Fig. 4.2-4.3", rp(base, controller="fl")),
+        Experiment("fl_model_1.01", "FL, model 1.01 x nominal", "Fig. 4.4-4.5",
+                   rp(base, controller="fl", fl_model_scale=1.01)),
+    ]
+    figs = {"cac": ("Fig. 4.8-4.9", "Fig. 4.10-4.11"), "afc": ("Fig. 6.4-6.6", "Fig. 6.7-6.9"),
+            "hic": ("Fig. 7.4-7.6", "Fig. 7.7-7.9")}
+    for c in ("cac", "afc", "hic"):
+        for alpha, fig in zip((0.0, 1.0), figs[c]):
+            out.append(Experiment(f"{c}_alpha{alpha:g}", f"{c.upper()}, alpha = {alpha:g}", fig,
+                                  rp(base, controller=c, alpha=alpha)))
+    for c in ("cac", "afc", "hic"):
+        for alpha in (0.0, 1.0):
+            out.append(Experiment(f"{c}_frozen_alpha{alpha:g}", f"{c.upper()} with adaptation frozen, alpha = "
+                                  f"{alpha:g}", "(ablation)", rp(base, controller=c, alpha=alpha, adapt=False)))
+    for c in ("cac", "afc", "hic"):
+        out.append(Experiment(f"{c}_compliant", f"{c.upper()}, alpha = 0, compliant grasp k_c = 300 N/m",
+                              "(plant reading)", rp(base, controller=c, plant="compliant")))
+    return tuple(out)
+
+
+def config_key(config: SimulationConfig) -> str:
+    """A hash of everything a run depends on (the configuration and coopsym's version)."""
+    import hashlib
+    import json
+
+    text = json.dumps({"config": config.to_dict(), "coopsym": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_cached(config: SimulationConfig, cache: str, name: str) -> SimResult:
+    """``simulate(config)``, or the result saved under ``cache`` by an earlier run of the same configuration.
+    A diverged run is saved (partial) and returned like a finished one, its ``diverged`` set."""
+    from pathlib import Path
+
+    path = Path(cache) / f"{name}_{config_key(config)}.npz"
+    if path.exists() and path.with_suffix(".json").exists():
+        return SimResult.load(path)
+    try:
+        result = simulate(config)
+    except SimulationDiverged as err:
+        result = err.result
+    result.save(path)
+    return result
+
+
+def _run_one(args):
+    config, cache, name = args
+    result = run_cached(config, cache, name)
+    return name, result.summary, result.diverged
+
+
+def run_many(jobs: list[tuple[SimulationConfig, str]], cache: str, *, processes: int | None = None,
+             progress: bool = True) -> dict:
+    """Run (or load) many configurations over local processes; returns {name: (summary, diverged)}.
+
+    Each worker compiles (or loads from the on-disk cache) the loops it needs once; alpha is a run-time input, so
+    a sweep over alpha reuses one compiled loop per controller."""
+    import concurrent.futures
+    import multiprocessing
+    import os
+
+    from tqdm import tqdm
+
+    processes = processes or os.cpu_count() or 1
+    todo = [(cfg, cache, name) for cfg, name in jobs]
+    out: dict = {}
+    bar = tqdm(total=len(todo), desc="runs", unit="run", disable=not progress)
+    if processes <= 1:
+        for item in todo:
+            name, summary, diverged = _run_one(item)
+            out[name] = (summary, diverged)
+            bar.update()
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with concurrent.futures.ProcessPoolExecutor(processes, mp_context=ctx) as pool:
+            for name, summary, diverged in pool.map(_run_one, todo):
+                out[name] = (summary, diverged)
+                bar.update()
+    bar.close()
+    return out
+
+
+def sweep_jobs(controllers, alphas, *, duration: float = 30.0) -> list[tuple[SimulationConfig, str]]:
+    """The robustness sweep (Fig. 6.10, 7.10): every controller at every alpha."""
+    return [(SimulationConfig(controller=c, alpha=float(a), duration=duration), f"sweep_{c}_alpha{a:.3f}")
+            for c in controllers for a in alphas]
+
+
+def controller_cpu_time(controllers=("afc", "hic"), *, duration: float = 5.0) -> dict:
+    """Controller CPU time per sample and per run, measured in one process: the wall time of each controller's
+    compiled loop minus that of the same loop with no controller (the plant alone), on the same plant."""
+    none = compiled_loop(SimulationConfig(controller="none", duration=duration))
+    X0 = initial_state(none, "thesis")
+
+    def wall(loop):
+        best = math.inf
+        for _ in range(3):
+            start = _time.perf_counter()
+            loop.run(X0, 0.0)
+            best = min(best, _time.perf_counter() - start)
+        return best
+
+    base = wall(none)
+    out = {"plant_only_s": base, "duration_s": duration, "samples": none.n_steps}
+    for c in controllers:
+        loop = compiled_loop(SimulationConfig(controller=c, duration=duration))
+        w = wall(loop)
+        out[c] = {"run_s": w, "controller_s": max(w - base, 0.0),
+                  "per_sample_us": max(w - base, 0.0) / none.n_steps * 1e6}
+    return out

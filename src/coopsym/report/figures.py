@@ -1,6 +1,8 @@
 """Figures. They read results (reports, SimResults) and return the matplotlib Figure; they compute nothing."""
 from __future__ import annotations
 
+import re
+
 import matplotlib
 
 matplotlib.use("Agg")  # headless: reports are written to files
@@ -34,7 +36,7 @@ def thesis_configuration_figure(config: dict):
 def simulation_figure(result, *, title: str | None = None):
     """Payload pose errors, internal-force errors and joint torques of a SimResult (Fig. 4.8-4.11 style)."""
     t = result.time
-    m = sum(1 for k in result.signals if k.startswith("tau") and not k.startswith("tau_d"))
+    m = sum(1 for k in result.signals if re.fullmatch(r"tau\d+", k))
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.0), sharex=True)
     err = result["x_err"]
     for j, (lab, unit) in enumerate((("x", "m"), ("y", "m"), ("psi", "rad"))):

@@ -124,6 +124,7 @@ def summarize(result_time: np.ndarray, signals: dict, m: int, dt: float, *, wind
     * ``effort_per_joint``: beta_i^(j) = integral of tau_i^(j)^2 dt (Tables 6.1, 7.1; exact for the held
       torque); ``effort_per_arm``, ``effort_total``
     * ``constraint_drift_max``: max |phi_i(q_i) - x0| over the run (rigid grasp: the drift)
+    * ``settling_time_1mm`` [s]: from when on the position error stays below 1 mm (None: never)
     """
     last = result_time >= result_time[-1] - window + 1e-12
     x_err = signals["x_err"]
@@ -131,7 +132,11 @@ def summarize(result_time: np.ndarray, signals: dict, m: int, dt: float, *, wind
     f_err = np.stack([np.linalg.norm(signals[f"f_err{i + 1}"][:, :2], axis=1) for i in range(m)], axis=1)
     effort = {f"arm{i + 1}": (np.sum(signals[f"tau{i + 1}"] ** 2, axis=0) * dt).tolist() for i in range(m)}
     per_arm = {k: float(sum(v)) for k, v in effort.items()}
+    outside = np.flatnonzero(pos >= 1e-3)  # settling: the position error stays below 1 mm from then on
+    settled = 0.0 if outside.size == 0 else (float(result_time[outside[-1] + 1])
+                                              if outside[-1] + 1 < result_time.size else None)
     return {
+        "settling_time_1mm": settled,
         "final_position_error": float(pos[-1]),
         "final_orientation_error": float(abs(x_err[-1, 2])),
         "final_force_error": float(f_err[-1].max()),

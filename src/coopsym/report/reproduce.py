@@ -1,0 +1,253 @@
+"""``coopsym reproduce``: run (or load) every experiment, then write reports/REPORT.md with its figures.
+
+The runs are cached by a hash of their configuration (``experiments.run_cached``), so a rerun with nothing
+changed only reads files, and a changed gain reruns only the runs whose configuration it changes. The report
+reads results; the one thing it measures itself is the controllers' CPU time, which must come from one run.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..experiments import (THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, config_key, controller_cpu_time,
+                           run_cached, run_many, sweep_jobs, thesis_compliance, thesis_experiments)
+from ..sim.results import SimResult
+from ..io import atomic_write_text
+from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
+from .figures import plt, simulation_figure
+
+# Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
+THESIS_EFFORT = {
+    "cac": {"arm1": (360.20, 272.20, 8.87), "arm2": (414.68, 404.86, 36.93), "arm1_total": 641.35,
+            "arm2_total": 856.47, "total": 1497.82},
+    "afc": {"arm1": (357.01, 247.80, 9.66), "arm2": (415.20, 318.38, 18.29), "arm1_total": 614.48,
+            "arm2_total": 751.87, "total": 1366.35},
+    "hic": {"arm1": (309.84, 248.07, 9.36), "arm2": (409.95, 284.79, 21.28), "arm1_total": 567.27,
+            "arm2_total": 716.02, "total": 1283.29},
+}
+POS_TOL, FORCE_TOL = 1e-3, 0.5  # m, N: "converged" at the end of a run
+
+
+def _fmt(x, digits=3):
+    if x is None:
+        return "never"
+    if isinstance(x, float) and (math.isnan(x) or math.isinf(x)):
+        return str(x)
+    return f"{x:.{digits}g}"
+
+
+def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: int | None = None,
+              progress: bool = True) -> Path:
+    """Run everything and write ``out``/REPORT.md; returns its path."""
+    out = Path(out)
+    runs_dir = out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    experiments = thesis_experiments(quick=quick)
+    alphas = np.linspace(0.0, 2.5, 3 if quick else 6)
+    sweep = sweep_jobs(("cac", "afc", "hic"), alphas, duration=5.0 if quick else 30.0)
+    jobs = [(e.config, e.id) for e in experiments] + sweep
+    print(f"coopsym reproduce: {len(jobs)} runs ({'quick' if quick else 'full'}), cache {runs_dir}", file=sys.stderr)
+    summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
+    results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
+    for e in experiments:
+        fig = simulation_figure(results[e.id], title=f"{e.title} {e.figures}")
+        fig.savefig(out / f"{e.id}.png", dpi=100)
+        plt.close(fig)
+    sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
+    _sweep_figure(sweep_rows).savefig(out / "robustness_sweep.png", dpi=110)
+    plt.close("all")
+    cpu = controller_cpu_time(duration=2.0 if quick else 5.0)
+    data = {"quick": quick, "experiments": {e.id: {"title": e.title, "figures": e.figures,
+                                                   "config_key": config_key(e.config),
+                                                   "summary": results[e.id].summary,
+                                                   "diverged": results[e.id].diverged} for e in experiments},
+            "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
+            "cpu": cpu}
+    atomic_write_text(out / "reproduce.json", json.dumps(data, indent=2, default=str) + "\n")
+    path = atomic_write_text(out / "REPORT.md", markdown(data, experiments, results))
+    print(f"wrote {path}", file=sys.stderr)
+    return path
+
+
+def _metrics(summary: dict) -> tuple[str, str, str]:
+    """Which errors judge a run: the largest over the last 5 s for runs of 15 s or more, else the final ones
+    (a 5 s window would then contain the whole transient)."""
+    if summary.get("steps", 0) * 1e-3 >= 15.0:
+        return "max_abs_position_error_last_5s", "max_abs_force_error_last_5s", "max over the last 5 s"
+    return "final_position_error", "final_force_error", "final"
+
+
+def _sweep_figure(rows):
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6))
+    pk, fk, what = _metrics(rows[0][2])
+    for c, marker in (("cac", "o"), ("afc", "s"), ("hic", "^")):
+        pts = sorted((a, s) for cc, a, s, _ in rows if cc == c)
+        if not pts:
+            continue
+        a = [p[0] for p in pts]
+        axes[0].semilogy(a, [p[1][pk] for p in pts], marker=marker, label=c.upper())
+        axes[1].semilogy(a, [p[1][fk] for p in pts], marker=marker, label=c.upper())
+    axes[0].set_ylabel(f"position error, {what} [m]")
+    axes[1].set_ylabel(f"internal-force error, {what} [N]")
+    for ax in axes:
+        ax.set_xlabel("disturbance amplitude alpha [-]")
+        ax.grid(True, alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.suptitle("Robustness over alpha (cf. Fig. 6.10, 7.10)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _converged(s: dict) -> bool:
+    return s["final_position_error"] < POS_TOL and s["final_force_error"] < FORCE_TOL
+
+
+def markdown(data: dict, experiments, results: dict[str, SimResult]) -> str:
+    S = {k: v["summary"] for k, v in data["experiments"].items()}
+    D = {k: v["diverged"] for k, v in data["experiments"].items()}
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+    quick = data["quick"]
+    L = ["# coopsym: the thesis reproduced", ""]
+    if quick:
+        L += ["> **Quick mode** (`coopsym reproduce --quick`): 5 s runs instead of 30 s and a 3-point sweep. "
+              "Convergence judgements below are then made on much shorter runs than the thesis's; run "
+              "`coopsym reproduce` for the full report.", ""]
+    L += [f"Generated by `coopsym reproduce` (coopsym {__version__}, {stamp}). Plant: the two arms and the payload "
+          "as one constrained multibody system (rigid grasp unless stated), controllers at 1 kHz with zero-order "
+          "hold, RK4. The audit of the printed model is in [AUDIT.md](AUDIT.md), the closed-chain study of the CAC "
+          "in [CLOSED_CHAIN.md](CLOSED_CHAIN.md).", ""]
+
+    def pos(k):
+        return _fmt(S[k]["final_position_error"])
+
+    def frc(k):
+        return _fmt(S[k]["final_force_error"])
+
+    def yes(b):
+        return "yes" if b else "**no**"
+
+    # --- claims
+    L += ["## Thesis claims against measurements", "",
+          f"'Converged' means final position error < {POS_TOL * 1e3:g} mm and final internal-force error < "
+          f"{FORCE_TOL:g} N (|f_d| = 10 N).", "",
+          "| thesis says | we measured | holds? | figure |", "|---|---|---|---|"]
+    fl1, fl2 = S["fl_exact"], S["fl_model_1.01"]
+    # FL tracks its stepped reference: judge it on the error against that reference (its own log), not x_d.
+    step_err = {k: float(np.linalg.norm(results[k]["x_err_view1"][-1, :2])) for k in ("fl_exact", "fl_model_1.01")}
+    L.append(f"| FL, exact model: position tracked, internal force not (Fig. 4.2-4.3) | final error against the "
+             f"stepped reference {_fmt(step_err['fl_exact'])} m; internal-force error {frc('fl_exact')} N | "
+             f"{yes(step_err['fl_exact'] < POS_TOL and fl1['final_force_error'] > FORCE_TOL)} "
+             f"(with f_d fed forward and an exact model the internal force is exact too) | [fl_exact](fl_exact.png) |")
+    unstable = D["fl_model_1.01"] is not None or step_err["fl_model_1.01"] > 10 * step_err["fl_exact"] + POS_TOL
+    L.append(f"| FL, model 1.01 x nominal: grows unstable (Fig. 4.4-4.5) | "
+             + (f"diverged at t = {D['fl_model_1.01']['time']:.3f} s" if D["fl_model_1.01"] else
+                f"stable: final error against the stepped reference {_fmt(step_err['fl_model_1.01'])} m, force "
+                f"error {frc('fl_model_1.01')} N")
+             + f" | {yes(unstable)} | [fl_model_1.01](fl_model_1.01.png) |")
+    for c in ("cac", "afc", "hic"):
+        a0, a1 = S[f"{c}_alpha0"], S[f"{c}_alpha1"]
+        L.append(f"| {c.upper()}, alpha = 0: position and force errors -> 0 | {pos(c + '_alpha0')} m, "
+                 f"{frc(c + '_alpha0')} N; settles below 1 mm at {_fmt(a0['settling_time_1mm'])} s | "
+                 f"{yes(_converged(a0))} | [{c}_alpha0]({c}_alpha0.png) |")
+        claim = "neither converges" if c == "cac" else "stays near zero"
+        # 'does not converge': the errors stay an order of magnitude above the undisturbed run's
+        holds = ((a1["final_position_error"] > 10 * a0["final_position_error"]
+                  and a1["final_force_error"] > 10 * a0["final_force_error"]) if c == "cac"
+                 else _converged(a1))
+        L.append(f"| {c.upper()}, alpha = 1: {claim} | {pos(c + '_alpha1')} m, {frc(c + '_alpha1')} N | "
+                 f"{yes(holds)} | [{c}_alpha1]({c}_alpha1.png) |")
+    st = {c: S[f"{c}_alpha0"]["settling_time_1mm"] for c in ("cac", "afc", "hic")}
+    slower = all(st[c] is None or (st["cac"] is not None and st[c] >= st["cac"]) for c in ("afc", "hic"))
+    L.append(f"| AFC and HIC converge more slowly than the CAC | settling below 1 mm: CAC {_fmt(st['cac'])} s, "
+             f"AFC {_fmt(st['afc'])} s, HIC {_fmt(st['hic'])} s | {yes(slower)} | |")
+    sw = {(r["controller"], r["alpha"]): r["summary"] for r in data["sweep"]}
+    a_max = max(a for _, a in sw)
+    pk, fk, what = _metrics(sw[("cac", a_max)])
+    pe = {c: sw[(c, a_max)][pk] for c in ("cac", "afc", "hic")}
+    fe = {c: sw[(c, a_max)][fk] for c in ("cac", "afc", "hic")}
+    robust = pe["afc"] < pe["cac"] and pe["hic"] < pe["cac"] and fe["afc"] < fe["cac"] and fe["hic"] < fe["cac"]
+    L.append(f"| AFC and HIC stay robust over alpha in [0, 2.5] where the CAC degrades (Fig. 6.10, 7.10) | at alpha "
+             f"= {a_max:g} ({what}): position error CAC {_fmt(pe['cac'])} m, AFC {_fmt(pe['afc'])} m, HIC "
+             f"{_fmt(pe['hic'])} m; force error CAC {_fmt(fe['cac'])}, AFC {_fmt(fe['afc'])}, HIC {_fmt(fe['hic'])} N "
+             f"| {yes(robust)} | [sweep](robustness_sweep.png) |")
+    cpu = data["cpu"]
+    ratio = cpu["afc"]["controller_s"] / max(cpu["hic"]["controller_s"], 1e-12)
+    L.append(f"| the HIC needs about 1/11 of the AFC's CPU time (Sec. 7.5) | AFC {cpu['afc']['per_sample_us']:.0f} us "
+             f"per sample, HIC {cpu['hic']['per_sample_us']:.0f} us: ratio {ratio:.1f} | "
+             f"{yes(abs(ratio - 11) / 11 < 0.3)} (same order) | |")
+    afc, hic = afc_rule_count(5, 3), hic_rule_count(5, 3)
+    L.append(f"| the HIC fires 34.13 % of the AFC's rules | {hic:,} / {afc:,} = {100 * hic / afc:.2f} % per arm | "
+             f"yes | |")
+    L += ["", "![robustness sweep](robustness_sweep.png)", "",
+          f"*Position and internal-force errors ({what}) of each run against the disturbance amplitude alpha of "
+          "(3.16)-(3.17) (cf. Fig. 6.10, 7.10).*", ""]
+
+    # --- effort
+    L += ["## Control effort (Tables 6.1 and 7.1, alpha = 0)", "",
+          "beta_i^(j) = integral of tau_i^(j)^2 dt [N^2 m^2 s]; thesis value / ours.", "",
+          "| | b1(1) | b1(2) | b1(3) | b1 | b2(1) | b2(2) | b2(3) | b2 | b |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for c in ("cac", "afc", "hic"):
+        e = S[f"{c}_alpha0"]["effort_per_joint"]
+        t = THESIS_EFFORT[c]
+        cells = [f"{t['arm1'][j]:.2f} / {e['arm1'][j]:.2f}" for j in range(3)]
+        cells.append(f"{t['arm1_total']:.2f} / {sum(e['arm1']):.2f}")
+        cells += [f"{t['arm2'][j]:.2f} / {e['arm2'][j]:.2f}" for j in range(3)]
+        cells.append(f"{t['arm2_total']:.2f} / {sum(e['arm2']):.2f}")
+        cells.append(f"{t['total']:.2f} / {S[c + '_alpha0']['effort_total']:.2f}")
+        L.append(f"| {c.upper()} | " + " | ".join(cells) + " |")
+    order_thesis = sorted(("cac", "afc", "hic"), key=lambda c: THESIS_EFFORT[c]["total"])
+    order_ours = sorted(("cac", "afc", "hic"), key=lambda c: S[c + "_alpha0"]["effort_total"])
+    L += ["", f"Ranking by total effort: thesis {' < '.join(x.upper() for x in order_thesis)}, ours "
+          f"{' < '.join(x.upper() for x in order_ours)}"
+          + (" (same order)." if order_thesis == order_ours else " (a different order: the absolute values depend on "
+             "the gains, which the thesis does not give)."), ""]
+
+    # --- ablations, compliant
+    L += ["## What the learning adds (adaptation frozen at its initial values)", "",
+          "| controller | alpha | learning on: position / force error | frozen: position / force error |",
+          "|---|---|---|---|"]
+    for c in ("cac", "afc", "hic"):
+        for a in (0, 1):
+            on, off = S[f"{c}_alpha{a}"], S[f"{c}_frozen_alpha{a}"]
+            L.append(f"| {c.upper()} | {a} | {_fmt(on['final_position_error'])} m / {_fmt(on['final_force_error'])} N "
+                     f"| {_fmt(off['final_position_error'])} m / {_fmt(off['final_force_error'])} N |")
+    comp = thesis_compliance()
+    L += ["", "## The same controllers on the compliant plant (k_c = 300 N/m)", "",
+          f"Grasp spring-dampers k_c on (x, y), k_r = {comp.k_r:.3g} N m/rad, b_c = {comp.b_c:.3g} N s/m, b_r = "
+          f"{comp.b_r:.3g} N m s/rad (see CLOSED_CHAIN.md).", "",
+          "| controller | rigid: position / force error | compliant: position / force error |", "|---|---|---|"]
+    for c in ("cac", "afc", "hic"):
+        r, k = S[f"{c}_alpha0"], S[f"{c}_compliant"]
+        L.append(f"| {c.upper()} | {_fmt(r['final_position_error'])} m / {_fmt(r['final_force_error'])} N | "
+                 f"{_fmt(k['final_position_error'])} m / {_fmt(k['final_force_error'])} N |")
+
+    # --- choices
+    g, ga, gh = THESIS_CAC_GAINS, THESIS_AFC_GAINS, THESIS_HIC_GAINS
+    L += ["", "## Gains and the choices the thesis leaves open", "",
+          f"* CAC: gamma = {g.gamma}, K_s = diag{g.K_s}, K_i = diag{g.K_i}, Gamma = {g.Gamma[0]:g}, squeeze "
+          f"{g.squeeze} N. AFC: the same gamma, K_s, K_i; learning rates 1/Gamma^k = {ga.rates}. HIC: the CAC's gains "
+          f"on the model scaled by {gh.model_scale}, fuzzy rates {gh.rates}, fuzzy part every {gh.afc_every} samples.",
+          "  The thesis gives no gains; ours were set once on the CAC (time constant 1/gamma = 0.5 s, fast against "
+          "the 6.6 s trajectory) and shared, so the comparison isolates what models the dynamics.",
+          "* Sampling and integration: every controller at 1 kHz, zero-order hold; the plant by RK4, one step per "
+          "sample; adaptation laws by explicit Euler at the controller's rate (the HIC's fuzzy laws at 250 Hz).",
+          "* The plant: rigid grasp (Assumption 3.1.1), constraint wrenches from the KKT system, Baumgarte 50 rad/s; "
+          "the compliant reading of k_c in its own section.",
+          "* Which end each arm holds: arm 1 the end at -d/2, arm 2 at +d/2, each end effector pointing at the "
+          "payload's centre. f_d: 10 N along the line joining the end effectors, squeezing the payload.",
+          "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
+          "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
+          "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each; f_d fed forward.", ""]
+    L += ["## Runs", "", "| id | what | reproduces | wall time [s] | diverged |", "|---|---|---|---|---|"]
+    for e in experiments:
+        s = S[e.id]
+        L.append(f"| [{e.id}]({e.id}.png) | {e.title} | {e.figures} | {_fmt(s.get('wall_time_s'))} | "
+                 f"{'at ' + _fmt(D[e.id]['time']) + ' s' if D[e.id] else 'no'} |")
+    L.append("")
+    return "\n".join(L)
