@@ -1,0 +1,64 @@
+"""The reproduce pipeline: cache keys, cached runs, the sweep CLI, and (slow) a quick report end to end."""
+import csv
+import dataclasses
+
+import pytest
+
+from coopsym import ConfigError
+from coopsym import experiments as ex
+from coopsym.cli import _parse_range, main
+
+
+def test_config_key_tracks_every_setting():
+    base = ex.SimulationConfig(duration=1.0)
+    assert ex.config_key(base) == ex.config_key(ex.SimulationConfig(duration=1.0))
+    gains = dataclasses.replace(ex.THESIS_CAC_GAINS, gamma=3.0)
+    assert ex.config_key(dataclasses.replace(base, gains=gains)) != ex.config_key(base)
+    assert ex.config_key(dataclasses.replace(base, alpha=0.5)) != ex.config_key(base)
+
+
+def test_run_cached_reads_back_without_simulating(tmp_path, monkeypatch):
+    cfg = ex.SimulationConfig(duration=0.5)
+    first = ex.run_cached(cfg, str(tmp_path), "cac")
+    files = sorted(p.name for p in tmp_path.iterdir())
+    assert len(files) == 2 and files[0].startswith("cac_")
+
+    def boom(*_):
+        raise AssertionError("simulate called for a cached configuration")
+
+    monkeypatch.setattr(ex, "simulate", boom)
+    again = ex.run_cached(cfg, str(tmp_path), "cac")
+    assert again.summary["final_position_error"] == first.summary["final_position_error"]
+    with pytest.raises(AssertionError, match="simulate called"):
+        ex.run_cached(dataclasses.replace(cfg, alpha=1.0), str(tmp_path), "cac")  # a new key: runs
+
+
+def test_experiment_registry_covers_the_thesis():
+    ids = {e.id for e in ex.thesis_experiments(quick=True)}
+    for c in ("cac", "afc", "hic"):
+        assert {f"{c}_alpha0", f"{c}_alpha1", f"{c}_frozen_alpha0", f"{c}_frozen_alpha1", f"{c}_compliant"} <= ids
+    assert {"fl_exact", "fl_model_1.01"} <= ids
+
+
+def test_parse_range():
+    assert _parse_range("0:1:0.5") == [0.0, 0.5, 1.0]
+    assert _parse_range("0,2.5") == [0.0, 2.5]
+    with pytest.raises(ConfigError, match="START:STOP:STEP"):
+        _parse_range("0:1")
+
+
+def test_sweep_cli_writes_csv(tmp_path):
+    assert main(["sweep", "--controller", "cac", "--alpha", "0,1", "--duration", "0.5", "--jobs", "1",
+                 "--out", str(tmp_path), "--no-progress"]) == 0
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert [float(r["alpha"]) for r in rows] == [0.0, 1.0]
+    assert (tmp_path / "sweep.png").exists()
+    assert main(["sweep", "--controller", "pid", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_reproduce_quick_end_to_end(tmp_path):
+    assert main(["reproduce", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    text = (tmp_path / "REPORT.md").read_text()
+    assert "Quick mode" in text and "Tables 6.1 and 7.1" in text and "34.13 %" in text
+    assert (tmp_path / "robustness_sweep.png").exists() and (tmp_path / "afc_alpha0.png").exists()
