@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 PIP     = $(PY) -m pip
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-slow bench clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,13 +21,18 @@ $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
 demo: $(VENV)/.installed
 	$(VENV)/bin/coopsym audit thesis --out reports/
 	$(PY) analysis/closed_chain.py --out reports/
+	$(VENV)/bin/coopsym reproduce --out reports/
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest
 
+test-slow: $(VENV)/.installed-test
+	$(PY) -m pytest -m slow
+
 bench: $(VENV)/.installed-test
 	$(PY) benchmarks/derive.py
 	$(PY) benchmarks/simulate.py
+	$(PY) benchmarks/controllers.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
