@@ -222,6 +222,5 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
 
 
 def _payload_nominal(pm, x0: ca.SX, xd0: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    syms, vals = pm.params.symbols, ca.SX(pm.params.nominal)
-    out = ca.substitute([pm.M0, pm.Q0, pm.W0], [syms], [vals])
+    out = pm.params.substitute([pm.M0, pm.Q0, pm.W0])
     return tuple(ca.substitute(ca.substitute(e, pm.x, x0), pm.xd, xd0) for e in out)

@@ -145,11 +145,8 @@ class DecentralizedModel:
                 + self.arm.coulomb)
 
     def nominal(self, *exprs: ca.SX, keep: tuple[str, ...] = ()):
-        idx = [k for k, n in enumerate(self.params.names) if n not in set(keep)]
-        out = list(exprs)
-        if idx:
-            syms = ca.vertcat(*[self.params.symbols[k] for k in idx])
-            out = list(ca.substitute(out, [syms], [ca.SX(self.params.nominal[idx])]))
+        """The expressions with nominal parameters except ``keep`` (one in, one out; several in, a list out)."""
+        out = self.params.substitute(list(exprs), keep)
         return out[0] if len(out) == 1 else out
 
     def function(self, name: str) -> ca.Function:

@@ -146,11 +146,7 @@ class ArmModel:
         return out[0] if len(out) == 1 else out
 
     def _nominal_list(self, exprs: list[ca.SX], keep: tuple[str, ...] = ()) -> list[ca.SX]:
-        idx = [k for k, n in enumerate(self.params.names) if n not in set(keep)]
-        if not idx:
-            return list(exprs)
-        syms = ca.vertcat(*[self.params.symbols[k] for k in idx])
-        return list(ca.substitute(exprs, [syms], [ca.SX(self.params.nominal[idx])]))
+        return self.params.substitute(exprs, keep)
 
     def function(self, name: str, *, with_params: bool = False) -> ca.Function:
         """A named ``casadi.Function`` of a derived quantity (nominal parameters unless ``with_params``).

@@ -60,6 +60,15 @@ class ParameterSet:
     def value(self, name: str) -> float:
         return float(self.nominal[self.indices([name])[0]])
 
+    def substitute(self, exprs: list, keep=()) -> list:
+        """``exprs`` with every parameter at its nominal value except those named in ``keep`` (one pass)."""
+        keep = set(keep)
+        idx = [k for k, n in enumerate(self.names) if n not in keep]
+        if not idx:
+            return list(exprs)
+        syms = ca.vertcat(*[self.symbols[k] for k in idx])
+        return list(ca.substitute(list(exprs), [syms], [ca.SX(self.nominal[idx])]))
+
     def as_dict(self) -> dict[str, float]:
         return {n: float(v) for n, v in zip(self.names, self.nominal)}
 
