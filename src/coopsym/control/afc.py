@@ -38,7 +38,8 @@ from .reference import ExponentialTrajectory
 @dataclass(frozen=True)
 class AFCGains:
     """gamma [1/s], K_s and K_i diagonals, squeeze [N] (as the CAC); ``rates`` = 1 / Gamma^k for the three
-    systems; ``robust`` = diagonal of W in -W sgn(s) (6.24), or () for none."""
+    systems; ``robust`` = diagonal of W in -W sgn(s) (6.24), or () for none; ``firing_threshold``: rules whose
+    unnormalized firing strength is below it are dropped (beyond the thesis, its Sec. 8.2), None for all rules."""
 
     gamma: float
     K_s: tuple[float, ...]
@@ -46,9 +47,12 @@ class AFCGains:
     rates: tuple[float, float, float]
     squeeze: float = 10.0
     robust: tuple[float, ...] = ()
+    firing_threshold: float | None = None
 
     def problems(self, n: int, k0: int) -> list[str]:
         out = []
+        if self.firing_threshold is not None and not self.firing_threshold >= 0:
+            out.append(f"firing_threshold must be >= 0 or None, got {self.firing_threshold}")
         if not self.gamma > 0:
             out.append(f"gamma must be > 0, got {self.gamma}")
         for name, vec, size in (("K_s", self.K_s, n), ("K_i", self.K_i, k0), ("rates", self.rates, 3)):
@@ -90,7 +94,7 @@ def afc_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: AF
     U = ca.MX.zeros(n)
     nexts = []
     for theta, x, rate in zip(thetas, inputs, gains.rates):
-        u, theta_next = fuzzy_term(basis(part, x), theta, s, rate, dt)
+        u, theta_next = fuzzy_term(basis(part, x, firing_threshold=gains.firing_threshold), theta, s, rate, dt)
         U = U + u
         nexts.append(ca.vec(theta_next) if adapt else ca.vec(theta))
     tau = U - ca.mtimes(ca.diag(ca.DM(list(gains.K_s))), s) - coupling                               # (6.8)
