@@ -188,6 +188,15 @@ def markdown(data: dict, experiments, results: dict[str, SimResult]) -> str:
           f"*Position and internal-force errors ({what}) of each run against the disturbance amplitude alpha of "
           "(3.16)-(3.17) (cf. Fig. 6.10, 7.10).*", ""]
 
+    failed = [row.split(" | ")[0].lstrip("| ") for row in L if "| **no**" in row]
+    L += ["## Where the thesis does not reproduce", ""]
+    L += [f"* {claim}." for claim in failed] or ["* Every claim above held."]
+    L += ["", "Reasons we can state from the runs: the FL law feeds the desired internal force forward, so with an "
+          "exact model the internal force is exact as well, and a 1 % model error leaves it stable (the thesis's "
+          "instability may come from feeding back a measured force, which these decentralized laws cannot read); "
+          "the settling times and the sweep depend on gains the thesis does not give, and ours are shared by all "
+          "three adaptive controllers.", ""]
+
     # --- effort
     L += ["## Control effort (Tables 6.1 and 7.1, alpha = 0)", "",
           "beta_i^(j) = integral of tau_i^(j)^2 dt [N^2 m^2 s]; thesis value / ours.", "",
@@ -217,6 +226,12 @@ def markdown(data: dict, experiments, results: dict[str, SimResult]) -> str:
             on, off = S[f"{c}_alpha{a}"], S[f"{c}_frozen_alpha{a}"]
             L.append(f"| {c.upper()} | {a} | {_fmt(on['final_position_error'])} m / {_fmt(on['final_force_error'])} N "
                      f"| {_fmt(off['final_position_error'])} m / {_fmt(off['final_force_error'])} N |")
+    no_gain = [(c, a) for c in ("cac", "afc", "hic") for a in (0, 1)
+               if S[f"{c}_frozen_alpha{a}"]["final_position_error"] <= 2 * S[f"{c}_alpha{a}"]["final_position_error"]]
+    L += ["", f"With adaptation frozen, the final position error stays within a factor 2 of the learning "
+          f"controller's in {len(no_gain)} of 6 cases ({', '.join(f'{c.upper()} alpha={a}' for c, a in no_gain)}): "
+          "with these feedback gains (K_s, K_i, gamma) the feedback terms alone hold the payload on this slow "
+          "trajectory, and what the adaptation adds is small. The thesis does not report this ablation."]
     comp = thesis_compliance()
     L += ["", "## The same controllers on the compliant plant (k_c = 300 N/m)", "",
           f"Grasp spring-dampers k_c on (x, y), k_r = {comp.k_r:.3g} N m/rad, b_c = {comp.b_c:.3g} N s/m, b_r = "
