@@ -9,7 +9,8 @@ Prints ONE JSON object (progress on stderr):
 * ``afc_memory_bound_s``: the AFC must read and write its whole parameter state every sample (the Gaussian
   memberships make every rule fire): bytes per sample = 2 x 8 x (adapted parameters), times the samples, over the
   copy bandwidth measured here with numpy (``memory_bandwidth_GBps``, a large-array copy).
-* ``sweep_wall_s`` with 1 and 2 processes for the same 6-run CAC sweep (30 s each), and the speed-up.
+* ``sweep_wall_s`` with 1 and 2 processes for the same 4-run HIC sweep (30 s each), and the speed-up (a CAC
+  run, 0.06 s, is shorter than starting a worker process, so a CAC sweep shows only the pool's overhead).
 """
 from __future__ import annotations
 
@@ -62,15 +63,15 @@ def main() -> int:
     out["afc_wall_over_bound"] = out["afc_wall_s"] / out["afc_memory_bound_s"]
     log(f"memory bound {out['afc_memory_bound_s']:.2f} s at {bw:.1f} GB/s")
 
-    alphas = np.linspace(0.0, 2.5, 6)
-    jobs = ex.sweep_jobs(("cac",), alphas)
+    alphas = np.linspace(0.0, 2.5, 4)
+    jobs = ex.sweep_jobs(("hic",), alphas)
     for procs in (1, 2):
         cache = tempfile.mkdtemp(prefix="coopsym_sweep_")
-        ex.compiled_loop(ex.SimulationConfig())  # compiled once, in the on-disk cache, before timing
+        ex.compiled_loop(ex.SimulationConfig(controller="hic"))  # compiled once (on-disk cache) before timing
         t = time.perf_counter()
         ex.run_many(jobs, cache, processes=procs, progress=False)
         out[f"sweep_wall_s_{procs}proc"] = time.perf_counter() - t
-        log(f"sweep of {len(jobs)} CAC runs with {procs} process(es): {out[f'sweep_wall_s_{procs}proc']:.2f} s")
+        log(f"sweep of {len(jobs)} HIC runs with {procs} process(es): {out[f'sweep_wall_s_{procs}proc']:.2f} s")
     out["sweep_speedup_1_to_2"] = out["sweep_wall_s_1proc"] / out["sweep_wall_s_2proc"]
     out["machine"] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                       "python": platform.python_version()}
