@@ -62,3 +62,21 @@ def test_reproduce_quick_end_to_end(tmp_path):
     text = (tmp_path / "REPORT.md").read_text()
     assert "Quick mode" in text and "Tables 6.1 and 7.1" in text and "34.13 %" in text
     assert (tmp_path / "robustness_sweep.png").exists() and (tmp_path / "afc_alpha0.png").exists()
+
+
+def test_gain_overrides_and_unknown_names(capsys):
+    cfg = ex.with_gains(ex.SimulationConfig(), {"K_s": "30,30,5", "gamma": "3"})
+    assert cfg.gains.K_s == (30.0, 30.0, 5.0) and cfg.gains.gamma == 3.0
+    hic = ex.with_gains(ex.SimulationConfig(controller="hic"), {"cac.gamma": "4", "afc_every": "2"})
+    assert hic.hic.cac.gamma == 4.0 and hic.hic.afc_every == 2
+    with pytest.raises(ConfigError) as exc:
+        ex.with_gains(ex.SimulationConfig(), {"Kp": "1", "gamma": "x"})
+    assert "unknown gain 'Kp' for cac; valid: gamma, K_s" in str(exc.value) and "cannot read 'x'" in str(exc.value)
+    assert main(["simulate", "--duration", "0.2", "--gain", "Kd=3"]) == 2
+    assert "unknown gain 'Kd'" in capsys.readouterr().err
+
+
+def test_reproduce_only_validates_ids(tmp_path, capsys):
+    assert main(["reproduce", "--only", "cac_alpha9", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown experiment(s) cac_alpha9; valid: fl_exact" in err

@@ -144,6 +144,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
                               start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
                               adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale)
+    if args.gain:
+        from .errors import ConfigError
+        from .experiments import with_gains
+
+        pairs = {}
+        for item in args.gain:
+            if "=" not in item:
+                raise ConfigError(f"--gain: expected NAME=VALUE (e.g. K_s=30,30,5), got {item!r}")
+            k, v = item.split("=", 1)
+            pairs[k.strip()] = v.strip()
+        config = with_gains(config, pairs)
     status = 0
     try:
         result = simulate(config)
@@ -171,7 +182,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .report.reproduce import reproduce
 
-    reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress)
+    only = [x.strip() for x in args.only.split(",")] if args.only else None
+    reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only)
     return 0
 
 
@@ -284,6 +296,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--k-c", dest="k_c", type=float, default=300.0, help="compliant grasp stiffness [N/m]")
     p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
     p.add_argument("--frozen", action="store_true", help="freeze the adaptation at phi^(0) (ablation)")
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
+                   help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
+                        "(HIC: cac.K_s=... for its CAC part); repeatable")
     p.add_argument("--backend", choices=("c", "vm"), default="c", help="compiled C (default) or the CasADi VM")
     p.add_argument("--out", metavar="RUN.npz", help="save the result (.npz plus a .json sidecar)")
     p.add_argument("--plot", metavar="FIG.png", help="plot pose errors, internal-force errors and torques")
@@ -296,6 +311,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "figures, the effort tables beside the thesis's, rule counts and CPU times.")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")
     p.add_argument("--quick", action="store_true", help="5 s runs and a 3-point sweep (says so in the report)")
+    p.add_argument("--only", metavar="ID,...", help="run only these experiments (ids as in the report's Runs table) "
+                                                    "and skip the report")
     p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)

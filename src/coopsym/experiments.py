@@ -124,6 +124,48 @@ class SimulationConfig:
         return asdict(self)
 
 
+GAIN_FIELDS = {"cac": "gains", "afc": "afc", "hic": "hic"}
+
+
+def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> SimulationConfig:
+    """``config`` with the chosen controller's gains changed, e.g. {"K_s": "30,30,5", "gamma": "3"}; for the
+    HIC, ``cac.<name>`` reaches its CAC part. Unknown names are one error that lists the valid ones."""
+    import dataclasses as dc
+
+    field_name = GAIN_FIELDS.get(config.controller)
+    if field_name is None:
+        raise ConfigError(f"controller {config.controller!r} has no adjustable gains here; gains exist for "
+                          f"{', '.join(GAIN_FIELDS)}")
+    gains = getattr(config, field_name)
+
+    def parse(value: str, current):
+        if isinstance(current, tuple):
+            return tuple(float(v) for v in value.split(","))
+        if isinstance(current, int) and not isinstance(current, bool):
+            return int(value)
+        return None if value.lower() == "none" else float(value)
+
+    problems, updates, nested = [], {}, {}
+    valid = [f.name for f in dc.fields(gains)]
+    for name, value in assignments.items():
+        target, key = (nested, name[4:]) if name.startswith("cac.") and config.controller == "hic" else (updates, name)
+        pool = [f.name for f in dc.fields(gains.cac)] if target is nested else valid
+        if key not in pool:
+            problems.append(f"unknown gain {name!r} for {config.controller}; valid: {', '.join(pool)}"
+                            + (" (and cac.<name> for the CAC part)" if config.controller == "hic" else ""))
+            continue
+        current = getattr(gains.cac if target is nested else gains, key)
+        try:
+            target[key] = parse(value, current)
+        except ValueError:
+            problems.append(f"gain {name!r}: cannot read {value!r} as {type(current).__name__}")
+    if problems:
+        raise ConfigError("invalid gains:\n" + "\n".join(f"  - {p}" for p in problems))
+    if nested:
+        updates["cac"] = dc.replace(gains.cac, **nested)
+    return dc.replace(config, **{field_name: dc.replace(gains, **updates)})
+
+
 def thesis_system(*, friction: bool = True):
     desc = th.thesis_system()
     if friction:

@@ -43,12 +43,27 @@ def _fmt(x, digits=3):
 
 
 def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: int | None = None,
-              progress: bool = True) -> Path:
-    """Run everything and write ``out``/REPORT.md; returns its path."""
+              progress: bool = True, only: list[str] | None = None) -> Path:
+    """Run everything and write ``out``/REPORT.md; returns its path. With ``only`` (experiment ids), run just
+    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones."""
+    from ..errors import ConfigError
+
     out = Path(out)
     runs_dir = out / "runs"
-    runs_dir.mkdir(parents=True, exist_ok=True)
     experiments = thesis_experiments(quick=quick)
+    if only is not None:
+        valid = [e.id for e in experiments]
+        unknown = [x for x in only if x not in valid]
+        if unknown:
+            raise ConfigError(f"unknown experiment(s) {', '.join(unknown)}; valid: {', '.join(valid)}")
+        runs_dir.mkdir(parents=True, exist_ok=True)
+        chosen = [(e.config, e.id) for e in experiments if e.id in only]
+        for name, (summary, diverged) in run_many(chosen, str(runs_dir), processes=processes,
+                                                  progress=progress).items():
+            print(f"{name}: final position error {summary['final_position_error']:.3g} m, force error "
+                  f"{summary['final_force_error']:.3g} N" + (" (diverged)" if diverged else ""), file=sys.stderr)
+        return runs_dir
+    runs_dir.mkdir(parents=True, exist_ok=True)
     alphas = np.linspace(0.0, 2.5, 3 if quick else 6)
     sweep = sweep_jobs(("cac", "afc", "hic"), alphas, duration=5.0 if quick else 30.0)
     jobs = [(e.config, e.id) for e in experiments] + sweep
