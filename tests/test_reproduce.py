@@ -80,3 +80,16 @@ def test_reproduce_only_validates_ids(tmp_path, capsys):
     assert main(["reproduce", "--only", "cac_alpha9", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "unknown experiment(s) cac_alpha9; valid: fl_exact" in err
+
+
+def test_unequal_gammas_are_allowed_with_a_warning():
+    from coopsym.control.base import TheoremConditionWarning
+
+    with pytest.warns(TheoremConditionWarning, match="unequal gamma_i"):
+        result = ex.simulate(ex.SimulationConfig(duration=0.5, arm_gamma=(2.0, 3.0)))
+    assert result.meta["controller"]["gains"][1]["gamma"] == 3.0
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TheoremConditionWarning)
+        ex.simulate(ex.SimulationConfig(duration=0.5))  # the thesis's gains: no warning

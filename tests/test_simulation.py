@@ -73,7 +73,7 @@ def test_save_load_roundtrip(cac0, tmp_path):
     assert set(back.signals) == set(cac0.signals)
     assert np.array_equal(back["f_err2"], cac0["f_err2"])
     meta = json.loads(side.read_text())["meta"]
-    assert meta["config"]["alpha"] == 0.0 and meta["controller"]["gains"]["gamma"] == 2.0
+    assert meta["config"]["alpha"] == 0.0 and meta["controller"]["gains"][0]["gamma"] == 2.0
     assert "git" in meta and meta["coopsym"]
     (tmp_path / "run.json").unlink()
     with pytest.raises(ConfigError, match="side by side"):

@@ -143,7 +143,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
                               start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
-                              adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale)
+                              adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
+                              arm_gamma=tuple(float(v) for v in args.arm_gamma.split(",")) if args.arm_gamma else None)
     if args.gain:
         from .errors import ConfigError
         from .experiments import with_gains
@@ -296,6 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--k-c", dest="k_c", type=float, default=300.0, help="compliant grasp stiffness [N/m]")
     p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
     p.add_argument("--frozen", action="store_true", help="freeze the adaptation at phi^(0) (ablation)")
+    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
+                                                        "cancellation: allowed, with a warning)")
     p.add_argument("--gain", action="append", metavar="NAME=VALUE",
                    help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
                         "(HIC: cac.K_s=... for its CAC part); repeatable")

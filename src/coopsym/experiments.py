@@ -89,6 +89,7 @@ class SimulationConfig:
     hic: HICGains = THESIS_HIC_GAINS
     fl_omega: float = 3.6
     fl_model_scale: float = 1.0
+    arm_gamma: tuple[float, ...] | None = None
     adapt: bool = True
     k_c: float = th.PAYLOAD["k_c"]
     baumgarte: float = 50.0
@@ -194,12 +195,24 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
 def make_controller(config: SimulationConfig, model, plant):
     """The controller ``config`` names, on ``model`` (decentralized: one law per arm)."""
     c, dt = config.controller, config.dt
+    rp = dataclasses.replace
+
+    def arms(gains, set_gamma):  # per-arm gains when arm_gamma gives each arm its own gamma
+        if config.arm_gamma is None:
+            return gains
+        if len(config.arm_gamma) != model.m:
+            raise ConfigError(f"arm_gamma: expected {model.m} values (one per arm), got {len(config.arm_gamma)}")
+        return tuple(set_gamma(gains, g) for g in config.arm_gamma)
+
     if c == "cac":
-        return cac_controller(model, THESIS_TRAJECTORY, config.gains, dt, adapt=config.adapt)
+        gains = arms(config.gains, lambda g, v: rp(g, gamma=v))
+        return cac_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt)
     if c == "afc":
-        return afc_controller(model, THESIS_TRAJECTORY, config.afc, dt, adapt=config.adapt)
+        return afc_controller(model, THESIS_TRAJECTORY, arms(config.afc, lambda g, v: rp(g, gamma=v)), dt,
+                              adapt=config.adapt)
     if c == "hic":
-        return hic_controller(model, THESIS_TRAJECTORY, config.hic, dt, adapt=config.adapt)
+        gains = arms(config.hic, lambda g, v: rp(g, cac=rp(g.cac, gamma=v)))
+        return hic_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt)
     if c == "fl":
         return fl_controller(model, THESIS_TRAJECTORY, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
                              duration=config.duration, squeeze=config.gains.squeeze)

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.fuzzy import basis, thesis_partition
-from .base import DecentralizedController
+from .base import DecentralizedController, check_theorem_conditions, per_arm
 from .cac import sliding_reference
 from .reference import ExponentialTrajectory
 
@@ -115,12 +115,14 @@ def afc_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, g
     """The AFC for every arm, Theta^k(0) = 0 (the thesis); qd_prev starts at zero, which is the measured rate
     when the chain starts at rest (every experiment of the thesis)."""
     laws, logs, states = [], [], []
-    for dm in model.arms:
-        fn, signals, size = afc_law(dm, trajectory, gains, dt, adapt=adapt)
+    arm_gains = per_arm(gains, model.m)
+    check_theorem_conditions([g.gamma for g in arm_gains], [g.K_s for g in arm_gains])
+    for dm, g in zip(model.arms, arm_gains):
+        fn, signals, size = afc_law(dm, trajectory, g, dt, adapt=adapt)
         laws.append(fn)
         logs.append(signals)
         states.append(np.zeros(size))
-    config = {"controller": "afc", "gains": asdict(gains), "adapt": adapt, "dt": dt,
+    config = {"controller": "afc", "gains": [asdict(g) for g in arm_gains], "adapt": adapt, "dt": dt,
               "rules_per_system": thesis_partition().kappa ** (2 * model.arms[0].dof),
               "qdd_input": "backward difference of qd over the previous sample"}
     return DecentralizedController("afc" if adapt else "afc_frozen", tuple(laws), tuple(states), tuple(logs), dt,

@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.regressor import regressor
-from .base import DecentralizedController
+from .base import DecentralizedController, check_theorem_conditions, per_arm
 from .reference import ExponentialTrajectory
 
 
@@ -127,13 +127,16 @@ def CAC_SIGNALS(dm: DecentralizedModel, p: int) -> tuple:
 def cac_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: CACGains, dt: float, *,
                    unknown: tuple[str, ...] = ("payload.mass",), phi0: float = 0.0,
                    adapt: bool = True) -> DecentralizedController:
-    """The CAC for every arm (same gains), phi^(0) = ``phi0`` (the thesis: 0)."""
+    """The CAC for every arm (``gains``, or a tuple of per-arm gains), phi^(0) = ``phi0`` (the thesis: 0)."""
     laws, logs = [], []
-    for dm, c_i in zip(model.arms, model.description.load_distribution):
-        fn, signals = cac_law(dm, trajectory, gains, c_i, dt, unknown=unknown, adapt=adapt)
+    arm_gains = per_arm(gains, model.m)
+    check_theorem_conditions([g.gamma for g in arm_gains], [g.K_s for g in arm_gains])
+    for dm, c_i, g in zip(model.arms, model.description.load_distribution, arm_gains):
+        fn, signals = cac_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt)
         laws.append(fn)
         logs.append(signals)
-    config = {"controller": "cac", "gains": asdict(gains), "unknown": list(unknown), "phi0": phi0, "adapt": adapt,
+    config = {"controller": "cac", "gains": [asdict(g) for g in arm_gains], "unknown": list(unknown), "phi0": phi0,
+              "adapt": adapt,
               "dt": dt, "tau_d_hat": 0.0}
     return DecentralizedController("cac" if adapt else "cac_frozen", tuple(laws),
                                    tuple(np.full(len(unknown), phi0) for _ in laws), tuple(logs), dt, config)

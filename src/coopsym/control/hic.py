@@ -27,7 +27,7 @@ from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.fuzzy import basis, thesis_partition
 from ..symbolic.regressor import regressor
 from .afc import fuzzy_term
-from .base import DecentralizedController
+from .base import DecentralizedController, check_theorem_conditions, per_arm
 from .cac import CACGains, sliding_reference
 from .reference import ExponentialTrajectory
 
@@ -128,14 +128,17 @@ def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, g
                    unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> DecentralizedController:
     """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis)."""
     laws, logs, states = [], [], []
-    for dm, c_i in zip(model.arms, model.description.load_distribution):
-        fn, signals, size = hic_law(dm, trajectory, gains, c_i, dt, unknown=unknown, adapt=adapt)
+    arm_gains = per_arm(gains, model.m)
+    check_theorem_conditions([g.cac.gamma for g in arm_gains], [g.cac.K_s for g in arm_gains])
+    for dm, c_i, g in zip(model.arms, model.description.load_distribution, arm_gains):
+        fn, signals, size = hic_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt)
         laws.append(fn)
         logs.append(signals)
         states.append(np.zeros(size))
     part = thesis_partition()
     n = model.arms[0].dof
-    config = {"controller": "hic", "gains": asdict(gains), "unknown": list(unknown), "adapt": adapt, "dt": dt,
+    config = {"controller": "hic", "gains": [asdict(g) for g in arm_gains], "unknown": list(unknown),
+              "adapt": adapt, "dt": dt,
               "rules": {"U1_per_joint": part.kappa**n, "U2": part.kappa ** (2 * n)}}
     return DecentralizedController("hic" if adapt else "hic_frozen", tuple(laws), tuple(states), tuple(logs), dt,
                                    config)

@@ -77,7 +77,7 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
     _sweep_figure(sweep_rows).savefig(out / "robustness_sweep.png", dpi=110)
     plt.close("all")
-    cpu = controller_cpu_time(duration=2.0 if quick else 5.0)
+    cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
     data = {"quick": quick, "experiments": {e.id: {"title": e.title, "figures": e.figures,
                                                    "config_key": config_key(e.config),
                                                    "summary": results[e.id].summary,
