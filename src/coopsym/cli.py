@@ -144,7 +144,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
                               start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
                               adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
-                              arm_gamma=tuple(float(v) for v in args.arm_gamma.split(",")) if args.arm_gamma else None)
+                              arm_gamma=tuple(_parse_range(args.arm_gamma)) if args.arm_gamma else None)
     if args.gain:
         from .errors import ConfigError
         from .experiments import with_gains
