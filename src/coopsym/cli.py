@@ -144,7 +144,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
                               start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
                               adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
-                              arm_gamma=tuple(_parse_range(args.arm_gamma)) if args.arm_gamma else None)
+                              arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None)
     if args.gain:
         from .errors import ConfigError
         from .experiments import with_gains
@@ -188,7 +188,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_range(text: str) -> list[float]:
+def _parse_range(text: str, option: str = "--alpha") -> list[float]:
     """'0:2.5:0.1' -> [0, 0.1, ..., 2.5]; '0,1,2' -> [0, 1, 2]."""
     from .errors import ConfigError
 
@@ -201,7 +201,7 @@ def _parse_range(text: str) -> list[float]:
             return [round(a + k * step, 12) for k in range(n + 1)]
         return [float(v) for v in text.split(",")]
     except ValueError:
-        raise ConfigError(f"--alpha: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list, got {text!r}") from None
+        raise ConfigError(f"{option}: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list, got {text!r}") from None
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
