@@ -1,0 +1,130 @@
+"""The CAC's Lyapunov function (Theorem 4.3.1 analogue): its terms along short runs, and each check shown to
+pass on the thesis's CAC and to fail on a case built to break it."""
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from coopsym.control.base import TheoremConditionWarning
+from coopsym.experiments import SimulationConfig, simulate
+from coopsym.lyapunov import LyapunovTerms, cac_lyapunov_checks, cac_lyapunov_terms, rise_intervals
+
+T = 3.0
+
+
+@pytest.fixture(scope="module")
+def run0():
+    return simulate(SimulationConfig(duration=T))
+
+
+@pytest.fixture(scope="module")
+def terms0(run0):
+    return cac_lyapunov_terms(run0)
+
+
+@pytest.fixture(scope="module")
+def report0(terms0):
+    return cac_lyapunov_checks(terms0)
+
+
+def test_terms_shapes_and_V(run0, terms0):
+    lt = terms0
+    assert isinstance(lt, LyapunovTerms)
+    N = run0.time.size
+    assert lt.V.shape == (N,) and lt.V_i.shape == (2, N)
+    np.testing.assert_allclose(lt.V, lt.V_i.sum(axis=0))
+    assert np.all(lt.V_i > 0)
+    for name in ("Vdot_1", "Vdot_2", "Vdot_3", "Vdot_6", "Vdot_numeric", "Vdot_sum", "Vdot_1_arm1", "Vdot_2_arm2"):
+        assert lt.terms[name].shape == (N,), name
+    np.testing.assert_allclose(lt.terms["Vdot_1"], lt.terms["Vdot_1_arm1"] + lt.terms["Vdot_1_arm2"])
+    assert np.all(lt.terms["Vdot_1"] <= 0)
+    assert np.all(lt.terms["Vdot_6"] == 0)  # alpha = 0: no disturbance
+    # phi~ = phi^ - 11.2 kg enters V: at t = 0, phi^ = 0
+    assert lt.info["phi_star"] == pytest.approx([11.2])
+    gamma_part = 0.5 * 1e-4 * 11.2 ** 2
+    assert lt.V_i[0, 0] > gamma_part
+
+
+def test_thesis_cac_passes_every_check(report0):
+    assert report0.ids == ("lyap.derivative_consistency", "lyap.internal_force_terms_cancel",
+                           "lyap.adaptation_terms_vanish", "lyap.nonincreasing", "lyap.gain_condition")
+    assert report0.all_passed, report0.table()
+    # measured at dt = 1 ms: 5.3e-3, 7e-10, 3e-14, no rise at all
+    assert report0["lyap.derivative_consistency"].max_residual < 0.01
+    assert report0["lyap.internal_force_terms_cancel"].max_residual < 1e-6
+    assert report0["lyap.adaptation_terms_vanish"].max_residual < 1e-10
+    assert report0["lyap.nonincreasing"].max_residual == 0.0
+    assert "lyap.nonincreasing" in report0.to_json()
+
+
+def test_derivative_consistency_is_first_order_in_dt(report0):
+    fine = cac_lyapunov_checks(simulate(SimulationConfig(duration=T, dt=5e-4)))
+    r1 = report0["lyap.derivative_consistency"].max_residual
+    r2 = fine["lyap.derivative_consistency"].max_residual
+    assert fine["lyap.derivative_consistency"].passed
+    assert 0.4 * r1 < r2 < 0.7 * r1  # measured 5.34e-3 -> 2.71e-3
+
+
+def test_derivative_consistency_fails_on_a_wrong_term(terms0):
+    terms = dict(terms0.terms)
+    terms["Vdot_sum"] = terms["Vdot_sum"] - terms["Vdot_1"] * 0.2  # drop a fifth of the dissipation
+    broken = dataclasses.replace(terms0, terms=terms)
+    res = cac_lyapunov_checks(broken)["lyap.derivative_consistency"]
+    assert not res.passed and res.max_residual > 0.1
+
+
+def test_unequal_gammas_break_the_cancellation():
+    with pytest.warns(TheoremConditionWarning):
+        run = simulate(SimulationConfig(duration=T, arm_gamma=(2.0, 4.0)))
+    rep = cac_lyapunov_checks(run)
+    res = rep["lyap.internal_force_terms_cancel"]
+    assert not res.passed and res.max_residual > 0.2, rep.table()  # measured 0.55
+    assert "unequal" in res.detail
+    # the energy balance itself still holds: only the theorem's cancellation is lost
+    assert rep["lyap.derivative_consistency"].passed
+
+
+def test_corrupted_estimate_breaks_the_adaptation_check(run0):
+    signals = dict(run0.signals)
+    signals["phi_hat1"] = 2.0 * signals["phi_hat1"]  # not the trajectory of phi^dot = -Gamma^-1 Y^T s
+    bad = dataclasses.replace(run0, signals=signals)
+    res = cac_lyapunov_checks(bad)["lyap.adaptation_terms_vanish"]
+    assert not res.passed and res.max_residual > 0.1
+
+
+def test_disturbance_makes_V_rise_through_Vdot_6():
+    run = simulate(SimulationConfig(duration=T, alpha=1.0))
+    lt = cac_lyapunov_terms(run)
+    rep = cac_lyapunov_checks(lt)
+    res = rep["lyap.nonincreasing"]
+    assert not res.passed, rep.table()
+    iv = rise_intervals(lt)
+    assert iv and all(x["dominant"] == "Vdot_6" for x in iv)
+    assert "Vdot_6" in res.detail
+    assert np.abs(lt.terms["Vdot_6"]).max() > 0
+    # the other checks still hold with the disturbance in the balance
+    assert rep["lyap.derivative_consistency"].passed and rep["lyap.adaptation_terms_vanish"].passed
+
+
+def test_gain_condition_fails_without_damping(run0):
+    meta = copy.deepcopy(run0.meta)
+    meta["controller"]["gains"][1]["K_s"] = [20.0, 20.0, 0.0]  # K_s not > eta = 0
+    res = cac_lyapunov_checks(dataclasses.replace(run0, meta=meta))["lyap.gain_condition"]
+    assert not res.passed and res.max_residual == 0.0
+
+
+def test_gains_default_to_the_thesis_when_absent(run0, terms0):
+    meta = copy.deepcopy(run0.meta)
+    del meta["controller"]["gains"]
+    lt = cac_lyapunov_terms(dataclasses.replace(run0, meta=meta))
+    np.testing.assert_allclose(lt.V, terms0.V)
+
+
+def test_other_controllers_are_refused(run0):
+    from coopsym.errors import ConfigError
+
+    meta = copy.deepcopy(run0.meta)
+    meta["controller"]["controller"] = "afc"
+    with pytest.raises(ConfigError, match="not 'cac'"):
+        cac_lyapunov_terms(dataclasses.replace(run0, meta=meta))
