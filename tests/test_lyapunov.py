@@ -128,3 +128,18 @@ def test_other_controllers_are_refused(run0):
     meta["controller"]["controller"] = "afc"
     with pytest.raises(ConfigError, match="not 'cac'"):
         cac_lyapunov_terms(dataclasses.replace(run0, meta=meta))
+
+
+def test_cli_lyapunov_json(tmp_path, capsys):
+    import json
+
+    from coopsym.cli import main
+
+    assert main(["lyapunov", "--controller", "cac", "--alpha", "0", "--duration", "2", "--out", str(tmp_path),
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    ids = {c["id"] for c in data["checks"]}
+    assert {"lyap.derivative_consistency", "lyap.internal_force_terms_cancel", "lyap.adaptation_terms_vanish",
+            "lyap.nonincreasing", "lyap.gain_condition"} <= ids
+    assert all({"id", "passed", "max_residual", "tolerance", "detail"} <= set(c) for c in data["checks"])
+    assert (tmp_path / "lyapunov_cac_alpha0.png").exists()

@@ -3,6 +3,7 @@
     coopsym audit thesis [--json] [--out DIR]      compare the thesis's printed model with the derivation
     coopsym check MODEL [--json]                    property checks of an arm (MODEL: 'thesis' or a .toml file)
     coopsym derive MODEL [--json] [--c-source DIR]  derive an arm: parameters, base parameters, generated C
+    coopsym lyapunov --controller cac --alpha A [--json]  Lyapunov terms along a run, checked
     coopsym simulate [--controller fl|cac|afc|hic|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
 
 Errors in the input are reported in one message, with exit status 2 and no traceback.
@@ -241,6 +242,31 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_lyapunov(args: argparse.Namespace) -> int:
+    from .errors import SimulationDiverged
+    from .experiments import SimulationConfig, simulate
+    from .lyapunov import cac_lyapunov_checks, cac_lyapunov_terms
+    from .report.figures import lyapunov_figure
+
+    config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
+                              arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma
+                              else None)
+    try:
+        result = simulate(config)
+    except SimulationDiverged as err:
+        print(f"coopsym: {err}; analysing the partial run", file=sys.stderr)
+        result = err.result
+    terms = cac_lyapunov_terms(result)
+    report = cac_lyapunov_checks(terms)
+    out = Path(args.out)
+    figure = out / f"lyapunov_{args.controller}_alpha{args.alpha:g}.png"
+    _save_figure(lyapunov_figure(terms, title=f"{args.controller.upper()}, alpha = {args.alpha:g}: V and dV/dt"),
+                 figure)
+    print(f"wrote {figure}", file=sys.stderr)
+    print(report.to_json(indent=2) if args.json else report.table())
+    return 0
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
@@ -319,6 +345,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("lyapunov", help="the Lyapunov function's derivative terms along a run, checked",
+                       description="Simulate, evaluate V and each term of its derivative along the trajectory "
+                                   "(the CAC's Theorem 4.3.1 analogue of (6.17)) and check each proof step: "
+                                   "derivative consistency, cancellation of the internal-force terms, vanishing "
+                                   "adaptation terms, non-increase of V (with the term responsible for any rise), "
+                                   "the gain condition. Writes a plot to OUT. (The AFC's and HIC's terms, which "
+                                   "need fitted Theta*, are not available yet.)")
+    p.add_argument("--controller", choices=("cac",), default="cac", help="the controller (cac)")
+    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s]")
+    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal: the cancellation must fail)")
+    p.add_argument("--out", default="reports", help="folder for the plot (default reports/)")
+    p.add_argument("--json", action="store_true", help='print {"checks": [...]} as JSON')
+    p.set_defaults(func=_cmd_lyapunov)
 
     p = sub.add_parser("sweep", help="robustness sweep over alpha, in parallel (CSV + plot)",
                        description="Run each controller at each alpha over local processes; write OUT/sweep.csv "

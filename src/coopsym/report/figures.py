@@ -61,3 +61,23 @@ def simulation_figure(result, *, title: str | None = None):
                           f"{cfg.get('plant', '?')} grasp", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def lyapunov_figure(terms, *, title: str = ""):
+    """V and the parts of its derivative along a run (the Lyapunov analysis of Thm 4.3.1 / 6.4.1)."""
+    t = terms.time
+    fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
+    axes[0].semilogy(t, np.maximum(terms.V, 1e-300), label="V")
+    axes[0].set_ylabel("V [J]")
+    for name in ("Vdot_1", "Vdot_2", "Vdot_3", "Vdot_6"):
+        axes[1].plot(t, terms.terms[name], label=name, lw=1)
+    axes[1].plot(t, terms.terms["Vdot_numeric"], "k--", lw=0.8, label="dV/dt (numerical)")
+    axes[1].set_ylabel("dV/dt terms [W]")
+    axes[1].set_xlabel("time [s]")
+    axes[1].set_yscale("symlog", linthresh=1e-4)
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, ncol=3)
+    fig.suptitle(title or "Lyapunov function and its derivative terms", fontsize=10)
+    fig.tight_layout()
+    return fig

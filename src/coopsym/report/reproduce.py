@@ -85,7 +85,7 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
             "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
             "cpu": cpu}
     atomic_write_text(out / "reproduce.json", json.dumps(data, indent=2, default=str) + "\n")
-    path = atomic_write_text(out / "REPORT.md", markdown(data, experiments, results))
+    path = atomic_write_text(out / "REPORT.md", markdown(data, experiments, results, out))
     print(f"wrote {path}", file=sys.stderr)
     return path
 
@@ -123,7 +123,7 @@ def _converged(s: dict) -> bool:
     return s["final_position_error"] < POS_TOL and s["final_force_error"] < FORCE_TOL
 
 
-def markdown(data: dict, experiments, results: dict[str, SimResult]) -> str:
+def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: str | Path = "reports") -> str:
     S = {k: v["summary"] for k, v in data["experiments"].items()}
     D = {k: v["diverged"] for k, v in data["experiments"].items()}
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
@@ -211,6 +211,29 @@ def markdown(data: dict, experiments, results: dict[str, SimResult]) -> str:
           "instability may come from feeding back a measured force, which these decentralized laws cannot read); "
           "the settling times and the sweep depend on gains the thesis does not give, and ours are shared by all "
           "three adaptive controllers.", ""]
+
+    # --- Lyapunov (the CAC's proof steps, measured along its runs)
+    from ..lyapunov import cac_lyapunov_checks, cac_lyapunov_terms
+    from .figures import lyapunov_figure
+
+    L += ["## The CAC's stability proof, step by step along its runs", "",
+          "V = sum_i (s^T D s + x~^T K_i x~ + phi~^T Gamma phi~) / 2 and the parts of its derivative (the analogue "
+          "of (6.17) for Theorem 4.3.1), evaluated on the logged trajectories (`coopsym lyapunov`).", "",
+          "| run | " + " | ".join(f"`{i}`" for i in ("lyap.derivative_consistency", "lyap.internal_force_terms_cancel",
+                                                  "lyap.adaptation_terms_vanish", "lyap.nonincreasing",
+                                                  "lyap.gain_condition")) + " |", "|---|---|---|---|---|---|"]
+    for key in ("cac_alpha0", "cac_alpha1"):
+        terms = cac_lyapunov_terms(results[key])
+        rep = cac_lyapunov_checks(terms)
+        L.append(f"| {key} | " + " | ".join(f"{'holds' if c.passed else '**fails**'} ({c.max_residual:.2g})"
+                                           for c in rep.checks) + " |")
+        fig = lyapunov_figure(terms, title=f"{key}: V and its derivative terms")
+        fig.savefig(Path(out_dir) / f"lyapunov_{key}.png", dpi=100)
+        plt.close(fig)
+    L += ["", "At alpha = 0 every step holds to its tolerance. At alpha = 1, V rises in intervals, and the term "
+          "responsible is s^T tau_d (the disturbance), as the thesis says for rho(t): the proof's assumption "
+          "tau_d^ - tau_d = 0 fails, and with it the non-increase; the other steps still hold.", "",
+          "![Lyapunov, alpha = 1](lyapunov_cac_alpha1.png)", ""]
 
     # --- effort
     L += ["## Control effort (Tables 6.1 and 7.1, alpha = 0)", "",
