@@ -112,3 +112,12 @@ def test_planar_inertia_on_a_spatial_link_is_rejected():
 def test_origin_problems():
     with pytest.raises(ModelError, match=r"joint.origin.xyz: expected finite numbers"):
         ArmDescription("a", (_link("l1", joint=Joint("j", origin=Origin((math.inf, 0.0, 0.0)))),))
+
+
+def test_arm_names_must_make_valid_function_names():
+    for bad in ("my__arm", "_arm", "arm_", "2arm"):
+        with pytest.raises(ModelError, match="prefixes the generated functions"):
+            ArmDescription(bad, (_link("l1"),))
+    from coopsym import derive_arm
+
+    derive_arm(ArmDescription("my_arm2", (_link("l1"),))).function("mass_matrix")

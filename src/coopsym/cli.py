@@ -1,7 +1,7 @@
 """The ``coopsym`` command line.
 
     coopsym audit thesis [--json] [--out DIR]      compare the thesis's printed model with the derivation
-    coopsym check MODEL [--json]                    property checks of an arm (MODEL: 'thesis' or a .toml file)
+    coopsym check MODEL [--json]                    property checks of an arm (MODEL: 'thesis', .toml or .urdf)
     coopsym derive MODEL [--json] [--c-source DIR]  derive an arm: parameters, base parameters, generated C
     coopsym lyapunov --controller cac --alpha A [--json]  Lyapunov terms along a run, checked
     coopsym simulate [--controller fl|cac|afc|hic|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
@@ -27,10 +27,14 @@ def _load_model(spec: str):
 
     if spec == "thesis":
         return thesis.thesis_arm(1)
+    if spec.lower().endswith(".urdf"):  # untrusted XML: hardened parser, names sanitized, chain chosen automatically
+        from .models.urdf import load_urdf
+
+        return load_urdf(spec)
     if spec.endswith(".toml") or Path(spec).exists():
         return load_arm(spec)
     raise CoopsymError(f"unknown model {spec!r}: expected one of {', '.join(BUILTIN_MODELS)} or a path to a "
-                       f".toml model file")
+                       f".toml or .urdf model file")
 
 
 def _cmd_audit(args: argparse.Namespace) -> int:
@@ -293,13 +297,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="property checks of an arm (M SPD, skew symmetry, Y phi, Jacobians)",
                        description="Derive an arm and run its property checks at seeded random states. Exit "
                                    "status 1 if a check fails.")
-    p.add_argument("model", help="'thesis' or a path to a .toml model file")
+    p.add_argument("model", help="'thesis', or a path to a .toml model file or a .urdf robot")
     _common(p)
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("derive", help="derive an arm: parameters, base parameters, generated C",
                        description="Derive an arm's kinematics and dynamics and summarize them.")
-    p.add_argument("model", help="'thesis' or a path to a .toml model file")
+    p.add_argument("model", help="'thesis', or a path to a .toml model file or a .urdf robot")
     p.add_argument("--inertial", choices=("physical", "barycentric"), default="physical",
                    help="inertial parameterization (default physical)")
     p.add_argument("--c-source", metavar="DIR", help="write the generated C of the main functions to DIR")

@@ -34,6 +34,9 @@ from ..errors import ModelError
 JOINT_TYPES = ("revolute", "prismatic", "fixed")
 INERTIA_FRAMES = ("com", "joint")
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# Arm names prefix the generated functions' names, which CasADi wants to start with a letter and hold no
+# consecutive underscores ("arm_" + "_mass_matrix" would make one).
+_FUNCTION_PREFIX = re.compile(r"^[A-Za-z](?:[A-Za-z0-9]|_(?=[A-Za-z0-9]))*$")
 
 
 def _vec3_problems(value: Any, where: str) -> list[str]:
@@ -271,8 +274,9 @@ class ArmDescription:
     def problems(self) -> list[str]:
         """Every problem of this description, one line each (empty when valid)."""
         out: list[str] = []
-        if not isinstance(self.name, str) or not _IDENT.match(self.name):
-            out.append(f"name: expected an identifier (letters, digits, _), got {self.name!r}")
+        if not isinstance(self.name, str) or not _FUNCTION_PREFIX.match(self.name):
+            out.append(f"name: expected letters, digits and single underscores, starting with a letter and not "
+                       f"ending with _ (it prefixes the generated functions' names), got {self.name!r}")
         if not self.links:
             out.append("links: an arm needs at least one link, got none")
         seen: dict[str, str] = {}

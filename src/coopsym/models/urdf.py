@@ -1,0 +1,709 @@
+"""Import a serial arm from a URDF file (Unified Robot Description Format), treating the file as untrusted.
+
+    from coopsym.models.urdf import load_urdf
+    desc = load_urdf("ur5_robot.urdf")                       # chain chosen automatically
+    desc = load_urdf("panda.urdf", tip_link="panda_hand")     # or from base_link to tip_link
+
+Hardening
+---------
+* The XML is parsed with ``defusedxml.ElementTree``: a file that declares entities (the "billion laughs"
+  expansion, external entities such as ``<!ENTITY x SYSTEM "file:///etc/passwd">``) is refused with a
+  :class:`~coopsym.errors.ModelError` saying why. URDF never needs entities.
+* Every link, joint and robot name becomes an identifier ``[A-Za-z_][A-Za-z0-9_]*`` before it reaches the model
+  (and so the parameter names and the generated C): each invalid character is replaced by ``_``, a leading digit
+  gets a ``_`` prefix, and clashes get the suffixes ``_2``, ``_3``, ... Names that are already valid and unique
+  are kept. A joint called ``base`` or ``tool`` is renamed (``base_2``), since the model's own ``base.*`` and
+  ``tool.*`` parameters have those prefixes.
+  The robot's name (the description's, which prefixes the CasADi function names) is sanitized the same way,
+  and further starts with a letter and has no runs of underscores (CasADi's rule for function names).
+  The mapping is kept (:attr:`UrdfImport.link_names`, :attr:`UrdfImport.joint_names`); error messages show the
+  original names escaped (``repr``).
+* Numbers are parsed strictly (decimal literals only, finite); problems with numbers, missing attributes or
+  elements, unknown joint types, zero axes, negative masses, the tree's structure (duplicate names, unknown links,
+  a link with two parents, cycles, several roots) are collected over the whole file and raised once, each naming
+  its element. The inertia of every body that enters the model must be physical (positive semidefinite, principal
+  moments obeying the triangle inequality). ``<limit>`` is not required (limits are not modelled).
+* The work is linear in the size of the tree (no recursion), whatever its shape.
+
+What is modelled
+----------------
+* The serial chain from ``base_link`` (default: the tree's root link) to ``tip_link``. Without ``tip_link`` the
+  chain ends at a leaf below ``base_link``: among the chains that can be modelled (see mimic joints below), the one
+  with the most movable joints, then with the most links, then the first leaf in document order. A branching tree
+  is therefore reduced to its longest movable chain; pass ``tip_link`` to choose another branch.
+* ``revolute`` and ``continuous`` joints become revolute joints (limits are ignored), ``prismatic`` joints
+  prismatic, ``fixed`` joints fixed; a ``floating`` or ``planar`` joint below ``base_link`` raises a ModelError
+  naming it. The ``<axis xyz>`` defaults to ``1 0 0`` (URDF's default) and is normalized.
+* Joint origins are ``xyz`` then ``rpy`` in the parent link's frame, as in the model (:mod:`coopsym.symbolic.bodies`).
+  Each URDF link L whose parent joint is J becomes ``Link(name=L, joint=J)``.
+* ``<inertial>``: ``mass``, the CoM ``origin xyz`` and the inertia ``ixx..izz`` about the CoM in the inertial frame,
+  rotated into the link frame by the inertial ``origin rpy`` (I_link = R I R^T). A link without ``<inertial>``
+  has no mass.
+* Links and subtrees that hang off the chain (a gripper's fingers, a flange frame, a second branch) are welded to
+  the chain link they hang from: their joints are locked at zero (a ``mimic`` joint at its offset) and their
+  inertia is merged into that link's body (as ``pinocchio.buildReducedModel`` does with the neutral
+  configuration). A chain that contains a ``mimic`` joint, or whose locked branches contain one that follows a
+  chain joint, cannot be modelled (coupled coordinates are not supported) and raises a ModelError naming it.
+* The base is fixed: the links between ``base_link`` and the first movable joint cannot move, so their inertia
+  (and that of everything welded to them, ``base_link``'s own included) is dropped, and their fixed transforms
+  compose into the description's ``base`` origin. The world frame is ``base_link``'s frame; the links above
+  ``base_link``, if any, are not modelled.
+* Fixed joints after the first movable joint (up to and including the tip) become fixed-joint links, so the
+  end-effector frame (``tool`` is the identity) is the tip link's frame.
+* ``<dynamics damping friction>`` of a movable chain joint become the coordinate's viscous and Coulomb friction.
+* Gravity is (0, 0, -9.81) m/s^2 in the world frame.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+from xml.etree.ElementTree import Element, ParseError
+
+import numpy as np
+
+from ..errors import ModelError
+from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin
+from ..symbolic.kinematics import rpy_matrix
+
+GRAVITY = (0.0, 0.0, -9.81)
+URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+_MOVABLE = ("revolute", "continuous", "prismatic")
+_RESERVED_JOINT_NAMES = ("base", "tool")  # the description's own parameter prefixes (base.origin_x, tool.origin_x)
+_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
+_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_INVALID = re.compile(r"[^A-Za-z0-9_]")
+
+
+# ------------------------------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class UrdfImport:
+    """A URDF chain imported as an :class:`ArmDescription`, with what was done to get there.
+
+    Attributes
+    ----------
+    description : ArmDescription
+    source : str, the file
+    link_names, joint_names : URDF name -> identifier, for every link and joint of the file
+    chain : the URDF link names from ``base_link`` to ``tip_link``
+    chain_joints : the URDF joint names along the chain
+    welded : URDF link -> the URDF chain link whose body absorbed it (off-chain links, locked joints)
+    locked : the off-chain movable joints, locked at zero (mimic joints at their offset)
+    dropped : URDF links fixed to the base (base_link included), whose inertia cannot move
+    """
+
+    description: ArmDescription
+    source: str
+    link_names: Mapping[str, str]
+    joint_names: Mapping[str, str]
+    chain: tuple[str, ...]
+    chain_joints: tuple[str, ...]
+    welded: Mapping[str, str] = field(default_factory=dict)
+    locked: tuple[str, ...] = ()
+    dropped: tuple[str, ...] = ()
+
+    @property
+    def base_link(self) -> str:
+        return self.chain[0]
+
+    @property
+    def tip_link(self) -> str:
+        return self.chain[-1]
+
+
+@dataclass
+class _Body:
+    """Mass, CoM and inertia about the CoM, in some frame."""
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclass
+class _ULink:
+    name: str
+    where: str
+    body: _Body | None = None
+
+
+@dataclass
+class _UJoint:
+    name: str
+    where: str
+    type: str
+    parent: str | None
+    child: str | None
+    xyz: np.ndarray
+    rpy: np.ndarray
+    axis: np.ndarray
+    damping: float = 0.0
+    friction: float = 0.0
+    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset)
+
+    @property
+    def movable(self) -> bool:
+        return self.type in _MOVABLE
+
+
+# ------------------------------------------------------------------------------------------------- parsing
+def _show(text: str, limit: int = 60) -> str:
+    """An attribute value for a message: escaped, and cut if long."""
+    return repr(text if len(text) <= limit else text[:limit] + "...")
+
+
+def _numbers(text: str, count: int, where: str, problems: list[str]) -> np.ndarray | None:
+    parts = text.split()
+    if len(parts) != count or not all(_NUMBER.match(p) for p in parts):
+        problems.append(f"{where}: expected {count} number{'s' if count > 1 else ''}, got {_show(text)}")
+        return None
+    values = np.array([float(p) for p in parts])
+    if not np.all(np.isfinite(values)):
+        problems.append(f"{where}: expected finite numbers, got {_show(text)}")
+        return None
+    return values
+
+
+def _attr(el: Element, key: str, where: str, problems: list[str]) -> str | None:
+    value = el.get(key)
+    if value is None:
+        problems.append(f"{where}: missing attribute {key!r}")
+    return value
+
+
+def _scalar(el: Element, key: str, where: str, problems: list[str], default: float | None = None,
+            nonnegative: bool = False) -> float | None:
+    text = el.get(key)
+    if text is None:
+        if default is None:
+            problems.append(f"{where}: missing attribute {key!r}")
+        return default
+    values = _numbers(text, 1, f"{where} {key}", problems)
+    if values is None:
+        return default
+    value = float(values[0])
+    if nonnegative and value < 0:
+        problems.append(f"{where} {key}: must be >= 0, got {value:g}")
+        return default
+    return value
+
+
+def _origin(parent: Element, where: str, problems: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    el = parent.find("origin")
+    xyz, rpy = np.zeros(3), np.zeros(3)
+    if el is not None:
+        w = f"{where} <origin>"
+        xyz_v = _numbers(el.get("xyz", "0 0 0"), 3, f"{w} xyz", problems)
+        rpy_v = _numbers(el.get("rpy", "0 0 0"), 3, f"{w} rpy", problems)
+        xyz = xyz if xyz_v is None else xyz_v
+        rpy = rpy if rpy_v is None else rpy_v
+    return xyz, rpy
+
+
+def _parse_link(el: Element, index: int, problems: list[str]) -> _ULink | None:
+    name = el.get("name")
+    where = f"<link name={name!r}>" if name else f"<link> #{index + 1}"
+    if not name:
+        problems.append(f"{where}: missing or empty attribute 'name'")
+        return None
+    link = _ULink(name, where)
+    inertial = el.find("inertial")
+    if inertial is None:
+        return link
+    w = f"{where} <inertial>"
+    xyz, rpy = _origin(inertial, w, problems)
+    mass_el = inertial.find("mass")
+    mass = None
+    if mass_el is None:
+        problems.append(f"{w}: missing element <mass>")
+    else:
+        mass = _scalar(mass_el, "value", f"{w} <mass>", problems, nonnegative=True)
+    inertia_el = inertial.find("inertia")
+    tensor = None
+    if inertia_el is None:
+        problems.append(f"{w}: missing element <inertia>")
+    else:
+        wi = f"{w} <inertia>"
+        entries = {k: _scalar(inertia_el, k, wi, problems) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        if all(v is not None for v in entries.values()):
+            e = entries
+            tensor = np.array([[e["ixx"], e["ixy"], e["ixz"]], [e["ixy"], e["iyy"], e["iyz"]],
+                               [e["ixz"], e["iyz"], e["izz"]]])
+    if mass is not None and tensor is not None:
+        R = rpy_matrix(rpy)
+        rotated = R @ tensor @ R.T
+        link.body = _Body(mass, xyz, 0.5 * (rotated + rotated.T))
+    return link
+
+
+def _parse_joint(el: Element, index: int, problems: list[str]) -> _UJoint | None:
+    name = el.get("name")
+    where = f"<joint name={name!r}>" if name else f"<joint> #{index + 1}"
+    if not name:
+        problems.append(f"{where}: missing or empty attribute 'name'")
+    jtype = _attr(el, "type", where, problems)
+    if jtype is not None and jtype not in URDF_JOINT_TYPES:
+        problems.append(f"{where}: unknown joint type {_show(jtype)}; expected one of {', '.join(URDF_JOINT_TYPES)}")
+        jtype = None
+    ends = {}
+    for tag in ("parent", "child"):
+        sub = el.find(tag)
+        if sub is None:
+            problems.append(f"{where}: missing element <{tag} link=...>")
+            ends[tag] = None
+        else:
+            ends[tag] = _attr(sub, "link", f"{where} <{tag}>", problems)
+    xyz, rpy = _origin(el, where, problems)
+    axis = np.array([1.0, 0.0, 0.0])
+    axis_el = el.find("axis")
+    if axis_el is not None and jtype in _MOVABLE:
+        text = _attr(axis_el, "xyz", f"{where} <axis>", problems)
+        if text is not None:
+            value = _numbers(text, 3, f"{where} <axis> xyz", problems)
+            if value is not None:
+                if np.linalg.norm(value) < 1e-12:
+                    problems.append(f"{where} <axis> xyz: must be a non-zero vector, got {_show(text)}")
+                else:
+                    axis = value
+    damping = friction = 0.0
+    dyn = el.find("dynamics")
+    if dyn is not None:
+        damping = _scalar(dyn, "damping", f"{where} <dynamics>", problems, default=0.0, nonnegative=True)
+        friction = _scalar(dyn, "friction", f"{where} <dynamics>", problems, default=0.0, nonnegative=True)
+    mimic = None
+    mimic_el = el.find("mimic")
+    if mimic_el is not None:
+        target = _attr(mimic_el, "joint", f"{where} <mimic>", problems)
+        multiplier = _scalar(mimic_el, "multiplier", f"{where} <mimic>", problems, default=1.0)
+        offset = _scalar(mimic_el, "offset", f"{where} <mimic>", problems, default=0.0)
+        mimic = (target or "", multiplier, offset)
+    if not name or jtype is None:
+        return None
+    return _UJoint(name, where, jtype, ends["parent"], ends["child"], xyz, rpy, axis, damping, friction, mimic)
+
+
+def _read_xml(path: str) -> Element:
+    import defusedxml
+    import defusedxml.ElementTree as SafeET
+
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ModelError(f"URDF file {path!r} does not exist", context="URDF file") from None
+    except OSError as err:
+        raise ModelError(f"cannot read URDF file {path!r}: {err.strerror or err}", context="URDF file") from None
+    try:
+        return SafeET.fromstring(data, forbid_dtd=False, forbid_entities=True, forbid_external=True)
+    except defusedxml.EntitiesForbidden as err:
+        why = (f"it declares the XML entity {err.name!r}; URDF needs no entities, and expanding them is refused "
+               f"(entity expansion such as 'billion laughs' exhausts memory, external entities read local files)")
+    except defusedxml.ExternalReferenceForbidden as err:
+        why = (f"it refers to the external resource {err.sysid!r}; external references (entities, DTDs) are "
+               f"refused")
+    except defusedxml.DTDForbidden:
+        why = "it contains a document type declaration (DTD), which is refused"
+    except ParseError as err:
+        raise ModelError(f"{path}: not well-formed XML: {err}", context="URDF file") from None
+    except (ValueError, defusedxml.DefusedXmlException) as err:
+        why = f"{type(err).__name__}: {err}"
+    raise ModelError(f"{path}: refused: {why}", context="URDF file")
+
+
+# ----------------------------------------------------------------------------------------------- naming
+def _identifier(raw: str) -> str:
+    s = _INVALID.sub("_", raw)
+    if not s or s[0].isdigit():
+        s = "_" + s
+    return s
+
+
+def _model_name(raw: str) -> str:
+    """The description's name: it prefixes CasADi function names (``{name}_mass_matrix``), which must start with
+    a letter and have no consecutive underscores."""
+    s = re.sub(r"_+", "_", _INVALID.sub("_", raw)).strip("_")
+    if not s or not s[0].isalpha():
+        s = ("urdf_" + s).rstrip("_")
+    return s
+
+
+def _assign_identifiers(link_names: list[str], joint_names: list[str]) -> tuple[dict[str, str], dict[str, str]]:
+    """URDF names -> unique identifiers (links and joints share one namespace, as in the model). Names that are
+    valid already keep themselves (first come, first served); the others are sanitized, then de-duplicated."""
+    used: set[str] = set()
+    out: dict[str, dict[str, str]] = {"link": {}, "joint": {}}
+    items = [("link", n) for n in link_names] + [("joint", n) for n in joint_names]
+
+    def free(kind: str, cand: str) -> bool:
+        return cand not in used and not (kind == "joint" and cand in _RESERVED_JOINT_NAMES)
+
+    for kind, raw in items:  # pass 1: names that are valid identifiers as they are
+        if raw not in out[kind] and _IDENT.match(raw) and free(kind, raw):
+            out[kind][raw] = raw
+            used.add(raw)
+    for kind, raw in items:  # pass 2: the rest, sanitized and suffixed
+        if raw in out[kind]:
+            continue
+        base = _identifier(raw)
+        cand, k = base, 2
+        while not free(kind, cand):
+            cand, k = f"{base}_{k}", k + 1
+        out[kind][raw] = cand
+        used.add(cand)
+    return out["link"], out["joint"]
+
+
+# ------------------------------------------------------------------------------------------------ geometry
+def _transform(xyz, rpy) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = rpy_matrix(rpy)
+    T[:3, 3] = xyz
+    return T
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    u = axis / np.linalg.norm(axis)
+    K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
+    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+
+
+def _joint_transform(joint: _UJoint, value: float) -> np.ndarray:
+    """Parent link frame -> child link frame with the joint at ``value``."""
+    T = _transform(joint.xyz, joint.rpy)
+    if joint.movable and value != 0.0:
+        motion = np.eye(4)
+        if joint.type == "prismatic":
+            motion[:3, 3] = joint.axis / np.linalg.norm(joint.axis) * value
+        else:
+            motion[:3, :3] = _axis_rotation(joint.axis, value)
+        T = T @ motion
+    return T
+
+
+def _rpy_of(R: np.ndarray) -> tuple[float, float, float]:
+    """Roll-pitch-yaw with R = Rz(yaw) Ry(pitch) Rx(roll) (at pitch = +-pi/2: roll 0)."""
+    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
+    if math.hypot(R[0, 0], R[1, 0]) > 1e-12:
+        return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
+    return 0.0, pitch, math.atan2(-R[0, 1], R[1, 1])
+
+
+def _merge(bodies: list[_Body]) -> _Body:
+    """One body equivalent to several rigidly joined ones (all in the same frame)."""
+    if len(bodies) == 1:
+        return bodies[0]
+    mass = sum(b.mass for b in bodies)
+    if mass > 0:
+        com = sum(b.mass * b.com for b in bodies) / mass
+    else:
+        com = np.zeros(3)
+    inertia = np.zeros((3, 3))
+    for b in bodies:
+        d = b.com - com
+        inertia += b.inertia + b.mass * (d @ d * np.eye(3) - np.outer(d, d))
+    return _Body(mass, com, 0.5 * (inertia + inertia.T))
+
+
+def _moved(body: _Body, T: np.ndarray) -> _Body:
+    R = T[:3, :3]
+    return _Body(body.mass, T[:3, 3] + R @ body.com, R @ body.inertia @ R.T)
+
+
+def _inertia_problems(link: _ULink) -> list[str]:
+    """A body's inertia must be that of a rigid body: PSD, principal moments obeying the triangle inequality."""
+    if link.body is None:
+        return []
+    tensor = link.body.inertia
+    tol = 1e-9 * max(1.0, float(np.abs(tensor).max()))
+    eig = np.linalg.eigvalsh(tensor)
+    where = f"{link.where} <inertial> <inertia>"
+    if eig[0] < -tol:
+        return [f"{where}: not positive semidefinite; principal moments {np.round(eig, 9).tolist()}"]
+    if eig[0] + eig[1] < eig[2] - tol:
+        return [f"{where}: principal moments {np.round(eig, 9).tolist()} violate the triangle inequality "
+                f"I1 + I2 >= I3 (no rigid body has this inertia)"]
+    return []
+
+
+# ------------------------------------------------------------------------------------------------- import
+class _Tree:
+    """The URDF kinematic tree, checked."""
+
+    def __init__(self, root: Element, path: str):
+        problems: list[str] = []
+        if root.tag != "robot":
+            raise ModelError(f"{path}: expected a <robot> root element, got <{_show(str(root.tag), 40)[1:-1]}>",
+                             context="URDF file")
+        self.robot_name = root.get("name") or ""
+        self.links: dict[str, _ULink] = {}
+        self.joints: dict[str, _UJoint] = {}
+        for k, el in enumerate(root.findall("link")):
+            link = _parse_link(el, k, problems)
+            if link is None:
+                continue
+            if link.name in self.links:
+                problems.append(f"{link.where}: the link name is used twice")
+            self.links[link.name] = link
+        self.parent_joint: dict[str, _UJoint] = {}
+        self.children: dict[str, list[_UJoint]] = {n: [] for n in self.links}
+        for k, el in enumerate(root.findall("joint")):
+            joint = _parse_joint(el, k, problems)
+            if joint is None:
+                continue
+            if joint.name in self.joints:
+                problems.append(f"{joint.where}: the joint name is used twice")
+                continue
+            self.joints[joint.name] = joint
+            bad = False
+            for end in ("parent", "child"):
+                ref = getattr(joint, end)
+                if ref is not None and ref not in self.links:
+                    problems.append(f"{joint.where} <{end}>: unknown link {ref!r}")
+                    bad = True
+            if joint.parent is None or joint.child is None or bad:
+                continue
+            if joint.parent == joint.child:
+                problems.append(f"{joint.where}: parent and child are the same link {joint.child!r}")
+                continue
+            if joint.child in self.parent_joint:
+                problems.append(f"{joint.where}: link {joint.child!r} already has the parent joint "
+                                f"{self.parent_joint[joint.child].name!r} (a tree has one parent per link)")
+                continue
+            self.parent_joint[joint.child] = joint
+            self.children[joint.parent].append(joint)
+        for joint in self.joints.values():
+            if joint.mimic is not None and joint.mimic[0] and joint.mimic[0] not in self.joints:
+                problems.append(f"{joint.where} <mimic>: unknown joint {joint.mimic[0]!r}")
+        if not self.links and not problems:
+            problems.append("<robot>: no <link> elements")
+        roots = [n for n in self.links if n not in self.parent_joint]
+        if self.links and not problems:
+            if not roots:
+                problems.append("<robot>: every link has a parent joint: the joints form a cycle")
+            elif len(roots) > 1:
+                problems.append(f"<robot>: the links form {len(roots)} separate trees (roots "
+                                f"{', '.join(repr(r) for r in roots)}); a URDF has one root link")
+            else:
+                reached = set(self.subtree_links(roots[0]))
+                stray = [n for n in self.links if n not in reached]
+                if stray:
+                    problems.append(f"<robot>: links {', '.join(repr(s) for s in stray)} are not connected to "
+                                    f"the root {roots[0]!r} (their joints form a cycle)")
+        if problems:
+            raise ModelError(problems, context=f"URDF file {path!r}")
+        self.root = roots[0]
+
+    def subtree_links(self, start: str) -> list[str]:
+        """Links below ``start`` (itself included), depth first, in document order (iterative)."""
+        out, stack = [], [start]
+        while stack:
+            name = stack.pop()
+            out.append(name)
+            stack.extend(j.child for j in reversed(self.children[name]))
+        return out
+
+    def path(self, start: str, tip: str) -> list[_UJoint] | None:
+        """The joints from ``start`` down to ``tip``; None when ``tip`` is not below ``start``."""
+        joints = []
+        name = tip
+        while name != start:
+            joint = self.parent_joint.get(name)
+            if joint is None:
+                return None
+            joints.append(joint)
+            name = joint.parent
+        return joints[::-1]
+
+    def locked_value(self, joint: _UJoint) -> float:
+        """An off-chain joint's locked value: 0, or for a mimic joint its offset plus multiplier x the value of
+        the joint it follows (itself locked)."""
+        value, scale, seen = 0.0, 1.0, set()
+        while joint.mimic is not None and joint.name not in seen:
+            seen.add(joint.name)
+            target, multiplier, offset = joint.mimic
+            value += scale * offset
+            scale *= multiplier
+            joint = self.joints[target]
+        return value
+
+    def chain_problems(self, start: str, joints: list[_UJoint]) -> list[str]:
+        """Why the chain ``joints`` below ``start`` cannot be modelled (empty when it can)."""
+        on_chain = {j.name for j in joints}
+        out = []
+        below = set(self.subtree_links(start))
+        for joint in self.joints.values():
+            if joint.child not in below or joint.child == start:
+                continue
+            if joint.type in ("floating", "planar"):
+                out.append(f"{joint.where}: a {joint.type} joint cannot be part of a fixed-base serial arm "
+                           f"(supported: revolute, continuous, prismatic, fixed)")
+            elif joint.mimic is not None:
+                if joint.name in on_chain:
+                    out.append(f"{joint.where}: a mimic joint (it follows {joint.mimic[0]!r}) is on the chain; "
+                               f"coupled joints are not supported (choose another tip_link)")
+                else:
+                    followed, seen = joint, set()
+                    while followed.mimic is not None and followed.name not in seen:
+                        seen.add(followed.name)
+                        followed = self.joints[followed.mimic[0]]
+                    if followed.name in on_chain:
+                        out.append(f"{joint.where}: this mimic joint off the chain follows the chain joint "
+                                   f"{followed.name!r}; it cannot be locked (choose another tip_link)")
+        return out
+
+
+def _best_leaf(tree: _Tree, start: str) -> str:
+    """The automatic tip: the leaf below ``start`` whose chain can be modelled and has the most movable joints,
+    then the most links, then comes first in document order; when no chain can be modelled, the best leaf
+    regardless (its problems are then reported). One pass over the tree, so a huge file costs linear time."""
+    # a chain cannot hold a mimic joint, nor a joint that a mimic joint follows (directly or through others)
+    coupled: set[str] = set()
+    for joint in tree.joints.values():
+        seen = set()
+        while joint.mimic is not None and joint.name not in seen:
+            seen.add(joint.name)
+            coupled.add(joint.name)
+            joint = tree.joints[joint.mimic[0]]
+            coupled.add(joint.name)
+    best: dict[bool, tuple] = {}
+    order = 0
+    stack = [(start, 0, 0, False)]  # link, movable joints, links, coupled joint on the way
+    while stack:
+        name, movable, depth, bad = stack.pop()
+        children = tree.children[name]
+        if not children:
+            key = (movable, depth, -order)
+            order += 1
+            if bad not in best or key > best[bad][0]:
+                best[bad] = (key, name)
+        for j in reversed(children):
+            stack.append((j.child, movable + j.movable, depth + 1, bad or j.name in coupled))
+    return (best.get(False) or best[True])[1]
+
+
+def _resolve(tree: _Tree, name: str | None, option: str, link_ids: Mapping[str, str]) -> str | None:
+    if name is None:
+        return None
+    if name in tree.links:
+        return name
+    by_id = {v: k for k, v in link_ids.items()}
+    if name in by_id:
+        return by_id[name]
+    raise ModelError(f"{option}: no link {name!r} in the URDF; links: "
+                     f"{', '.join(repr(n) for n in list(tree.links)[:40])}{' ...' if len(tree.links) > 40 else ''}",
+                     context="URDF chain selection")
+
+
+def import_urdf(path, *, base_link: str | None = None, tip_link: str | None = None,
+                name: str | None = None) -> UrdfImport:
+    """Read a URDF file into an :class:`ArmDescription` and a record of the import (see the module docstring).
+
+    Parameters
+    ----------
+    path : the URDF file
+    base_link : the chain's fixed base link (default: the root link); a URDF name or its identifier
+    tip_link : the chain's last link (default: chosen automatically, see the module docstring)
+    name : the description's name (default: the robot's name); sanitized into an identifier
+    """
+    path = str(path)
+    tree = _Tree(_read_xml(path), path)
+    link_ids, joint_ids = _assign_identifiers(list(tree.links), list(tree.joints))
+    start = _resolve(tree, base_link, "base_link", link_ids) or tree.root
+    tip = _resolve(tree, tip_link, "tip_link", link_ids)
+    context = f"URDF file {path!r}"
+
+    if tip is not None:
+        joints = tree.path(start, tip)
+        if joints is None:
+            raise ModelError(f"tip_link {tip!r} is not below base_link {start!r}", context="URDF chain selection")
+        problems = tree.chain_problems(start, joints)
+        if problems:
+            raise ModelError(problems, context=f"{context}, chain {start!r} -> {tip!r}")
+    else:
+        tip = _best_leaf(tree, start)
+        joints = tree.path(start, tip)
+        problems = tree.chain_problems(start, joints)
+        if problems:  # no chain can be modelled; these are the longest one's reasons
+            raise ModelError(problems, context=f"{context}: no chain below {start!r} can be modelled")
+
+    first_movable = next((i for i, j in enumerate(joints) if j.movable), None)
+    if first_movable is None:
+        raise ModelError(f"no movable joint between base_link {start!r} and tip_link {tip!r}",
+                         context=f"{context}, chain selection")
+    chain_links = [start] + [j.child for j in joints]
+    on_chain = set(chain_links)
+
+    # bodies: each chain link's own inertia plus the off-chain subtrees welded to it (joints locked)
+    welded: dict[str, str] = {}
+    locked: list[str] = []
+    problems: list[str] = []
+    bodies: dict[str, _Body] = {}
+    for index, link_name in enumerate(chain_links):
+        moves = index > first_movable  # the others are fixed to the base: their inertia is dropped
+        parts, stack = [], [(link_name, np.eye(4))]
+        while stack:
+            name_k, T = stack.pop()
+            link = tree.links[name_k]
+            if link.body is not None and moves:
+                problems += _inertia_problems(link)
+                parts.append(_moved(link.body, T))
+            if name_k != link_name:
+                welded[name_k] = link_name
+            off_chain = [j for j in tree.children[name_k] if j.child not in on_chain]
+            locked += [j.name for j in off_chain if j.movable]
+            for j in reversed(off_chain):
+                stack.append((j.child, T @ _joint_transform(j, tree.locked_value(j) if j.movable else 0.0)))
+        bodies[link_name] = _merge(parts) if parts else _Body(0.0, np.zeros(3), np.zeros((3, 3)))
+    if problems:
+        raise ModelError(problems, context=context)
+    dropped = tuple(chain_links[: first_movable + 1]) + tuple(w for w, c in welded.items()
+                                                              if c in chain_links[: first_movable + 1])
+    # the fixed transforms up to the first movable joint: the description's base
+    fixed = joints[:first_movable]
+    if len(fixed) == 1:
+        base = Origin(tuple(fixed[0].xyz), tuple(fixed[0].rpy))
+    elif fixed:
+        T = np.eye(4)
+        for j in fixed:
+            T = T @ _transform(j.xyz, j.rpy)
+        base = Origin(tuple(T[:3, 3]), _rpy_of(T[:3, :3]))
+    else:
+        base = Origin()
+
+    links, coords = [], []
+    for j in joints[first_movable:]:
+        jtype = {"continuous": "revolute"}.get(j.type, j.type)
+        axis = tuple(float(a) for a in j.axis) if j.movable else (0.0, 0.0, 1.0)
+        joint = Joint(joint_ids[j.name], jtype, axis, Origin(tuple(float(v) for v in j.xyz),
+                                                             tuple(float(v) for v in j.rpy)))
+        body = bodies[j.child]
+        I = body.inertia
+        inertia = Inertia(ixx=I[0, 0], iyy=I[1, 1], izz=I[2, 2], ixy=I[0, 1], ixz=I[0, 2], iyz=I[1, 2], about="com")
+        links.append(Link(link_ids[j.child], joint, mass=float(body.mass), com=tuple(float(c) for c in body.com),
+                          inertia=inertia))
+        if j.movable:
+            coords.append(Coordinate(joint_ids[j.name], viscous=float(j.damping), coulomb=float(j.friction)))
+    arm_name = _model_name(name if name is not None else (tree.robot_name or Path(path).stem))
+    try:
+        desc = ArmDescription(name=arm_name, links=tuple(links), coordinates=tuple(coords), gravity=GRAVITY,
+                              base=base)
+    except ModelError as err:
+        raise ModelError(err.problems, context=f"{context}, chain {start!r} -> {tip!r}") from None
+    return UrdfImport(desc, path, link_ids, joint_ids, tuple(chain_links), tuple(j.name for j in joints),
+                      welded, tuple(locked), dropped)
+
+
+def load_urdf(path, *, base_link: str | None = None, tip_link: str | None = None,
+              name: str | None = None) -> ArmDescription:
+    """The :class:`ArmDescription` of the serial chain in a URDF file (see :func:`import_urdf` and the module
+    docstring for what is modelled and how the chain is chosen).
+
+    Raises
+    ------
+    ModelError
+        when the file is refused (entities, external references), is not well-formed, has invalid elements (all
+        listed at once, each naming its element), or its chain cannot be modelled (floating, planar or mimic
+        joints on it, no movable joint).
+    """
+    return import_urdf(path, base_link=base_link, tip_link=tip_link, name=name).description
