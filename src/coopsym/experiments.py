@@ -227,8 +227,16 @@ def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
     X0 = np.zeros(L.size)
     pose = th.INITIAL_PAYLOAD_POSE
     velocity = THESIS_TRAJECTORY.velocity(0.0) if start == "moving" else np.zeros(L.k0)
-    for i, dm in enumerate(plant.model.arms):
-        q = th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1)
+    qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(len(plant.model.arms))]
+    return grasped_state(plant, pose, velocity, qs)
+
+
+def grasped_state(plant, pose, velocity, joint_angles) -> np.ndarray:
+    """Plant state with the payload at ``pose`` moving at ``velocity`` and every arm holding it: arm i at
+    ``joint_angles[i]`` (e.g. from IK) with rates qd_i = J_phi^+ xd0, so the grasp constraints hold at t = 0."""
+    L = plant.layout
+    X0 = np.zeros(L.size)
+    for i, (dm, q) in enumerate(zip(plant.model.arms, joint_angles)):
         _, J, *_ = dm.function("kinematics")(q, np.zeros(dm.dof))
         J = np.asarray(J)
         X0[L.q_slices[i]] = q
@@ -236,6 +244,31 @@ def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
     X0[L.x_slice] = pose
     X0[L.xd_slice] = velocity
     return X0
+
+
+def ik_for_grasps(model, pose, guesses) -> list[np.ndarray]:
+    """Joint angles of every arm holding the payload at ``pose``: numeric IK of each grasp's end-effector pose
+    (``guesses[i]`` picks the branch); unreachable or singular poses are ModelErrors naming the arm."""
+    from .symbolic.ik import solve_ik
+    from .symbolic.payload import grasp_pose_map
+
+    import casadi as ca
+
+    out = []
+    for i, (dm, q0) in enumerate(zip(model.arms, guesses)):
+        target = np.array(ca.DM(grasp_pose_map(dm.grasp, ca.DM(np.asarray(pose, float))))).ravel()
+        q = solve_ik(dm.arm, target, q0=q0, arm_label=f"arm {i + 1}")
+        # IK matches orientations modulo 2 pi; the controllers and the grasp constraints compare angles as
+        # numbers, so unwind the full turns on a joint that moves psi one to one.
+        fk = dm.arm.function("fk")
+        jac = np.array(dm.arm.function("jacobian")(q)[1])
+        turns = target[2] - float(np.array(fk(q)[1]).ravel()[2])
+        if abs(turns) > 1e-9:
+            j = max(k for k in range(dm.dof) if abs(abs(jac[2, k]) - 1.0) < 1e-12)
+            q = q.copy()
+            q[j] += turns / jac[2, j]
+        out.append(q)
+    return out
 
 
 def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:

@@ -184,3 +184,24 @@ def thesis_system() -> CooperativeDescription:
     """The two arms of Sec. 3.5 holding the payload, with the grasps of :data:`GRASP_OFFSETS`."""
     grasps = tuple(Grasp(ox, oy, angle) for ox, oy, angle in GRASP_OFFSETS)
     return CooperativeDescription((thesis_arm(1), thesis_arm(2)), grasps, thesis_payload(), LOAD_DISTRIBUTION)
+
+
+# Beyond the thesis: three arms of the thesis's type holding one payload (m = 3). The third base sits above the
+# workspace; the grasp points are 120 degrees apart on a circle of radius d/2 around the payload's centre, each
+# end effector pointing at the centre, so the radial squeezes f_d cancel (sum_i f_d_i = 0) and c_i = I/3.
+THREE_ARM_BASES = ((0.0, 0.0), (1.0, 0.0), (0.55, 0.75))
+THREE_ARM_GRASP_ANGLES = (math.radians(160.0), math.radians(40.0), math.radians(-80.0))
+
+
+def three_arm_system() -> CooperativeDescription:
+    """Three thesis arms (Table 3.2) around the thesis's payload, grasped 120 degrees apart."""
+    r = PAYLOAD["d"] / 2
+    arms, grasps = [], []
+    for k, ((bx, by), theta) in enumerate(zip(THREE_ARM_BASES, THREE_ARM_GRASP_ANGLES)):
+        base = thesis_arm(1, name=f"three_arm{k + 1}")
+        import dataclasses
+
+        arms.append(dataclasses.replace(base, base=Origin((bx, by, 0.0))))
+        grasps.append(Grasp(r * math.cos(theta), r * math.sin(theta), theta + math.pi))
+    c = ((1 / 3,) * 3,) * 3
+    return CooperativeDescription(tuple(arms), tuple(grasps), thesis_payload(), c)

@@ -1,0 +1,57 @@
+"""Three arms of the thesis's type holding one payload (m = 3) with the decentralized CAC: the thesis's claim that
+its model and controllers hold for any number of arms, tried.
+
+    .venv/bin/python analysis/three_arms.py [--out reports/] [--duration 30]
+
+Writes reports/three_arms.png (payload pose errors, internal-force errors, torques) and reports/three_arms.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from coopsym import experiments as ex
+from coopsym.control.cac import cac_controller
+from coopsym.io import atomic_write_text
+from coopsym.models import thesis as th
+from coopsym.report.figures import plt, simulation_figure
+from coopsym.sim.engine import build_loop
+from coopsym.symbolic.closed_chain import build_plant
+from coopsym.symbolic.cooperative import derive_cooperative
+
+GUESSES = [np.array([1.0, 0.0, 0.0]), np.array([1.5, 3.5, 0.0]), np.array([-1.0, -2.5, 0.0])]  # elbow branches
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default="reports")
+    p.add_argument("--duration", type=float, default=30.0)
+    args = p.parse_args()
+    out = Path(args.out)
+    model = derive_cooperative(th.three_arm_system())
+    plant = build_plant(model)
+    cfg = ex.SimulationConfig(duration=args.duration)
+    loop = build_loop(plant, cac_controller(model, ex.THESIS_TRAJECTORY, ex.THESIS_CAC_GAINS, cfg.dt), cfg.n_steps)
+    X0 = ex.grasped_state(plant, th.INITIAL_PAYLOAD_POSE, np.zeros(3),
+                          ex.ik_for_grasps(model, th.INITIAL_PAYLOAD_POSE, GUESSES))
+    Zf, logs = loop.run(X0, 0.0)
+    res = ex.package(loop, cfg, Zf, logs, 0.0)
+    fig = simulation_figure(res, title="Three thesis arms, one payload, decentralized CAC (alpha = 0)")
+    fig.savefig(out / "three_arms.png", dpi=100)
+    plt.close(fig)
+    keys = ("final_position_error", "final_orientation_error", "final_force_error", "constraint_drift_max",
+            "effort_total", "settling_time_1mm")
+    summary = {k: res.summary[k] for k in keys}
+    atomic_write_text(out / "three_arms.json", json.dumps({"bases": th.THREE_ARM_BASES, "summary": summary},
+                                                          indent=2) + "\n")
+    print(json.dumps(summary, indent=2))
+    print(f"wrote {out / 'three_arms.png'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
