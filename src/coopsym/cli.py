@@ -79,6 +79,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from .checks import arm_checks
     from .symbolic.lagrange import derive_arm
 
+    if args.model.endswith(".toml"):
+        from .models.system_file import is_system_file
+
+        if is_system_file(args.model):
+            return _check_system(args)
     model = derive_arm(_load_model(args.model))
     report = arm_checks(model, samples=args.samples, seed=args.seed)
     if args.model != "thesis":
@@ -94,6 +99,26 @@ def _cmd_check(args: argparse.Namespace) -> int:
     coop = cooperative_checks(derive_cooperative(thesis_system()), samples=args.samples, seed=args.seed)
     report = CheckReport(f"{report.title}; {coop.title}", report.checks + coop.checks,
                          {"arm": report.meta, "cooperative": coop.meta})
+    print(report.to_json(indent=2) if args.json else report.table())
+    return 0 if required_checks_passed(report) else 1
+
+
+def _check_system(args: argparse.Namespace) -> int:
+    """A cooperative system file: every arm's checks (ids arm1.*, arm2.*, ...) and the cooperative ones."""
+    from .checks import CheckReport, arm_checks
+    from .coop_checks import cooperative_checks, required_checks_passed
+    from .models.system_file import load_system
+    from .symbolic.cooperative import derive_cooperative
+
+    model = derive_cooperative(load_system(args.model))
+    checks, meta = (), {}
+    for i, dm in enumerate(model.arms):
+        rep = arm_checks(dm.arm, samples=args.samples, seed=args.seed, prefix=f"arm{i + 1}")
+        checks += rep.checks
+        meta[f"arm{i + 1}"] = rep.meta
+    coop = cooperative_checks(model, samples=args.samples, seed=args.seed)
+    report = CheckReport(f"checks of the {model.m}-arm system {args.model}", checks + coop.checks,
+                         {**meta, "cooperative": coop.meta})
     print(report.to_json(indent=2) if args.json else report.table())
     return 0 if required_checks_passed(report) else 1
 
@@ -297,7 +322,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="property checks of an arm (M SPD, skew symmetry, Y phi, Jacobians)",
                        description="Derive an arm and run its property checks at seeded random states. Exit "
                                    "status 1 if a check fails.")
-    p.add_argument("model", help="'thesis', or a path to a .toml model file or a .urdf robot")
+    p.add_argument("model", help="'thesis', or a path to a .toml arm file, a .toml cooperative-system file "
+                                 "([system] table) or a .urdf robot")
     _common(p)
     p.set_defaults(func=_cmd_check)
 

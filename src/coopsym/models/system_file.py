@@ -1,0 +1,167 @@
+"""Cooperative-system model files: m arms (each a TOML arm file, a URDF, or inline), their bases and grasps, the
+payload and the load distribution, in one TOML file with a ``[system]`` table::
+
+    [system]
+    load_distribution = [[0.5, 0.5, 0.5], [0.5, 0.5, 0.5]]   # optional: c_i = I/m
+
+    [system.payload]
+    mass = 11.2                 # kg
+    inertia = 0.05376           # kg m^2, about the centre of mass
+    gravity = [0.0, 0.0, 0.0]   # optional
+
+    [[system.arms]]
+    model = "thesis_arm.toml"   # a path (relative to this file): .toml arm file or .urdf robot
+    name = "left"               # optional: the arm's name (default: the file's)
+    base = { xyz = [0.0, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }   # optional: replaces the arm's base
+    grasp = { offset = [-0.12, 0.0], angle = 0.0 }             # grasp point [m] and end-effector angle [rad]
+
+    [[system.arms]]
+    arm = { ... }               # or the arm inline, in the [arm] format of the README
+    grasp = { offset = [0.12, 0.0], angle = 3.14159 }
+
+Every problem (unknown keys, missing files, bad numbers, invalid arms) is reported at once.
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import CoopsymError, ModelError
+from ..symbolic.bodies import Origin, arm_from_dict, load_arm
+from ..symbolic.cooperative import CooperativeDescription
+from ..symbolic.payload import Grasp, PayloadDescription
+
+_SYSTEM_KEYS = {"arms", "payload", "load_distribution", "name"}
+_ARM_ENTRY_KEYS = {"model", "arm", "name", "base", "grasp"}
+_PAYLOAD_KEYS = {"mass", "inertia", "gravity", "kind"}
+_GRASP_KEYS = {"offset", "angle"}
+
+
+def _unknown(table: Mapping, allowed: set, where: str, problems: list[str]) -> None:
+    extra = sorted(set(table) - allowed)
+    if extra:
+        problems.append(f"{where}: unknown key(s) {', '.join(extra)}; valid keys are {', '.join(sorted(allowed))}")
+
+
+def _arm(entry: Mapping, where: str, folder: Path, problems: list[str]):
+    if ("model" in entry) == ("arm" in entry):
+        problems.append(f"{where}: give exactly one of 'model' (a file) or 'arm' (inline)")
+        return None
+    try:
+        if "arm" in entry:
+            desc = arm_from_dict(entry["arm"])
+        else:
+            path = folder / str(entry["model"])
+            if path.suffix.lower() == ".urdf":
+                from .urdf import load_urdf
+
+                desc = load_urdf(path)
+            else:
+                desc = load_arm(path)
+    except ModelError as err:
+        problems += [f"{where}: {p}" for p in err.problems]
+        return None
+    changes: dict[str, Any] = {}
+    if "name" in entry:
+        changes["name"] = entry["name"]
+    if "base" in entry:
+        base = entry["base"]
+        if not isinstance(base, Mapping) or set(base) - {"xyz", "rpy"}:
+            problems.append(f"{where}.base: expected a table with xyz and rpy, got {base!r}")
+        else:
+            changes["base"] = Origin(tuple(base.get("xyz", (0.0, 0.0, 0.0))), tuple(base.get("rpy", (0.0, 0.0, 0.0))))
+    if changes:
+        try:
+            desc = dataclasses.replace(desc, **changes)
+        except ModelError as err:
+            problems += [f"{where}: {p}" for p in err.problems]
+            return None
+    return desc
+
+
+def _grasp(entry: Mapping, where: str, problems: list[str]) -> Grasp | None:
+    raw = entry.get("grasp")
+    if not isinstance(raw, Mapping):
+        problems.append(f"{where}: missing 'grasp' table (offset = [x, y], angle = rad)")
+        return None
+    _unknown(raw, _GRASP_KEYS, f"{where}.grasp", problems)
+    offset = raw.get("offset", (0.0, 0.0))
+    try:
+        ox, oy = (float(v) for v in offset)
+        return Grasp(ox, oy, float(raw.get("angle", 0.0)))
+    except (TypeError, ValueError):
+        problems.append(f"{where}.grasp: offset must be two numbers and angle a number, got {raw!r}")
+        return None
+
+
+def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDescription:
+    """A :class:`CooperativeDescription` from the ``[system]`` table (paths relative to ``folder``)."""
+    problems: list[str] = []
+    _unknown(data, _SYSTEM_KEYS, "system", problems)
+    entries = data.get("arms", [])
+    if not isinstance(entries, list) or not entries:
+        problems.append("system.arms: expected an array of tables ([[system.arms]]), one per arm")
+        entries = []
+    arms, grasps = [], []
+    for k, entry in enumerate(entries):
+        where = f"system.arms[{k}]"
+        if not isinstance(entry, Mapping):
+            problems.append(f"{where}: expected a table, got {entry!r}")
+            continue
+        _unknown(entry, _ARM_ENTRY_KEYS, where, problems)
+        arms.append(_arm(entry, where, folder, problems))
+        grasps.append(_grasp(entry, where, problems))
+    payload = None
+    raw = data.get("payload")
+    if not isinstance(raw, Mapping):
+        problems.append("system.payload: missing table (mass, inertia[, gravity])")
+    else:
+        _unknown(raw, _PAYLOAD_KEYS, "system.payload", problems)
+        try:
+            payload = PayloadDescription(mass=raw.get("mass", float("nan")), inertia=raw.get("inertia", float("nan")),
+                                         gravity=tuple(raw.get("gravity", (0.0, 0.0, 0.0))))
+        except ModelError as err:
+            problems += list(err.problems)
+    names = [a.name for a in arms if a is not None]
+    if len(set(names)) != len(names):
+        problems.append(f"system.arms: arm names must differ, got {names}; set 'name' in each entry")
+    if problems:
+        raise ModelError(problems, context="cooperative system file")
+    c = data.get("load_distribution")
+    try:
+        return CooperativeDescription(tuple(arms), tuple(grasps), payload,
+                                      None if c is None else tuple(tuple(float(v) for v in row) for row in c))
+    except (TypeError, ValueError) as err:
+        raise ModelError(f"system.load_distribution: expected rows of numbers ({err})",
+                         context="cooperative system file") from None
+
+
+def load_system(path: str | Path) -> CooperativeDescription:
+    """Read a cooperative system from a TOML file with a ``[system]`` table."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelError(f"model file {str(path)!r} does not exist", context="model file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ModelError(f"{path}: not valid TOML: {err}", context="model file") from None
+    if "system" not in data:
+        raise CoopsymError(f"{path}: expected a [system] table")
+    return system_from_dict(data["system"], path.parent)
+
+
+def is_system_file(path: str | Path) -> bool:
+    """True when ``path`` is a TOML file holding a ``[system]`` table (rather than an ``[arm]``)."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+    try:
+        return "system" in tomllib.loads(Path(path).read_text())
+    except (OSError, tomllib.TOMLDecodeError):
+        return False
