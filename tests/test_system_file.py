@@ -51,3 +51,12 @@ grasp = {{ offset = [0.1, 0.0] }}
     assert "system.arms[0]: missing 'grasp' table" in text
     assert "system.arms[1]" in text and "does not exist" in text
     assert main(["check", str(bad)]) == 2
+
+
+def test_simulate_a_system_file(capsys):
+    from coopsym.experiments import SimulationConfig, simulate
+
+    result = simulate(SimulationConfig(model=str(DATA / "thesis_system.toml"), duration=5.0))
+    assert result.summary["final_position_error"] < 1e-3 and result.summary["constraint_drift_max"] < 1e-9
+    assert main(["simulate", "--model", str(DATA / "thesis_system.toml"), "--duration", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["steps"] == 1000

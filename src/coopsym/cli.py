@@ -174,7 +174,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
                               start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
                               adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
-                              arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None)
+                              arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
+                              model=args.model)
     if args.gain:
         from .errors import ConfigError
         from .experiments import with_gains
@@ -343,6 +344,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=("fl", "cac", "afc", "hic", "none"), default="cac",
                    help="fl (Sec. 4.2), cac (Sec. 4.3), afc (Ch. 6), hic (Ch. 7), or none (zero torque, chain "
                         "started moving: the plant's sanity check)")
+    p.add_argument("--model", metavar="SYSTEM.toml", help="a cooperative-system file instead of the thesis's system "
+                                                          "(same trajectory and initial payload pose; IK per grasp)")
     p.add_argument("--fl-model-scale", type=float, default=1.0,
                    help="FL's model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01)")
     p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")

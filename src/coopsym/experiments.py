@@ -90,6 +90,7 @@ class SimulationConfig:
     fl_omega: float = 3.6
     fl_model_scale: float = 1.0
     arm_gamma: tuple[float, ...] | None = None
+    model: str | None = None
     adapt: bool = True
     k_c: float = th.PAYLOAD["k_c"]
     baumgarte: float = 50.0
@@ -167,8 +168,14 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
     return dc.replace(config, **{field_name: dc.replace(gains, **updates)})
 
 
-def thesis_system(*, friction: bool = True):
-    desc = th.thesis_system()
+def thesis_system(*, friction: bool = True, model: str | None = None):
+    """The thesis's system, or the cooperative-system file ``model`` (see :mod:`coopsym.models.system_file`)."""
+    if model is None:
+        desc = th.thesis_system()
+    else:
+        from .models.system_file import load_system
+
+        desc = load_system(model)
     if friction:
         return desc
     bare = tuple(dataclasses.replace(a, coordinates=tuple(Coordinate(c.name) for c in a.coordinates))
@@ -183,12 +190,14 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
     """The compiled loop for ``config`` (alpha is a run-time input: one loop serves every alpha); memoized."""
     key = dataclasses.replace(config, alpha=0.0)
     if key not in _LOOPS:
-        model = derive_cooperative(thesis_system(friction=config.friction))
+        model = derive_cooperative(thesis_system(friction=config.friction, model=config.model))
         compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
         plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
-                            disturbance=THESIS_DISTURBANCE)
+                            disturbance=disturbance_for(model))
         ctrl = make_controller(config, model, plant)
-        _LOOPS[key] = build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend)
+        _LOOPS[key] = dataclasses.replace(
+            build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend),
+            model_file=config.model)
     return _LOOPS[key]
 
 
@@ -219,6 +228,16 @@ def make_controller(config: SimulationConfig, model, plant):
     return zero_controller(plant.layout.dofs, dt)
 
 
+def disturbance_for(model) -> Disturbance | None:
+    """(3.16)-(3.17) for the thesis; for other systems of 3-joint arms the same vectors with alternating signs,
+    and none for arms of other sizes (alpha then has no effect)."""
+    if model.m == 2 and all(a.dof == 3 for a in model.arms):
+        return THESIS_DISTURBANCE
+    if all(a.dof == 3 for a in model.arms):
+        return dataclasses.replace(THESIS_DISTURBANCE, signs=tuple((-1.0) ** i for i in range(model.m)))
+    return None
+
+
 def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
     """Plant state at t = 0: the thesis's initial payload pose at rest ('thesis'), or the chain moving with the
     desired trajectory's initial velocity ('moving'); joint angles from the printed IK, rates qd_i = J_phi^+ xd0."""
@@ -227,7 +246,10 @@ def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
     X0 = np.zeros(L.size)
     pose = th.INITIAL_PAYLOAD_POSE
     velocity = THESIS_TRAJECTORY.velocity(0.0) if start == "moving" else np.zeros(L.k0)
-    qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(len(plant.model.arms))]
+    if loop.model_file is None:
+        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(len(plant.model.arms))]
+    else:  # any system: numeric IK through each grasp (default starts; see ik_for_grasps)
+        qs = ik_for_grasps(plant.model, pose, [None] * plant.model.m)
     return grasped_state(plant, pose, velocity, qs)
 
 
