@@ -33,6 +33,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/derive.py
 	$(PY) benchmarks/simulate.py
 	$(PY) benchmarks/controllers.py
+	$(PY) benchmarks/scaling.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache
