@@ -303,6 +303,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
 
 
+def _parallel(p: argparse.ArgumentParser) -> None:
+    """Options of the commands that run many simulations over local processes."""
+    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="coopsym",
@@ -375,8 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="5 s runs and a 3-point sweep (says so in the report)")
     p.add_argument("--only", metavar="ID,...", help="run only these experiments (ids as in the report's Runs table) "
                                                     "and skip the report")
-    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _parallel(p)
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("lyapunov", help="the Lyapunov function's derivative terms along a run, checked",
@@ -402,8 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--alpha", default="0:2.5:0.5", help="START:STOP:STEP or a comma list (default 0:2.5:0.5)")
     p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")
-    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _parallel(p)
     p.set_defaults(func=_cmd_sweep)
     return parser
 

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import CoopsymError, ModelError
-from ..symbolic.bodies import Origin, arm_from_dict, load_arm
+from ..symbolic.bodies import Origin, arm_from_dict, load_arm, read_toml, unknown_keys
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription
 
@@ -36,12 +36,6 @@ _SYSTEM_KEYS = {"arms", "payload", "load_distribution", "name"}
 _ARM_ENTRY_KEYS = {"model", "arm", "name", "base", "grasp"}
 _PAYLOAD_KEYS = {"mass", "inertia", "gravity", "kind"}
 _GRASP_KEYS = {"offset", "angle"}
-
-
-def _unknown(table: Mapping, allowed: set, where: str, problems: list[str]) -> None:
-    extra = sorted(set(table) - allowed)
-    if extra:
-        problems.append(f"{where}: unknown key(s) {', '.join(extra)}; valid keys are {', '.join(sorted(allowed))}")
 
 
 def _arm(entry: Mapping, where: str, folder: Path, problems: list[str]):
@@ -85,7 +79,7 @@ def _grasp(entry: Mapping, where: str, problems: list[str]) -> Grasp | None:
     if not isinstance(raw, Mapping):
         problems.append(f"{where}: missing 'grasp' table (offset = [x, y], angle = rad)")
         return None
-    _unknown(raw, _GRASP_KEYS, f"{where}.grasp", problems)
+    unknown_keys(raw, _GRASP_KEYS, f"{where}.grasp", problems)
     offset = raw.get("offset", (0.0, 0.0))
     try:
         ox, oy = (float(v) for v in offset)
@@ -98,7 +92,7 @@ def _grasp(entry: Mapping, where: str, problems: list[str]) -> Grasp | None:
 def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDescription:
     """A :class:`CooperativeDescription` from the ``[system]`` table (paths relative to ``folder``)."""
     problems: list[str] = []
-    _unknown(data, _SYSTEM_KEYS, "system", problems)
+    unknown_keys(data, _SYSTEM_KEYS, "system", problems)
     entries = data.get("arms", [])
     if not isinstance(entries, list) or not entries:
         problems.append("system.arms: expected an array of tables ([[system.arms]]), one per arm")
@@ -109,7 +103,7 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
         if not isinstance(entry, Mapping):
             problems.append(f"{where}: expected a table, got {entry!r}")
             continue
-        _unknown(entry, _ARM_ENTRY_KEYS, where, problems)
+        unknown_keys(entry, _ARM_ENTRY_KEYS, where, problems)
         arms.append(_arm(entry, where, folder, problems))
         grasps.append(_grasp(entry, where, problems))
     payload = None
@@ -117,7 +111,7 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
     if not isinstance(raw, Mapping):
         problems.append("system.payload: missing table (mass, inertia[, gravity])")
     else:
-        _unknown(raw, _PAYLOAD_KEYS, "system.payload", problems)
+        unknown_keys(raw, _PAYLOAD_KEYS, "system.payload", problems)
         try:
             payload = PayloadDescription(mass=raw.get("mass", float("nan")), inertia=raw.get("inertia", float("nan")),
                                          gravity=tuple(raw.get("gravity", (0.0, 0.0, 0.0))))
@@ -139,17 +133,8 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
 
 def load_system(path: str | Path) -> CooperativeDescription:
     """Read a cooperative system from a TOML file with a ``[system]`` table."""
-    try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"model file {str(path)!r} does not exist", context="model file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ModelError(f"{path}: not valid TOML: {err}", context="model file") from None
+    data = read_toml(path)
     if "system" not in data:
         raise CoopsymError(f"{path}: expected a [system] table")
     return system_from_dict(data["system"], path.parent)
@@ -158,10 +143,6 @@ def load_system(path: str | Path) -> CooperativeDescription:
 def is_system_file(path: str | Path) -> bool:
     """True when ``path`` is a TOML file holding a ``[system]`` table (rather than an ``[arm]``)."""
     try:
-        import tomllib
-    except ModuleNotFoundError:  # Python 3.10
-        import tomli as tomllib
-    try:
-        return "system" in tomllib.loads(Path(path).read_text())
-    except (OSError, tomllib.TOMLDecodeError):
+        return "system" in read_toml(path)
+    except ModelError:
         return False

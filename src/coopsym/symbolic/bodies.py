@@ -348,7 +348,8 @@ _ROTOR_KEYS = {"name", "inertia", "coordinate", "ratio"}
 _ORIGIN_KEYS = {"xyz", "rpy"}
 
 
-def _unknown(table: Mapping[str, Any], allowed: set[str], where: str, problems: list[str]) -> None:
+def unknown_keys(table: Mapping[str, Any], allowed: set[str], where: str, problems: list[str]) -> None:
+    """Append a problem naming the keys of ``table`` outside ``allowed`` (and the valid ones)."""
     extra = sorted(set(table) - allowed)
     if extra:
         problems.append(f"{where}: unknown key(s) {', '.join(extra)}; valid keys are {', '.join(sorted(allowed))}")
@@ -360,7 +361,7 @@ def _origin(table: Any, where: str, problems: list[str]) -> Origin:
     if not isinstance(table, Mapping):
         problems.append(f"{where}: expected a table with xyz and rpy, got {table!r}")
         return Origin()
-    _unknown(table, _ORIGIN_KEYS, where, problems)
+    unknown_keys(table, _ORIGIN_KEYS, where, problems)
     return Origin(tuple(table.get("xyz", (0.0, 0.0, 0.0))), tuple(table.get("rpy", (0.0, 0.0, 0.0))))
 
 
@@ -373,7 +374,7 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
     problems: list[str] = []
     if not isinstance(data, Mapping):
         raise ModelError(f"expected a table describing an arm, got {type(data).__name__}")
-    _unknown(data, _ARM_KEYS, "arm", problems)
+    unknown_keys(data, _ARM_KEYS, "arm", problems)
     name = data.get("name", "arm")
     links = []
     raw_links = data.get("links", [])
@@ -385,7 +386,7 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
         if not isinstance(raw, Mapping):
             problems.append(f"{where}: expected a table, got {raw!r}")
             continue
-        _unknown(raw, _LINK_KEYS, where, problems)
+        unknown_keys(raw, _LINK_KEYS, where, problems)
         for req in ("name", "joint"):
             if req not in raw:
                 problems.append(f"{where}: missing required key {req!r}")
@@ -393,7 +394,7 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
         if not isinstance(joint_raw, Mapping):
             problems.append(f"{where}.joint: expected a table, got {joint_raw!r}")
             joint_raw = {}
-        _unknown(joint_raw, _JOINT_KEYS, f"{where}.joint", problems)
+        unknown_keys(joint_raw, _JOINT_KEYS, f"{where}.joint", problems)
         joint = Joint(
             name=joint_raw.get("name", f"{raw.get('name', f'link{k}')}_joint"),
             type=joint_raw.get("type", "revolute"),
@@ -404,20 +405,20 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
         if not isinstance(inertia_raw, Mapping):
             problems.append(f"{where}.inertia: expected a table, got {inertia_raw!r}")
             inertia_raw = {}
-        _unknown(inertia_raw, _INERTIA_KEYS, f"{where}.inertia", problems)
+        unknown_keys(inertia_raw, _INERTIA_KEYS, f"{where}.inertia", problems)
         planar = inertia_raw.get("planar", set(inertia_raw) <= {"izz", "about", "planar"} and "izz" in inertia_raw)
         inertia = Inertia(**{k2: v for k2, v in inertia_raw.items() if k2 != "planar"}, planar=bool(planar))
         links.append(Link(name=raw.get("name", f"link{k}"), joint=joint, mass=raw.get("mass", 0.0),
                           com=tuple(raw.get("com", (0.0, 0.0, 0.0))), inertia=inertia))
     coords = []
     for k, raw in enumerate(data.get("coordinates", [])):
-        _unknown(raw, _COORD_KEYS, f"coordinates[{k}]", problems)
+        unknown_keys(raw, _COORD_KEYS, f"coordinates[{k}]", problems)
         if "name" not in raw:
             problems.append(f"coordinates[{k}]: missing required key 'name'")
         coords.append(Coordinate(raw.get("name", f"q{k}"), raw.get("viscous", 0.0), raw.get("coulomb", 0.0)))
     rotors = []
     for k, raw in enumerate(data.get("rotors", [])):
-        _unknown(raw, _ROTOR_KEYS, f"rotors[{k}]", problems)
+        unknown_keys(raw, _ROTOR_KEYS, f"rotors[{k}]", problems)
         for req in ("name", "inertia", "coordinate"):
             if req not in raw:
                 problems.append(f"rotors[{k}]: missing required key {req!r}")
@@ -438,19 +439,24 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
     return desc
 
 
-def load_arm(path: str) -> ArmDescription:
-    """Read an arm from a TOML model file with an ``[arm]`` table (see the README for the format)."""
+def read_toml(path) -> dict:
+    """A model file's TOML as a dict; a missing or malformed file is a ModelError."""
     try:
         import tomllib
     except ModuleNotFoundError:  # Python 3.10
         import tomli as tomllib
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
-        raise ModelError(f"model file {path!r} does not exist", context="model file") from None
+        raise ModelError(f"model file {str(path)!r} does not exist", context="model file") from None
     except tomllib.TOMLDecodeError as err:
         raise ModelError(f"{path}: not valid TOML: {err}", context="model file") from None
+
+
+def load_arm(path: str) -> ArmDescription:
+    """Read an arm from a TOML model file with an ``[arm]`` table (see the README for the format)."""
+    data = read_toml(path)
     if "arm" not in data:
         raise ModelError(f"{path}: expected an [arm] table, found tables {sorted(data) or 'none'}", context="model file")
     return arm_from_dict(data["arm"])

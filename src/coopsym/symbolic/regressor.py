@@ -69,11 +69,6 @@ class Regressor:
         )
 
 
-def reference_torque(model: ArmModel, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
-    """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1) (the model's own definition)."""
-    return model.reference_torque(qr_dot, qr_ddot)
-
-
 def random_states(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
     """``count`` random (q, qd, qr_dot, qr_ddot) stacked as rows of shape (count, 4n): q in [-pi, pi]."""
     q = rng.uniform(-np.pi, np.pi, (count, n))
