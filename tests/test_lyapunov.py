@@ -48,8 +48,10 @@ def test_terms_shapes_and_V(run0, terms0):
 
 def test_thesis_cac_passes_every_check(report0):
     assert report0.ids == ("lyap.derivative_consistency", "lyap.internal_force_terms_cancel",
-                           "lyap.adaptation_terms_vanish", "lyap.nonincreasing", "lyap.gain_condition")
+                           "lyap.adaptation_terms_vanish", "lyap.approximation_error", "lyap.nonincreasing",
+                           "lyap.gain_condition")
     assert report0.all_passed, report0.table()
+    assert report0["lyap.approximation_error"].max_residual == 0.0  # eps = tau_d = 0 at alpha = 0
     # measured at dt = 1 ms: 5.3e-3, 7e-10, 3e-14, no rise at all
     assert report0["lyap.derivative_consistency"].max_residual < 0.01
     assert report0["lyap.internal_force_terms_cancel"].max_residual < 1e-6
@@ -105,6 +107,9 @@ def test_disturbance_makes_V_rise_through_Vdot_6():
     assert np.abs(lt.terms["Vdot_6"]).max() > 0
     # the other checks still hold with the disturbance in the balance
     assert rep["lyap.derivative_consistency"].passed and rep["lyap.adaptation_terms_vanish"].passed
+    # eps_i = tau_d != 0: the assumption eps = 0 fails, and says by how much
+    eps = rep["lyap.approximation_error"]
+    assert not eps.passed and eps.max_residual > 0.05
 
 
 def test_gain_condition_fails_without_damping(run0):
@@ -143,3 +148,23 @@ def test_cli_lyapunov_json(tmp_path, capsys):
             "lyap.nonincreasing", "lyap.gain_condition"} <= ids
     assert all({"id", "passed", "max_residual", "tolerance", "detail"} <= set(c) for c in data["checks"])
     assert (tmp_path / "lyapunov_cac_alpha0.png").exists()
+    assert "lyap.skew_along_trajectory" in ids  # the CLI analyses the run, so the skew check is there too
+
+
+def test_cli_lyapunov_on_a_system_file(tmp_path, capsys):
+    """``--model``: the thesis's system as a file (initial joint angles by numeric IK rather than the printed
+    closed form, so the runs differ slightly) passes the same proof steps as the built-in one."""
+    import json
+    from importlib.resources import files
+
+    from coopsym.cli import main
+
+    path = str(files("coopsym.models") / "data" / "thesis_system.toml")
+    assert main(["lyapunov", "--model", path, "--duration", "1", "--out", str(tmp_path), "--json"]) == 0
+    by_file = {c["id"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
+    assert main(["lyapunov", "--duration", "1", "--out", str(tmp_path), "--json"]) == 0
+    built_in = {c["id"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
+    assert by_file.keys() == built_in.keys()
+    assert all(c["passed"] for c in by_file.values()), by_file
+    assert all(c["passed"] for c in built_in.values())
+    assert by_file["lyap.internal_force_terms_cancel"]["max_residual"] < 1e-6

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .errors import CoopsymError
+from .errors import ConfigError, CoopsymError
 
 BUILTIN_MODELS = ("thesis",)
 
@@ -177,16 +177,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
                               model=args.model)
     if args.gain:
-        from .errors import ConfigError
         from .experiments import with_gains
 
-        pairs = {}
-        for item in args.gain:
-            if "=" not in item:
-                raise ConfigError(f"--gain: expected NAME=VALUE (e.g. K_s=30,30,5), got {item!r}")
-            k, v = item.split("=", 1)
-            pairs[k.strip()] = v.strip()
-        config = with_gains(config, pairs)
+        config = with_gains(config, dict(_split_assignment(a) for a in args.gain))
     status = 0
     try:
         result = simulate(config)
@@ -221,7 +214,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _parse_range(text: str, option: str = "--alpha") -> list[float]:
     """'0:2.5:0.1' -> [0, 0.1, ..., 2.5]; '0,1,2' -> [0, 1, 2]."""
-    from .errors import ConfigError
 
     try:
         if ":" in text:
@@ -239,7 +231,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import csv
     import io
 
-    from .errors import ConfigError
     from .experiments import CONTROLLERS, run_many, sweep_jobs
     from .io import atomic_write_text
     from .report.figures import plt
@@ -273,28 +264,51 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_lyapunov(args: argparse.Namespace) -> int:
-    from .errors import SimulationDiverged
-    from .experiments import SimulationConfig, simulate
-    from .lyapunov import cac_lyapunov_checks, cac_lyapunov_terms
+    import dataclasses
+
+    from .experiments import SimulationConfig, with_gains
+    from .lyapunov import analyse
     from .report.figures import lyapunov_figure
 
     config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
+                              model=args.model,
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma
                               else None)
-    try:
-        result = simulate(config)
-    except SimulationDiverged as err:
-        print(f"coopsym: {err}; analysing the partial run", file=sys.stderr)
-        result = err.result
-    terms = cac_lyapunov_terms(result)
-    report = cac_lyapunov_checks(terms)
+    assignments = dict(_split_assignment(a) for a in (args.gain or []))
+    if args.labels is not None:
+        if args.controller == "cac":
+            raise ConfigError("--labels: the CAC has no fuzzy systems (use --controller afc or hic)")
+        assignments["labels"] = str(args.labels)
+    if assignments:
+        config = with_gains(config, assignments)
+    problems = config.problems()
+    if problems:
+        raise ConfigError("invalid configuration:\n" + "\n".join(f"  - {p}" for p in problems))
+    if args.controller != "cac":
+        print(f"coopsym: {args.controller.upper()}: a run to fit Theta*, then a monitored run that carries it",
+              file=sys.stderr)
+    analysis = analyse(config, n_fit=args.n_fit)
+    if analysis.result.diverged is not None:
+        print(f"coopsym: the run diverged at t = {analysis.result.diverged['time']:.4f} s; analysing the partial run",
+              file=sys.stderr)
     out = Path(args.out)
-    figure = out / f"lyapunov_{args.controller}_alpha{args.alpha:g}.png"
-    _save_figure(lyapunov_figure(terms, title=f"{args.controller.upper()}, alpha = {args.alpha:g}: V and dV/dt"),
-                 figure)
-    print(f"wrote {figure}", file=sys.stderr)
-    print(report.to_json(indent=2) if args.json else report.table())
+    stem = f"lyapunov_{args.controller}_alpha{args.alpha:g}"
+    figure = out / f"{stem}.png"
+    _save_figure(lyapunov_figure(analysis.terms, title=f"{args.controller.upper()}, alpha = {args.alpha:g}: V, "
+                                                     f"dV/dt terms and eps_i"), figure)
+    from .io import atomic_write_text
+
+    atomic_write_text(out / f"{stem}.json", analysis.report.to_json(indent=2))
+    print(f"wrote {figure} and {out / (stem + '.json')}", file=sys.stderr)
+    print(analysis.report.to_json(indent=2) if args.json else analysis.report.table())
     return 0
+
+
+def _split_assignment(text: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise ConfigError(f"--gain {text!r}: expected NAME=VALUE, e.g. K_s=30,30,5")
+    name, value = text.split("=", 1)
+    return name.strip(), value.strip()
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -386,17 +400,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("lyapunov", help="the Lyapunov function's derivative terms along a run, checked",
                        description="Simulate, evaluate V and each term of its derivative along the trajectory "
-                                   "(the CAC's Theorem 4.3.1 analogue of (6.17)) and check each proof step: "
-                                   "derivative consistency, cancellation of the internal-force terms, vanishing "
-                                   "adaptation terms, non-increase of V (with the term responsible for any rise), "
-                                   "the gain condition. Writes a plot to OUT. (The AFC's and HIC's terms, which "
-                                   "need fitted Theta*, are not available yet.)")
-    p.add_argument("--controller", choices=("cac",), default="cac", help="the controller (cac)")
+                                   "(CAC: the analogue of Theorem 4.3.1; AFC: Theorem 6.4.1, (6.17); HIC: Theorem "
+                                   "7.4.1, (7.32)-(7.34)) and check each proof step: derivative consistency, "
+                                   "cancellation of the internal-force terms, vanishing adaptation terms, the "
+                                   "neglected term eps_i, non-increase of V (with the term responsible for any "
+                                   "rise), the gain condition and skew symmetry along the run. For the AFC and HIC "
+                                   "Theta* is fitted along a first run and carried by a second, monitored one. "
+                                   "Writes a plot and the JSON report to OUT.")
+    p.add_argument("--controller", choices=("cac", "afc", "hic"), default="cac", help="the controller (default cac)")
+    p.add_argument("--model", metavar="SYSTEM.toml", help="a cooperative-system file instead of the thesis's system")
     p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha")
     p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
     p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s]")
     p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal: the cancellation must fail)")
-    p.add_argument("--out", default="reports", help="folder for the plot (default reports/)")
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
+                   help="change a gain of the chosen controller (as in simulate), e.g. --gain afc_every=1")
+    p.add_argument("--labels", type=int, choices=(1, 2, 3, 5),
+                   help="AFC/HIC: fuzzy labels per input (5: the thesis; 3, 2: coarser; 1: every fuzzy system a "
+                        "constant, the coarsest partition)")
+    p.add_argument("--n-fit", type=int, default=1500, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
+    p.add_argument("--out", default="reports", help="folder for the plot and JSON (default reports/)")
     p.add_argument("--json", action="store_true", help='print {"checks": [...]} as JSON')
     p.set_defaults(func=_cmd_lyapunov)
 

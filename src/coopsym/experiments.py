@@ -95,6 +95,7 @@ class SimulationConfig:
     k_c: float = th.PAYLOAD["k_c"]
     baumgarte: float = 50.0
     backend: str = "c"
+    monitor: bool = False  # AFC/HIC: carry Theta* and log the parameter-error signals (coopsym.lyapunov)
 
     def problems(self) -> list[str]:
         out = []
@@ -218,10 +219,10 @@ def make_controller(config: SimulationConfig, model, plant):
         return cac_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt)
     if c == "afc":
         return afc_controller(model, THESIS_TRAJECTORY, arms(config.afc, lambda g, v: rp(g, gamma=v)), dt,
-                              adapt=config.adapt)
+                              adapt=config.adapt, monitor=config.monitor)
     if c == "hic":
         gains = arms(config.hic, lambda g, v: rp(g, cac=rp(g.cac, gamma=v)))
-        return hic_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt)
+        return hic_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt, monitor=config.monitor)
     if c == "fl":
         return fl_controller(model, THESIS_TRAJECTORY, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
                              duration=config.duration, squeeze=config.gains.squeeze)
@@ -293,15 +294,18 @@ def ik_for_grasps(model, pose, guesses) -> list[np.ndarray]:
     return out
 
 
-def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:
-    """Run ``config`` on the thesis system; raises SimulationDiverged (with the partial result) on divergence."""
+def simulate(config: SimulationConfig = SimulationConfig(), *, controller_states=None) -> SimResult:
+    """Run ``config`` on the thesis system; raises SimulationDiverged (with the partial result) on divergence.
+    ``controller_states``: initial controller state per arm (default: the controller's own, e.g. Theta(0) = 0)."""
     problems = config.problems()
+    if config.monitor and config.controller not in ("afc", "hic"):
+        problems.append(f"monitor: only the AFC and HIC carry Theta* (controller {config.controller!r})")
     if problems:
         raise ConfigError("invalid simulation configuration:\n" + "\n".join(f"  - {p}" for p in problems))
     loop = compiled_loop(config)
     X0 = initial_state(loop, config.start)
     start = _time.perf_counter()
-    Z_final, logs = loop.run(X0, config.alpha)
+    Z_final, logs = loop.run(X0, config.alpha, states=controller_states)
     wall = _time.perf_counter() - start
     result = package(loop, config, Z_final, logs, wall)
     if result.diverged is not None:

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
-from ..symbolic.fuzzy import basis, thesis_partition
+from ..symbolic.fuzzy import basis, partition
 from .base import DecentralizedController, check_theorem_conditions, per_arm
 from .cac import sliding_reference
 from .reference import ExponentialTrajectory
@@ -48,9 +48,12 @@ class AFCGains:
     squeeze: float = 10.0
     robust: tuple[float, ...] = ()
     firing_threshold: float | None = None
+    labels: int = 5
 
     def problems(self, n: int, k0: int) -> list[str]:
         out = []
+        if self.labels not in (1, 2, 3, 5):
+            out.append(f"labels: fuzzy labels per input must be 5 (the thesis), 3, 2 or 1, got {self.labels}")
         if self.firing_threshold is not None and not self.firing_threshold >= 0:
             out.append(f"firing_threshold must be >= 0 or None, got {self.firing_threshold}")
         if not self.gamma > 0:
@@ -71,59 +74,81 @@ def fuzzy_term(xi: ca.MX, theta: ca.MX, s: ca.MX, rate: float, dt: float) -> tup
     return ca.mtimes(xi.T, theta).T, ca.mac(xi, (-dt * rate) * s.T, theta)
 
 
+def parameter_error_signals(thetas, stars, nexts, dt: float) -> tuple[ca.MX, ca.MX]:
+    """For the Lyapunov analysis: per system k, ||Theta^k - Theta^k*||_F^2 and
+    tr((Theta^k - Theta^k*)^T (Theta^k_next - Theta^k)) / dt, i.e. the rate the law actually applied, measured on
+    the controller's own state (not re-derived from the law)."""
+    sq, rate = [], []
+    for th, st, nx in zip(thetas, stars, nexts):
+        err = ca.vec(th - st)
+        sq.append(ca.dot(err, err))
+        rate.append(ca.dot(err, ca.vec(nx) - ca.vec(th)) / dt)
+    return ca.vertcat(*sq), ca.vertcat(*rate)
+
+
 def afc_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: AFCGains, dt: float,
-            *, adapt: bool = True) -> tuple[ca.Function, tuple, int]:
+            *, adapt: bool = True, monitor: bool = False) -> tuple[ca.Function, tuple, int]:
     """Arm ``dm.index``'s AFC law (q, qd, t, state) -> (tau, state_next, log); also returns the state size.
 
-    state = [vec(Theta^1); vec(Theta^2); vec(Theta^3); qd_prev].
+    state = [vec(Theta^1); vec(Theta^2); vec(Theta^3); qd_prev], and with ``monitor`` the constant
+    [vec(Theta^1*); vec(Theta^2*); vec(Theta^3*)] after it: the law is unchanged and also logs
+    ``theta_err_sq`` and ``theta_err_rate`` (3 each, see :func:`parameter_error_signals`) for
+    :mod:`coopsym.lyapunov`.
     """
     problems = gains.problems(dm.dof, dm.payload.k0)
     if problems:
         raise ConfigError("AFC gains: " + "; ".join(problems))
     n = dm.dof
-    part = thesis_partition()
+    part = partition(gains.labels)
     L = part.kappa ** (2 * n)
     ref = sliding_reference(dm, trajectory, gains.gamma, gains.K_i, gains.squeeze)
     q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
-    state = ca.MX.sym("state", 3 * L * n + n)
+    base = 3 * L * n + n
+    state = ca.MX.sym("state", base + (3 * L * n if monitor else 0))
     thetas = [ca.reshape(state[k * L * n : (k + 1) * L * n], L, n) for k in range(3)]
-    qd_prev = state[3 * L * n :]
+    qd_prev = state[3 * L * n : base]
+    stars = [ca.reshape(state[base + k * L * n : base + (k + 1) * L * n], L, n) for k in range(3)] if monitor else []
     x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
     qdd_est = (qd - qd_prev) / dt
     inputs = (ca.vertcat(q, qd), ca.vertcat(q, qdd_est), ca.vertcat(q, qr_ddot))
     U = ca.MX.zeros(n)
-    nexts = []
+    nexts, applied = [], []
     for theta, x, rate in zip(thetas, inputs, gains.rates):
         u, theta_next = fuzzy_term(basis(part, x, firing_threshold=gains.firing_threshold), theta, s, rate, dt)
         U = U + u
-        nexts.append(ca.vec(theta_next) if adapt else ca.vec(theta))
+        applied.append(theta_next if adapt else theta)
+        nexts.append(ca.vec(applied[-1]))
     tau = U - ca.mtimes(ca.diag(ca.DM(list(gains.K_s))), s) - coupling                               # (6.8)
     if gains.robust:
         tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                         # (6.24)
-    state_next = ca.vertcat(*nexts, qd)
+    state_next = ca.vertcat(*nexts, qd, *(ca.vec(st) for st in stars))
     theta_norm = ca.sqrt(sum(ca.sumsqr(th) for th in thetas))
-    log = ca.vertcat(x_err, s, f_d, U, theta_norm)
-    fn = ca.Function(f"afc_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
-                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
+    log = [x_err, s, f_d, U, theta_norm]
     signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", n, "rad/s"), ("f_d", dm.payload.k0, "N, N, N m"),
                ("U_fuzzy", n, "N m"), ("theta_norm", 1, "N m"))
+    if monitor:
+        log += list(parameter_error_signals(thetas, stars, applied, dt))
+        signals += (("theta_err_sq", 3, "(N m s/rad)^2"), ("theta_err_rate", 3, "(N m s/rad)^2 / s"))
+    fn = ca.Function(f"afc_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, ca.vertcat(*log)],
+                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
     return fn, signals, int(state.shape[0])
 
 
 def afc_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: AFCGains, dt: float, *,
-                   adapt: bool = True) -> DecentralizedController:
+                   adapt: bool = True, monitor: bool = False) -> DecentralizedController:
     """The AFC for every arm, Theta^k(0) = 0 (the thesis); qd_prev starts at zero, which is the measured rate
-    when the chain starts at rest (every experiment of the thesis)."""
+    when the chain starts at rest (every experiment of the thesis). ``monitor``: see :func:`afc_law` (the
+    Theta^k* blocks of the initial states are zero until :mod:`coopsym.lyapunov` fills them)."""
     laws, logs, states = [], [], []
     arm_gains = per_arm(gains, model.m)
     check_theorem_conditions([g.gamma for g in arm_gains], [g.K_s for g in arm_gains])
     for dm, g in zip(model.arms, arm_gains):
-        fn, signals, size = afc_law(dm, trajectory, g, dt, adapt=adapt)
+        fn, signals, size = afc_law(dm, trajectory, g, dt, adapt=adapt, monitor=monitor)
         laws.append(fn)
         logs.append(signals)
         states.append(np.zeros(size))
     config = {"controller": "afc", "gains": [asdict(g) for g in arm_gains], "adapt": adapt, "dt": dt,
-              "rules_per_system": thesis_partition().kappa ** (2 * model.arms[0].dof),
+              "rules_per_system": partition(arm_gains[0].labels).kappa ** (2 * model.arms[0].dof), "monitor": monitor,
               "qdd_input": "backward difference of qd over the previous sample"}
     return DecentralizedController("afc" if adapt else "afc_frozen", tuple(laws), tuple(states), tuple(logs), dt,
                                    config)

@@ -24,9 +24,9 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
-from ..symbolic.fuzzy import basis, thesis_partition
+from ..symbolic.fuzzy import basis, partition
 from ..symbolic.regressor import regressor
-from .afc import fuzzy_term
+from .afc import fuzzy_term, parameter_error_signals
 from .base import DecentralizedController, check_theorem_conditions, per_arm
 from .cac import CACGains, sliding_reference
 from .reference import ExponentialTrajectory
@@ -42,9 +42,12 @@ class HICGains:
     afc_every: int = 4
     model_scale: float = 0.5
     robust: tuple[float, ...] = ()
+    labels: int = 5
 
     def problems(self, n: int, k0: int) -> list[str]:
         out = [f"cac.{p}" for p in self.cac.problems(n, k0, len(self.cac.Gamma))]
+        if self.labels not in (1, 2, 3, 5):
+            out.append(f"labels: fuzzy labels per input must be 5 (the thesis), 3, 2 or 1, got {self.labels}")
         if len(self.rates) != 2 or not all(r > 0 for r in self.rates):
             out.append(f"rates: expected 2 entries > 0, got {list(self.rates)}")
         if int(self.afc_every) != self.afc_every or self.afc_every < 1:
@@ -55,23 +58,28 @@ class HICGains:
 
 
 def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value, dt: float, *,
-            unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> tuple[ca.Function, tuple, int]:
+            unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
+            monitor: bool = False) -> tuple[ca.Function, tuple, int]:
     """Arm ``dm.index``'s HIC law (q, qd, t, state) -> (tau, state_next, log) and the state size.
 
     state = [phi*^ (p); vec(Theta^1_1) ... vec(Theta^1_k) (125 x k each); vec(Theta^2) (15,625 x k);
-    tau^(f) held (k)].
+    tau^(f) held (k)]. With ``monitor`` (for :mod:`coopsym.lyapunov`) the held tau^(f) is kept as its two parts
+    (U^1 terms, U^2; 2k) followed by the constant Theta* blocks in the same layout as Theta; the law is unchanged
+    and also logs ``theta_err_sq``, ``theta_err_rate`` (2 each: system 1 over all j, system 2) and the applied
+    parts ``tau_fuzzy_a``, ``tau_fuzzy_b``.
     """
     problems = gains.problems(dm.dof, dm.payload.k0)
     if problems:
         raise ConfigError("HIC gains: " + "; ".join(problems))
     n, p = dm.dof, len(unknown)
-    part = thesis_partition()
+    part = partition(gains.labels)
     L1, L2 = part.kappa**n, part.kappa ** (2 * n)
     cg = gains.cac
     ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
     reg = regressor(dm, unknown).function()
     q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
-    size = p + n * L1 * n + L2 * n + n
+    n_theta = n * L1 * n + L2 * n
+    size = p + n_theta + (2 * n + n_theta if monitor else n)
     state = ca.MX.sym("state", size)
     phi = state[:p]
     off = p
@@ -81,7 +89,12 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
         off += L1 * n
     theta2 = ca.reshape(state[off : off + L2 * n], L2, n)
     off += L2 * n
-    tau_f_held = state[off : off + n]
+    held = state[off : off + (2 * n if monitor else n)]
+    tau_f_held = held[:n] + held[n:] if monitor else held
+    off += held.shape[0]
+    if monitor:
+        star1 = [ca.reshape(state[off + j * L1 * n : off + (j + 1) * L1 * n], L1, n) for j in range(n)]
+        star2 = ca.reshape(state[off + n * L1 * n : off + n_theta], L2, n)
 
     x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
     Y, Y_known = reg(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
@@ -95,50 +108,64 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
     fth1 = [ca.MX.sym(f"theta1_{j}", L1, n) for j in range(n)]
     fth2 = ca.MX.sym("theta2", L2, n)
     xi1 = basis(part, fq)
-    tau_f = ca.MX.zeros(n)
+    tau_f1 = ca.MX.zeros(n)
     th1_next = []
     for j in range(n):
         u, nxt = fuzzy_term(xi1, fth1[j], fs * fqr[j], gains.rates[0], dt_f)                            # (7.11)
-        tau_f = tau_f + u * fqr[j]
+        tau_f1 = tau_f1 + u * fqr[j]
         th1_next.append(nxt if adapt else fth1[j])
-    u2, th2_next = fuzzy_term(basis(part, ca.vertcat(fq, fqd)), fth2, fs, gains.rates[1], dt_f)           # (7.12)
-    tau_f = tau_f + u2                                                                                 # (7.13)
+    tau_f2, th2_next = fuzzy_term(basis(part, ca.vertcat(fq, fqd)), fth2, fs, gains.rates[1], dt_f)       # (7.12)
+    parts = [tau_f1, tau_f2] if monitor else [tau_f1 + tau_f2]                                        # (7.13)
     fuzzy = ca.Function(f"hic_fuzzy_arm{dm.index + 1}", [fq, fqd, fs, fqr, *fth1, fth2],
-                        [tau_f, *[ca.vec(x) for x in th1_next], ca.vec(th2_next if adapt else fth2)])
+                        [*parts, *[ca.vec(x) for x in th1_next], ca.vec(th2_next if adapt else fth2)])
     hold = ca.Function(f"hic_hold_arm{dm.index + 1}", [fq, fqd, fs, fqr, *fth1, fth2],
-                       [ca.MX.zeros(n), *[ca.vec(x) for x in fth1], ca.vec(fth2)])
+                       [*[ca.MX.zeros(n)] * len(parts), *[ca.vec(x) for x in fth1], ca.vec(fth2)])
     k = ca.floor(t / dt + 0.5)
     now = ca.fmod(k, gains.afc_every) == 0
     branch = ca.Function.conditional(f"hic_switch_arm{dm.index + 1}", [hold], fuzzy)
     outs = branch(now, q, qd, s, qr_ddot, *theta1, theta2)
-    tau_f_new = ca.if_else(now, outs[0], tau_f_held)
+    held_new = ca.if_else(now, ca.vertcat(*outs[: len(parts)]), held)
+    tau_f_new = held_new[:n] + held_new[n:] if monitor else held_new
     tau = tau_c + tau_f_new                                                                            # (7.14)
     if gains.robust:
         tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
-    state_next = ca.vertcat(phi_next if adapt else phi, *outs[1:], tau_f_new)
-    log = ca.vertcat(x_err, s, phi, f_d, tau_f_new)
-    fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
-                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
+    theta_next = outs[len(parts):]
+    stars = []
+    if monitor:
+        stars = [ca.vec(x) for x in star1] + [ca.vec(star2)]
+    state_next = ca.vertcat(phi_next if adapt else phi, *theta_next, held_new, *stars)
+    log = [x_err, s, phi, f_d, tau_f_new]
     signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", n, "rad/s"), ("phi_hat", p, "kg"),
                ("f_d", dm.payload.k0, "N, N, N m"), ("tau_fuzzy", n, "N m"))
+    if monitor:
+        # system 1 is the k matrices Theta^1_j together, system 2 is Theta^2
+        th1 = ca.vertcat(*[ca.vec(x) for x in theta1])
+        sq, rate = parameter_error_signals([th1, ca.vec(theta2)], [ca.vertcat(*stars[:n]), stars[n]],
+                                           [ca.vertcat(*theta_next[:n]), theta_next[n]], dt)
+        log += [sq, rate, held_new[:n], held_new[n:]]
+        signals += (("theta_err_sq", 2, "(N m s/rad)^2"), ("theta_err_rate", 2, "(N m s/rad)^2 / s"),
+                    ("tau_fuzzy_a", n, "N m"), ("tau_fuzzy_b", n, "N m"))
+    fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, ca.vertcat(*log)],
+                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
     return fn, signals, size
 
 
 def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: HICGains, dt: float, *,
-                   unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> DecentralizedController:
-    """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis)."""
+                   unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
+                   monitor: bool = False) -> DecentralizedController:
+    """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis). ``monitor``: see :func:`hic_law`."""
     laws, logs, states = [], [], []
     arm_gains = per_arm(gains, model.m)
     check_theorem_conditions([g.cac.gamma for g in arm_gains], [g.cac.K_s for g in arm_gains])
     for dm, c_i, g in zip(model.arms, model.description.load_distribution, arm_gains):
-        fn, signals, size = hic_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt)
+        fn, signals, size = hic_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt, monitor=monitor)
         laws.append(fn)
         logs.append(signals)
         states.append(np.zeros(size))
-    part = thesis_partition()
+    part = partition(arm_gains[0].labels)
     n = model.arms[0].dof
     config = {"controller": "hic", "gains": [asdict(g) for g in arm_gains], "unknown": list(unknown),
-              "adapt": adapt, "dt": dt,
+              "adapt": adapt, "dt": dt, "monitor": monitor,
               "rules": {"U1_per_joint": part.kappa**n, "U2": part.kappa ** (2 * n)}}
     return DecentralizedController("hic" if adapt else "hic_frozen", tuple(laws), tuple(states), tuple(logs), dt,
                                    config)

@@ -64,20 +64,24 @@ def simulation_figure(result, *, title: str | None = None):
 
 
 def lyapunov_figure(terms, *, title: str = ""):
-    """V and the parts of its derivative along a run (the Lyapunov analysis of Thm 4.3.1 / 6.4.1)."""
+    """V, the parts of its derivative and the neglected term eps_i along a run (Thm 4.3.1 / 6.4.1 / 7.4.1)."""
     t = terms.time
-    fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.4), sharex=True)
     axes[0].semilogy(t, np.maximum(terms.V, 1e-300), label="V")
     axes[0].set_ylabel("V [J]")
-    for name in ("Vdot_1", "Vdot_2", "Vdot_3", "Vdot_6"):
+    for name in terms.term_names:
         axes[1].plot(t, terms.terms[name], label=name, lw=1)
     axes[1].plot(t, terms.terms["Vdot_numeric"], "k--", lw=0.8, label="dV/dt (numerical)")
     axes[1].set_ylabel("dV/dt terms [W]")
-    axes[1].set_xlabel("time [s]")
     axes[1].set_yscale("symlog", linthresh=1e-4)
+    for i in range(terms.m):
+        axes[2].semilogy(t, np.maximum(np.linalg.norm(terms.terms[f"eps_arm{i + 1}"], axis=1), 1e-300), lw=1,
+                         label=f"|eps_{i + 1}|")
+    axes[2].set_ylabel("neglected term |eps_i| [N m]")
+    axes[2].set_xlabel("time [s]")
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=3)
+        ax.legend(fontsize=7, ncol=4)
     fig.suptitle(title or "Lyapunov function and its derivative terms", fontsize=10)
     fig.tight_layout()
     return fig

@@ -73,11 +73,17 @@ class CompiledLoop:
     def dt(self) -> float:
         return self.controller.dt
 
-    def initial(self, X0: np.ndarray) -> np.ndarray:
-        return np.concatenate([np.asarray(X0, float), *self.controller.initial_states, [0.0]])
+    def initial(self, X0: np.ndarray, states=None) -> np.ndarray:
+        """Z0 from the plant state and the controller states (``states``: one array per arm, the controller's
+        own initial states when None)."""
+        states = self.controller.initial_states if states is None else tuple(states)
+        for i, (a, b) in enumerate(zip(states, self.controller.initial_states)):
+            if np.shape(a) != np.shape(b):
+                raise ConfigError(f"controller state of arm {i + 1}: expected shape {np.shape(b)}, got {np.shape(a)}")
+        return np.concatenate([np.asarray(X0, float), *states, [0.0]])
 
-    def run(self, X0: np.ndarray, alpha: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        Z0 = self.initial(X0)
+    def run(self, X0: np.ndarray, alpha: float, t0: float = 0.0, *, states=None) -> tuple[np.ndarray, np.ndarray]:
+        Z0 = self.initial(X0, states)
         if self.backend == "c":
             return self.runner.run(Z0, self.n_steps, t0, self.dt, alpha)
         Z_all, logs = self.runner(Z0, t0, alpha)

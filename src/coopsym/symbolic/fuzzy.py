@@ -124,6 +124,36 @@ def thesis_partition() -> Partition:
     )
 
 
+def partition(kappa: int = 5) -> Partition:
+    """The thesis's five labels (``kappa`` = 5), or a coarser partition of the same range for studying what a
+    poorer fuzzy system leaves unexplained (the minimum approximation error w_i of (6.11)): 3 labels keep the two
+    shoulders and the centre Gaussian, 2 keep the shoulders only, and 1 (the centre Gaussian alone) makes every
+    normalized basis function 1: each fuzzy system is then a constant, the coarsest partition there is."""
+    full = thesis_partition().labels
+    picks = {5: full, 3: (full[0], full[2], full[4]), 2: (full[0], full[4]), 1: (full[2],)}
+    if kappa not in picks:
+        raise ValueError(f"fuzzy labels per input: expected one of {sorted(picks)}, got {kappa!r}")
+    return Partition(picks[kappa])
+
+
+def normalized_memberships(partition: Partition, x: np.ndarray) -> np.ndarray:
+    """Per-input memberships divided by their sum, x (N,) -> (N, kappa). With the product t-norm on the full
+    rule grid, xi(x) is the Kronecker product of these (the normalization factorizes), so the Gram matrix of two
+    batches of bases is the elementwise product over inputs of these small Gram matrices."""
+    mu = partition.numpy(x)
+    return mu / mu.sum(axis=1, keepdims=True)
+
+
+def basis_gram(partitions: Union[Partition, Sequence[Partition]], A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """xi(A) xi(B)^T, (N_a, N_b), without forming the (N, L) bases: prod_j mubar_j(A_j) mubar_j(B_j)^T."""
+    A, B = np.atleast_2d(np.asarray(A, float)), np.atleast_2d(np.asarray(B, float))
+    parts = _as_partitions(partitions, A.shape[1])
+    K = np.ones((A.shape[0], B.shape[0]))
+    for j, p in enumerate(parts):
+        K *= normalized_memberships(p, A[:, j]) @ normalized_memberships(p, B[:, j]).T
+    return K
+
+
 # ----------------------------------------------------------------------------------------------------
 # basis vectors
 # ----------------------------------------------------------------------------------------------------
