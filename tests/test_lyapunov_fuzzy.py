@@ -211,3 +211,28 @@ def test_cli_lyapunov_rejects_labels_for_the_cac(tmp_path, capsys):
 
     assert main(["lyapunov", "--labels", "3", "--duration", "0.1", "--out", str(tmp_path)]) != 0
     assert "no fuzzy systems" in capsys.readouterr().err
+
+
+def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
+    """reproduce's Lyapunov section: one row per analysed run, failing steps listed with their measured reason,
+    and a second reproduce reads the analysis back instead of recomputing it."""
+    import coopsym.lyapunov as ly
+    from coopsym.report.reproduce import _lyapunov_markdown, lyapunov_cached
+
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    configs = {"cac_alpha1": SimulationConfig(duration=1.0, alpha=1.0), "afc_alpha0": dataclasses.replace(afc(),
+                                                                                                      duration=1.0)}
+    lyap = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
+    assert (tmp_path / "lyapunov_afc_alpha0.png").exists()
+    text = "\n".join(_lyapunov_markdown(lyap))
+    assert "| cac_alpha1 | " in text and "| afc_alpha0 | " in text
+    assert "**cac_alpha1**, `lyap.approximation_error`" in text  # eps = tau_d != 0 at alpha = 1
+    assert "| afc_alpha0 | 1 | " in text  # the fit table
+
+    def boom(*a, **k):
+        raise AssertionError("recomputed")
+
+    monkeypatch.setattr(ly, "analyse", boom)
+    again = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
+    assert again == lyap

@@ -6,6 +6,7 @@ reads results; the one thing it measures itself is the controllers' CPU time, wh
 """
 from __future__ import annotations
 
+import dataclasses
 import datetime
 import json
 import math
@@ -20,7 +21,7 @@ from ..experiments import (THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS,
 from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
-from .figures import plt, simulation_figure
+from .figures import lyapunov_figure, plt, simulation_figure
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
 THESIS_EFFORT = {
@@ -77,8 +78,10 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
     _sweep_figure(sweep_rows).savefig(out / "robustness_sweep.png", dpi=110)
     plt.close("all")
+    lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
+            for key, cfg in lyapunov_runs(experiments)}
     cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
-    data = {"quick": quick, "experiments": {e.id: {"title": e.title, "figures": e.figures,
+    data = {"quick": quick, "lyapunov": lyap, "experiments": {e.id: {"title": e.title, "figures": e.figures,
                                                    "config_key": config_key(e.config),
                                                    "summary": results[e.id].summary,
                                                    "diverged": results[e.id].diverged} for e in experiments},
@@ -88,6 +91,36 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     path = atomic_write_text(out / "REPORT.md", markdown(data, experiments, results, out))
     print(f"wrote {path}", file=sys.stderr)
     return path
+
+
+def lyapunov_runs(experiments) -> list[tuple[str, object]]:
+    """The runs whose Lyapunov functions the report checks: each adaptive controller at alpha 0 and 1, and the HIC
+    with its fuzzy part at every sample (which isolates what the multi-rate hold does to (7.33)-(7.34))."""
+    by_id = {e.id: e.config for e in experiments}
+    out = [(k, by_id[k]) for k in ("cac_alpha0", "cac_alpha1", "afc_alpha0", "afc_alpha1", "hic_alpha0",
+                                   "hic_alpha1")]
+    base = by_id["hic_alpha0"]
+    out.append(("hic_alpha0_every1", dataclasses.replace(base, hic=dataclasses.replace(base.hic, afc_every=1))))
+    return out
+
+
+def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) -> dict:
+    """The Lyapunov analysis of ``config`` as a dict (checks, meta, fit), from ``cache`` when an earlier reproduce
+    analysed the same configuration; a fresh analysis also writes ``out_dir``/lyapunov_<key>.png."""
+    from ..lyapunov import analyse
+
+    path = Path(cache) / f"lyap_{key}_{config_key(config)}.json"
+    if path.exists() and (Path(out_dir) / f"lyapunov_{key}.png").exists():
+        return json.loads(path.read_text())
+    print(f"coopsym reproduce: Lyapunov analysis of {key}", file=sys.stderr)
+    an = analyse(config, plain=plain)
+    fig = lyapunov_figure(an.terms, title=f"{key}: V, dV/dt terms and eps_i")
+    fig.savefig(Path(out_dir) / f"lyapunov_{key}.png", dpi=100)
+    plt.close(fig)
+    data = {**an.report.to_dict(), "title": an.report.title,
+            "fit": [dict(q) for q in an.fit.quality] if an.fit else None}
+    atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
+    return data
 
 
 def _metrics(summary: dict) -> tuple[str, str, str]:
@@ -117,6 +150,68 @@ def _sweep_figure(rows):
     fig.suptitle("Robustness over alpha (cf. Fig. 6.10, 7.10)", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+LYAP_IDS = ("lyap.derivative_consistency", "lyap.internal_force_terms_cancel", "lyap.adaptation_terms_vanish",
+            "lyap.approximation_error", "lyap.nonincreasing", "lyap.gain_condition", "lyap.skew_along_trajectory")
+
+
+def _lyapunov_markdown(lyap: dict) -> list[str]:
+    L = ["## The stability proofs, step by step along the runs", "",
+         "Each theorem's V = sum_i (s^T D s + x~^T K_i x~ + parameter-error terms) / 2 and the parts of its "
+         "derivative, evaluated on the logged trajectories (`coopsym lyapunov`): the CAC's analogue of Theorem "
+         "4.3.1, the AFC's Theorem 6.4.1 with (6.17) and the HIC's Theorem 7.4.1 with (7.32)-(7.34). For the fuzzy "
+         "controllers Theta* is fitted (dual ridge regression of the fuzzy systems on the torque they stand for, "
+         "sampled along the run, at a fixed budget on sum_k Gamma^k |Theta^k|^2) and the controller runs a second "
+         "time carrying Theta*, so that |Theta - Theta*|^2 and the applied adaptation rate are measured in the "
+         "loop. eps_i is tau_d for the CAC (its model is exact) and the fit's residual w_i for the AFC and HIC; "
+         "`lyap.approximation_error` reads the thesis's \"practically zero\" as under 1 % of that torque "
+         "(rms).", "",
+         "| run | " + " | ".join(f"`{i.split('.')[1]}`" for i in LYAP_IDS) + " |",
+         "|---|" + "---|" * len(LYAP_IDS)]
+    for key, rep in lyap.items():
+        by_id = {c["id"]: c for c in rep["checks"]}
+        cells = [(f"{'holds' if by_id[i]['passed'] else '**fails**'} ({by_id[i]['max_residual']:.2g})"
+                  if i in by_id else "-") for i in LYAP_IDS]
+        L.append(f"| {key} | " + " | ".join(cells) + " |")
+    L += ["", "Residuals: derivative consistency relative to max |dV/dt| (the zero-order hold's O(dt) gap); "
+          "cancellation relative to the largest arm's term; adaptation terms relative to their parts (HIC: "
+          "summed over each fuzzy period); approximation error rms(eps)/rms(U); non-increase as total rise over "
+          "V's range; gain condition eta_i - min K_s (negative holds); skew relative to |Ddot|.", ""]
+    fits = [(k, r["fit"]) for k, r in lyap.items() if r.get("fit")]
+    if fits:
+        L += ["Theta* fits (w_i: the minimum approximation error left along the run):", "",
+              "| run | arm | rms(w)/rms(U) all samples | between fit samples | 1/2 Gamma |Theta*|^2 [J] |",
+              "|---|---|---|---|---|"]
+        for key, fit in fits:
+            for q in fit:
+                L.append(f"| {key} | {q['arm']} | {q['w_rms_rel']:.3g} | {q['w_rms_rel_between']:.3g} | "
+                         f"{q['theta_star_energy']:.3g} |")
+        L.append("")
+    failing = [(k, c) for k, r in lyap.items() for c in r["checks"] if not c["passed"]]
+    L += ["What fails, and the measured reason:", ""]
+    L += [f"* **{k}**, `{c['id']}`: {c['detail']}" for k, c in failing] or ["* nothing: every step held."]
+    def passed(key, cid):
+        return next((c["passed"] for c in lyap.get(key, {}).get("checks", []) if c["id"] == cid), None)
+
+    eps = [k for k in lyap if k.endswith("alpha1") and passed(k, "lyap.approximation_error") is False]
+    notes = []
+    if eps:
+        notes.append(f"At alpha = 1 the assumption eps_i = 0 fails for {', '.join(eps)}: the disturbance enters "
+                     "through eps_i = tau_d (CAC) or through a w_i that a fixed parameter budget cannot shrink "
+                     "(rho(t) = sin(10 t) is no smooth function of the fuzzy inputs), as the thesis says for rho(t); "
+                     "where V rises, the rise intervals above name the term responsible.")
+    if passed("hic_alpha0", "lyap.adaptation_terms_vanish") is False and \
+            passed("hic_alpha0_every1", "lyap.adaptation_terms_vanish"):
+        notes.append("The HIC's fuzzy torque is held over its 4-sample period, so (7.33)-(7.34) cancel only "
+                     "summed over a period and then only to O(4 dt); with the fuzzy part at every sample "
+                     "(`hic_alpha0_every1`) the cancellation is exact: the continuous-time proof does not cover the "
+                     "multi-rate implementation the thesis describes.")
+    L += [""] + [f"{n}" for n in notes] + [
+          "", "![Lyapunov, CAC alpha = 1](lyapunov_cac_alpha1.png)", "",
+          "![Lyapunov, AFC alpha = 0](lyapunov_afc_alpha0.png)", "",
+          "![Lyapunov, HIC alpha = 0](lyapunov_hic_alpha0.png)", ""]
+    return L
 
 
 def _converged(s: dict) -> bool:
@@ -212,28 +307,8 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "the settling times and the sweep depend on gains the thesis does not give, and ours are shared by all "
           "three adaptive controllers.", ""]
 
-    # --- Lyapunov (the CAC's proof steps, measured along its runs)
-    from ..lyapunov import cac_lyapunov_checks, cac_lyapunov_terms
-    from .figures import lyapunov_figure
-
-    L += ["## The CAC's stability proof, step by step along its runs", "",
-          "V = sum_i (s^T D s + x~^T K_i x~ + phi~^T Gamma phi~) / 2 and the parts of its derivative (the analogue "
-          "of (6.17) for Theorem 4.3.1), evaluated on the logged trajectories (`coopsym lyapunov`).", "",
-          "| run | " + " | ".join(f"`{i}`" for i in ("lyap.derivative_consistency", "lyap.internal_force_terms_cancel",
-                                                  "lyap.adaptation_terms_vanish", "lyap.nonincreasing",
-                                                  "lyap.gain_condition")) + " |", "|---|---|---|---|---|---|"]
-    for key in ("cac_alpha0", "cac_alpha1"):
-        terms = cac_lyapunov_terms(results[key])
-        rep = cac_lyapunov_checks(terms)
-        L.append(f"| {key} | " + " | ".join(f"{'holds' if c.passed else '**fails**'} ({c.max_residual:.2g})"
-                                           for c in rep.checks) + " |")
-        fig = lyapunov_figure(terms, title=f"{key}: V and its derivative terms")
-        fig.savefig(Path(out_dir) / f"lyapunov_{key}.png", dpi=100)
-        plt.close(fig)
-    L += ["", "At alpha = 0 every step holds to its tolerance. At alpha = 1, V rises in intervals, and the term "
-          "responsible is s^T tau_d (the disturbance), as the thesis says for rho(t): the proof's assumption "
-          "tau_d^ - tau_d = 0 fails, and with it the non-increase; the other steps still hold.", "",
-          "![Lyapunov, alpha = 1](lyapunov_cac_alpha1.png)", ""]
+    # --- Lyapunov (every adaptive controller's proof steps, measured along its runs)
+    L += _lyapunov_markdown(data["lyapunov"])
 
     # --- effort
     L += ["## Control effort (Tables 6.1 and 7.1, alpha = 0)", "",
