@@ -207,7 +207,9 @@ def _lyapunov_markdown(lyap: dict) -> list[str]:
                      "summed over a period and then only to O(4 dt); with the fuzzy part at every sample "
                      "(`hic_alpha0_every1`) the cancellation is exact: the continuous-time proof does not cover the "
                      "multi-rate implementation the thesis describes.")
-    L += [""] + [f"{n}" for n in notes] + [
+    for n in notes:
+        L += ["", n]
+    L += [
           "", "![Lyapunov, CAC alpha = 1](lyapunov_cac_alpha1.png)", "",
           "![Lyapunov, AFC alpha = 0](lyapunov_afc_alpha0.png)", "",
           "![Lyapunov, HIC alpha = 0](lyapunov_hic_alpha0.png)", ""]
