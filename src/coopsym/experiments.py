@@ -280,6 +280,10 @@ def ik_for_grasps(model, pose, guesses) -> list[np.ndarray]:
     for i, (dm, q0) in enumerate(zip(model.arms, guesses)):
         target = np.array(ca.DM(grasp_pose_map(dm.grasp, ca.DM(np.asarray(pose, float))))).ravel()
         q = solve_ik(dm.arm, target, q0=q0, arm_label=f"arm {i + 1}")
+        if dm.arm.pose_kind == "spatial":
+            # phi_i reads the payload's angles from the rotation matrix (atan2), so full joint turns are harmless.
+            out.append(q)
+            continue
         # IK matches orientations modulo 2 pi; the controllers and the grasp constraints compare angles as
         # numbers, so unwind the full turns on a joint that moves psi one to one.
         fk = dm.arm.function("fk")
@@ -316,8 +320,9 @@ def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:
 
 
 def package(loop: CompiledLoop, config: SimulationConfig, Z_final: np.ndarray, logs: np.ndarray,
-            wall: float) -> SimResult:
-    """Split the loop's log into named signals, compute the summary, and attach the configuration."""
+            wall: float, *, trajectory: ExponentialTrajectory = THESIS_TRAJECTORY) -> SimResult:
+    """Split the loop's log into named signals, compute the summary, and attach the configuration
+    (``trajectory``: the desired payload trajectory the errors x - x_d are taken against)."""
     plant, ctrl = loop.plant, loop.controller
     L = plant.layout
     m, k0 = len(L.dofs), L.k0
@@ -346,12 +351,14 @@ def package(loop: CompiledLoop, config: SimulationConfig, Z_final: np.ndarray, l
     F = logs[:, sl["F_ce"]].reshape(-1, m, k0)  # F_ce is k0 x m, column-major: arm i's wrench is contiguous
     c = np.asarray(plant.model.description.load_distribution)
     f = internal_forces(F, c)
-    x_d = np.array([THESIS_TRAJECTORY(t) for t in time])
-    put("x", X[:, L.x_slice], "m, m, rad")
-    put("xd", X[:, L.xd_slice], "m/s, m/s, rad/s")
-    put("x_d", x_d, "m, m, rad")
-    put("x_err", X[:, L.x_slice] - x_d, "m, m, rad")
-    put("grasp_mismatch", logs[:, sl["g"]].reshape(-1, m, k0), "m, m, rad")
+    x_d = np.array([trajectory(t) for t in time]).reshape(-1, k0)
+    pose_units = plant.model.description.payload.pose_units
+    wrench_units = plant.model.description.payload.wrench_units
+    put("x", X[:, L.x_slice], pose_units)
+    put("xd", X[:, L.xd_slice], "/s, ".join(pose_units.split(", ")) + "/s")
+    put("x_d", x_d, pose_units)
+    put("x_err", X[:, L.x_slice] - x_d, pose_units)
+    put("grasp_mismatch", logs[:, sl["g"]].reshape(-1, m, k0), pose_units)
     put("energy_T", logs[:, sl["T"]][:, 0], "J")
     put("energy_V", logs[:, sl["V"]][:, 0], "J")
     tau = logs[:, sl["tau"]]
@@ -362,12 +369,12 @@ def package(loop: CompiledLoop, config: SimulationConfig, Z_final: np.ndarray, l
         put("qd" + k, X[:, L.qd_slices[i]], "rad/s")
         put("tau" + k, tau[:, L.tau_slices[i]], "N m")
         put("tau_d" + k, tau_d[:, L.tau_slices[i]], "N m")
-        put("F_ce" + k, F[:, i], "N, N, N m")
-        put("f" + k, f[:, i], "N, N, N m")
+        put("F_ce" + k, F[:, i], wrench_units)
+        put("f" + k, f[:, i], wrench_units)
         for name, size, unit in ctrl.log_signals[i]:
             put(name + k, logs[:, sl[name + k]], unit)
         f_d = signals.get("f_d" + k, np.zeros_like(f[:, i]))
-        put("f_err" + k, f[:, i] - f_d, "N, N, N m")
+        put("f_err" + k, f[:, i] - f_d, wrench_units)
     summary = summarize(time, signals, m, loop.dt) if logs.shape[0] else {}
     summary.update({"wall_time_s": wall, "steps": int(logs.shape[0]), "compile_s": loop.compile_s,
                     "build_s": loop.build_s, "backend": loop.backend})

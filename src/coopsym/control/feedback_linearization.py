@@ -101,7 +101,7 @@ def fl_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, c_value, *
     K_d = ca.diag(ca.SX([2.0 * omega] * k0))
     v = xdd_ref + ca.mtimes(K_d, xd_ref - xd_i) + ca.mtimes(K_p, x_ref - x_i)
     qdd_cmd = ca.mtimes(J_pinv, v - ca.mtimes(J_dot, qd))  # J^+ v - J^+ Jdot qd
-    f_d = desired_internal_force(dm.grasp, x_i[2], squeeze)
+    f_d = desired_internal_force(dm.grasp, x_i, squeeze)
     tau = model_scale * (ca.mtimes(D, qdd_cmd) + ca.mtimes(C, qd) + G + friction)  # tau_d^ = 0
     if force_feedforward:
         tau = tau - ca.mtimes(J.T, f_d)

@@ -14,6 +14,18 @@ rules); Theta(0) = 0. The CAC part runs at every sample; the fuzzy part at one s
 thesis): it evaluates tau^(f) and integrates its laws with the period afc_every * dt, and tau^(f) is held in
 between (a short-circuit branch in the generated C, so the skipped samples cost nothing). The optional robust
 term -W sgn(s) (7.35) is off unless ``robust`` gives W's diagonal.
+
+Fuzzy structure (``structure``): ``"full"`` is the thesis's grid over all joints, kappa^k and kappa^(2k) rules,
+which for a 6-joint arm would be 15,625 x 6 x 6 and 5^12 = 244 million x 6 parameters: out of reach.
+``"per_joint"`` keeps (7.13) but gives every joint l its own systems on its own signals only,
+
+    tau^(f)_l = (theta^1_l)^T xi(q_l) qr_ddot_l + (theta^2_l)^T xi(q_l, qd_l),
+    theta^1_l_dot = -(Gamma^1)^-1 xi(q_l) s_l qr_ddot_l,   theta^2_l_dot = -(Gamma^2)^-1 xi(q_l, qd_l) s_l,
+
+kappa = 5 and kappa^2 = 25 rules per joint (180 parameters for 6 joints): the diagonal of (7.13) (U^1_l's l-th
+output multiplying qr_ddot_l) with each system's inputs restricted to the joint it drives. What it cannot
+represent (off-diagonal inertia, couplings between joints) is left to the CAC part's partial model and K_s,
+which is why the HIC, not the AFC, is the controller to scale this way: its model part carries the coupling.
 """
 from __future__ import annotations
 
@@ -54,18 +66,31 @@ class HICGains:
         return out
 
 
+STRUCTURES = ("full", "per_joint")
+_FULL_RULE_LIMIT = 15_625  # the thesis's 3-joint U^2; beyond it the full grid is refused
+
+
 def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value, dt: float, *,
-            unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> tuple[ca.Function, tuple, int]:
+            unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
+            structure: str = "full") -> tuple[ca.Function, tuple, int]:
     """Arm ``dm.index``'s HIC law (q, qd, t, state) -> (tau, state_next, log) and the state size.
 
-    state = [phi*^ (p); vec(Theta^1_1) ... vec(Theta^1_k) (125 x k each); vec(Theta^2) (15,625 x k);
-    tau^(f) held (k)].
+    ``structure="full"``: state = [phi*^ (p); vec(Theta^1_1) ... vec(Theta^1_k) (125 x k each); vec(Theta^2)
+    (15,625 x k); tau^(f) held (k)]. ``"per_joint"``: [phi*^; vec(theta^1) (5 x k); vec(theta^2) (25 x k);
+    tau^(f) held] (see the module docstring).
     """
     problems = gains.problems(dm.dof, dm.payload.k0)
+    part = thesis_partition()
+    if structure not in STRUCTURES:
+        problems.append(f"structure: unknown {structure!r}; valid: {', '.join(STRUCTURES)}")
+    elif structure == "full" and part.kappa ** (2 * dm.dof) > _FULL_RULE_LIMIT:
+        problems.append(f"structure 'full' needs kappa^(2k) = {part.kappa ** (2 * dm.dof):,} rules for a "
+                        f"{dm.dof}-joint arm; use structure='per_joint'")
     if problems:
         raise ConfigError("HIC gains: " + "; ".join(problems))
+    if structure == "per_joint":
+        return _hic_law_per_joint(dm, trajectory, gains, c_value, dt, unknown=unknown, adapt=adapt)
     n, p = dm.dof, len(unknown)
-    part = thesis_partition()
     L1, L2 = part.kappa**n, part.kappa ** (2 * n)
     cg = gains.cac
     ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
@@ -119,26 +144,87 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
     log = ca.vertcat(x_err, s, phi, f_d, tau_f_new)
     fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
                      ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
-    signals = (("x_err_view", dm.payload.k0, "m, m, rad"), ("s", n, "rad/s"), ("phi_hat", p, "kg"),
-               ("f_d", dm.payload.k0, "N, N, N m"), ("tau_fuzzy", n, "N m"))
-    return fn, signals, size
+    return fn, _signals(dm, p), size
+
+
+def _hic_law_per_joint(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value,
+                       dt: float, *, unknown: tuple[str, ...], adapt: bool) -> tuple[ca.Function, tuple, int]:
+    """The HIC with per-joint fuzzy systems (module docstring); the CAC part as in :func:`hic_law`."""
+    n, p = dm.dof, len(unknown)
+    part = thesis_partition()
+    L1, L2 = part.kappa, part.kappa**2
+    cg = gains.cac
+    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
+    reg = regressor(dm, unknown).function()
+    q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
+    size = p + L1 * n + L2 * n + n
+    state = ca.MX.sym("state", size)
+    phi = state[:p]
+    theta1 = ca.reshape(state[p : p + L1 * n], L1, n)
+    theta2 = ca.reshape(state[p + L1 * n : p + (L1 + L2) * n], L2, n)
+    tau_f_held = state[p + (L1 + L2) * n :]
+
+    x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
+    Y, Y_known = reg(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
+    Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known
+    tau_c = ca.mtimes(Y, phi) + Y_known - ca.mtimes(ca.diag(ca.DM(list(cg.K_s))), s) - coupling         # (7.6)
+    phi_next = phi - dt * ca.mtimes(ca.diag(ca.DM([1.0 / g for g in cg.Gamma])), ca.mtimes(Y.T, s))    # (7.7)
+
+    dt_f = gains.afc_every * dt
+    fq, fqd, fs, fqr = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("s", n), ca.MX.sym("qr_ddot", n)
+    fth1, fth2 = ca.MX.sym("theta1", L1, n), ca.MX.sym("theta2", L2, n)
+    tau_f, th1_next, th2_next = [], [], []
+    for l in range(n):
+        xi1 = basis(part, fq[l])
+        xi2 = basis(part, ca.vertcat(fq[l], fqd[l]))
+        tau_f.append(ca.dot(fth1[:, l], xi1) * fqr[l] + ca.dot(fth2[:, l], xi2))                   # (7.13)
+        th1_next.append(fth1[:, l] - dt_f * gains.rates[0] * xi1 * (fs[l] * fqr[l]))                 # (7.11)
+        th2_next.append(fth2[:, l] - dt_f * gains.rates[1] * xi2 * fs[l])                            # (7.12)
+    th1_out = ca.vec(ca.horzcat(*th1_next)) if adapt else ca.vec(fth1)
+    th2_out = ca.vec(ca.horzcat(*th2_next)) if adapt else ca.vec(fth2)
+    fuzzy = ca.Function(f"hic_fuzzy_arm{dm.index + 1}", [fq, fqd, fs, fqr, fth1, fth2],
+                        [ca.vertcat(*tau_f), th1_out, th2_out])
+    hold = ca.Function(f"hic_hold_arm{dm.index + 1}", [fq, fqd, fs, fqr, fth1, fth2],
+                       [ca.MX.zeros(n), ca.vec(fth1), ca.vec(fth2)])
+    k = ca.floor(t / dt + 0.5)
+    now = ca.fmod(k, gains.afc_every) == 0
+    branch = ca.Function.conditional(f"hic_switch_arm{dm.index + 1}", [hold], fuzzy)
+    outs = branch(now, q, qd, s, qr_ddot, theta1, theta2)
+    tau_f_new = ca.if_else(now, outs[0], tau_f_held)
+    tau = tau_c + tau_f_new                                                                            # (7.14)
+    if gains.robust:
+        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
+    state_next = ca.vertcat(phi_next if adapt else phi, outs[1], outs[2], tau_f_new)
+    log = ca.vertcat(x_err, s, phi, f_d, tau_f_new)
+    fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
+                     ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
+    return fn, _signals(dm, p), size
+
+
+def _signals(dm: DecentralizedModel, p: int) -> tuple:
+    desc = dm.payload.description
+    return (("x_err_view", dm.payload.k0, desc.pose_units), ("s", dm.dof, "rad/s"), ("phi_hat", p, "kg"),
+            ("f_d", dm.payload.k0, desc.wrench_units), ("tau_fuzzy", dm.dof, "N m"))
 
 
 def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: HICGains, dt: float, *,
-                   unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True) -> DecentralizedController:
-    """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis)."""
+                   unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
+                   structure: str = "full") -> DecentralizedController:
+    """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis); ``structure``: the fuzzy part's
+    ``"full"`` rule grid (the thesis; up to 3 joints) or ``"per_joint"`` systems (module docstring)."""
     laws, logs, states = [], [], []
     arm_gains = per_arm(gains, model.m)
     check_theorem_conditions([g.cac.gamma for g in arm_gains], [g.cac.K_s for g in arm_gains])
     for dm, c_i, g in zip(model.arms, model.description.load_distribution, arm_gains):
-        fn, signals, size = hic_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt)
+        fn, signals, size = hic_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt, structure=structure)
         laws.append(fn)
         logs.append(signals)
         states.append(np.zeros(size))
     part = thesis_partition()
     n = model.arms[0].dof
+    rules = ({"U1_per_joint": part.kappa**n, "U2": part.kappa ** (2 * n)} if structure == "full"
+             else {"structure": "per_joint", "U1_each_joint": part.kappa, "U2_each_joint": part.kappa**2})
     config = {"controller": "hic", "gains": [asdict(g) for g in arm_gains], "unknown": list(unknown),
-              "adapt": adapt, "dt": dt,
-              "rules": {"U1_per_joint": part.kappa**n, "U2": part.kappa ** (2 * n)}}
+              "adapt": adapt, "dt": dt, "rules": rules}
     return DecentralizedController("hic" if adapt else "hic_frozen", tuple(laws), tuple(states), tuple(logs), dt,
                                    config)

@@ -19,6 +19,21 @@ payload and the load distribution, in one TOML file with a ``[system]`` table::
     arm = { ... }               # or the arm inline, in the [arm] format of the README
     grasp = { offset = [0.12, 0.0], angle = 3.14159 }
 
+A spatial payload (pose (p, roll, pitch, yaw), k0 = 6; see :mod:`coopsym.symbolic.payload`) takes
+``kind = "spatial"``, three principal moments ``inertia = [I_xx, I_yy, I_zz]`` and grasps with a 3-vector offset
+and the end effector's relative orientation ``rpy``::
+
+    [system.payload]
+    kind = "spatial"
+    mass = 2.0
+    inertia = [0.0133, 0.0333, 0.0333]
+    gravity = [0.0, 0.0, -9.81]
+
+    [[system.arms]]
+    model = "example-robot-data:ur_description/urdf/ur5_robot.urdf"   # a file of example-robot-data
+    base = { xyz = [-0.65, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }
+    grasp = { offset = [-0.2, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }
+
 Every problem (unknown keys, missing files, bad numbers, invalid arms) is reported at once.
 """
 from __future__ import annotations
@@ -30,12 +45,13 @@ from typing import Any, Mapping
 from ..errors import CoopsymError, ModelError
 from ..symbolic.bodies import Origin, arm_from_dict, load_arm, read_toml, unknown_keys
 from ..symbolic.cooperative import CooperativeDescription
-from ..symbolic.payload import Grasp, PayloadDescription
+from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
 
 _SYSTEM_KEYS = {"arms", "payload", "load_distribution", "name"}
 _ARM_ENTRY_KEYS = {"model", "arm", "name", "base", "grasp"}
 _PAYLOAD_KEYS = {"mass", "inertia", "gravity", "kind"}
-_GRASP_KEYS = {"offset", "angle"}
+_GRASP_KEYS = {"planar": {"offset", "angle"}, "spatial": {"offset", "rpy"}}
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
 
 
 def _arm(entry: Mapping, where: str, folder: Path, problems: list[str]):
@@ -46,7 +62,7 @@ def _arm(entry: Mapping, where: str, folder: Path, problems: list[str]):
         if "arm" in entry:
             desc = arm_from_dict(entry["arm"])
         else:
-            path = folder / str(entry["model"])
+            path = _model_path(str(entry["model"]), folder)
             if path.suffix.lower() == ".urdf":
                 from .urdf import load_urdf
 
@@ -74,12 +90,34 @@ def _arm(entry: Mapping, where: str, folder: Path, problems: list[str]):
     return desc
 
 
-def _grasp(entry: Mapping, where: str, problems: list[str]) -> Grasp | None:
+def _model_path(text: str, folder: Path) -> Path:
+    """An arm file's path: relative to the system file, or ``example-robot-data:<path in its robots folder>``."""
+    if not text.startswith(EXAMPLE_ROBOT_DATA):
+        return folder / text
+    from .urdf import example_robot_data_dir
+
+    robots = example_robot_data_dir()
+    if robots is None:
+        raise ModelError(f"{text}: example-robot-data is not installed (pip install example-robot-data)",
+                         context="arm file")
+    return robots / text[len(EXAMPLE_ROBOT_DATA):]
+
+
+def _grasp(entry: Mapping, where: str, problems: list[str], kind: str) -> Grasp | SpatialGrasp | None:
     raw = entry.get("grasp")
     if not isinstance(raw, Mapping):
-        problems.append(f"{where}: missing 'grasp' table (offset = [x, y], angle = rad)")
+        hint = "offset = [x, y, z], rpy = [r, p, y]" if kind == "spatial" else "offset = [x, y], angle = rad"
+        problems.append(f"{where}: missing 'grasp' table ({hint})")
         return None
-    unknown_keys(raw, _GRASP_KEYS, f"{where}.grasp", problems)
+    unknown_keys(raw, _GRASP_KEYS[kind], f"{where}.grasp", problems)
+    if kind == "spatial":
+        try:
+            return SpatialGrasp(tuple(raw.get("offset", (0.0, 0.0, 0.0))), tuple(raw.get("rpy", (0.0, 0.0, 0.0))))
+        except (TypeError, ValueError):
+            problems.append(f"{where}.grasp: offset and rpy must be 3 numbers each, got {raw!r}")
+        except ModelError as err:
+            problems += [f"{where}.{p}" for p in err.problems]
+        return None
     offset = raw.get("offset", (0.0, 0.0))
     try:
         ox, oy = (float(v) for v in offset)
@@ -97,6 +135,9 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
     if not isinstance(entries, list) or not entries:
         problems.append("system.arms: expected an array of tables ([[system.arms]]), one per arm")
         entries = []
+    raw = data.get("payload")
+    kind = raw.get("kind", "planar") if isinstance(raw, Mapping) else "planar"
+    kind = kind if kind in _GRASP_KEYS else "planar"  # an unknown kind is reported by the payload's validation
     arms, grasps = [], []
     for k, entry in enumerate(entries):
         where = f"system.arms[{k}]"
@@ -105,15 +146,17 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
             continue
         unknown_keys(entry, _ARM_ENTRY_KEYS, where, problems)
         arms.append(_arm(entry, where, folder, problems))
-        grasps.append(_grasp(entry, where, problems))
+        grasps.append(_grasp(entry, where, problems, kind))
     payload = None
-    raw = data.get("payload")
     if not isinstance(raw, Mapping):
-        problems.append("system.payload: missing table (mass, inertia[, gravity])")
+        problems.append("system.payload: missing table (mass, inertia[, gravity, kind])")
     else:
         unknown_keys(raw, _PAYLOAD_KEYS, "system.payload", problems)
+        inertia = raw.get("inertia", float("nan"))
         try:
-            payload = PayloadDescription(mass=raw.get("mass", float("nan")), inertia=raw.get("inertia", float("nan")),
+            payload = PayloadDescription(mass=raw.get("mass", float("nan")),
+                                         inertia=tuple(inertia) if isinstance(inertia, list) else inertia,
+                                         kind=raw.get("kind", "planar"),
                                          gravity=tuple(raw.get("gravity", (0.0, 0.0, 0.0))))
         except ModelError as err:
             problems += list(err.problems)

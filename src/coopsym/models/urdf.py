@@ -56,6 +56,7 @@ What is modelled
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -707,3 +708,20 @@ def load_urdf(path, *, base_link: str | None = None, tip_link: str | None = None
         joints on it, no movable joint).
     """
     return import_urdf(path, base_link=base_link, tip_link=tip_link, name=name).description
+
+
+def example_robot_data_dir() -> Path | None:
+    """example-robot-data's ``robots`` folder (its wheel installs it under ``cmeel.prefix/share`` in
+    site-packages), or None when the package is not installed."""
+    import glob
+    import sys
+    import sysconfig
+
+    roots = {sysconfig.get_paths()[k] for k in ("purelib", "platlib")} | {sys.prefix}
+    for root in sorted(roots):
+        for pattern in ("cmeel.prefix/share/example-robot-data/robots", "share/example-robot-data/robots",
+                        "lib/python*/site-packages/cmeel.prefix/share/example-robot-data/robots"):
+            for hit in sorted(glob.glob(os.path.join(root, pattern))):
+                if Path(hit).is_dir():
+                    return Path(hit)
+    return None

@@ -117,8 +117,10 @@ def git_revision() -> str | None:
 def summarize(result_time: np.ndarray, signals: dict, m: int, dt: float, *, window: float = 5.0) -> dict:
     """Scalar metrics of a run.
 
-    * ``final_position_error`` [m]: |(x, y) of x - x_d| at the last sample; ``final_orientation_error`` [rad]
-    * ``final_force_error`` [N]: max over arms of |force part of f_i - f_d_i| at the last sample
+    * ``final_position_error`` [m]: |position part of x - x_d| at the last sample (planar (x, y), spatial p);
+      ``final_orientation_error`` [rad]: |psi error|, spatial |(roll, pitch, yaw) error|
+    * ``final_force_error`` [N]: max over arms of |force part of f_i - f_d_i| at the last sample (spatial also
+      ``final_moment_error``, the generalized moment part T^T n [N m])
     * ``max_abs_position_error_last_5s``, ``max_abs_force_error_last_5s``: the same maxima over the last
       ``window`` seconds
     * ``effort_per_joint``: beta_i^(j) = integral of tau_i^(j)^2 dt (Tables 6.1, 7.1; exact for the held
@@ -128,17 +130,23 @@ def summarize(result_time: np.ndarray, signals: dict, m: int, dt: float, *, wind
     """
     last = result_time >= result_time[-1] - window + 1e-12
     x_err = signals["x_err"]
-    pos = np.linalg.norm(x_err[:, :2], axis=1)
-    f_err = np.stack([np.linalg.norm(signals[f"f_err{i + 1}"][:, :2], axis=1) for i in range(m)], axis=1)
+    spatial = x_err.shape[1] == 6  # (p, roll, pitch, yaw); planar (x, y, psi)
+    n_pos = 3 if spatial else 2
+    pos = np.linalg.norm(x_err[:, :n_pos], axis=1)
+    f_err = np.stack([np.linalg.norm(signals[f"f_err{i + 1}"][:, :n_pos], axis=1) for i in range(m)], axis=1)
     effort = {f"arm{i + 1}": (np.sum(signals[f"tau{i + 1}"] ** 2, axis=0) * dt).tolist() for i in range(m)}
     per_arm = {k: float(sum(v)) for k, v in effort.items()}
     outside = np.flatnonzero(pos >= 1e-3)  # settling: the position error stays below 1 mm from then on
     settled = 0.0 if outside.size == 0 else (float(result_time[outside[-1] + 1])
                                               if outside[-1] + 1 < result_time.size else None)
+    extra = {}
+    if spatial:
+        extra["final_moment_error"] = float(max(np.linalg.norm(signals[f"f_err{i + 1}"][-1, 3:]) for i in range(m)))
     return {
+        **extra,
         "settling_time_1mm": settled,
         "final_position_error": float(pos[-1]),
-        "final_orientation_error": float(abs(x_err[-1, 2])),
+        "final_orientation_error": float(np.linalg.norm(x_err[-1, n_pos:])),
         "final_force_error": float(f_err[-1].max()),
         "max_abs_position_error_last_5s": float(pos[last].max()),
         "max_abs_force_error_last_5s": float(f_err[last].max()),

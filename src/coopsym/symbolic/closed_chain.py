@@ -13,7 +13,8 @@ their rates). Each arm obeys its Lagrangian dynamics with the contact wrench F_c
   method, gdd + 2 w_b gd + w_b^2 g = 0 (critically damped, w_b = ``baumgarte`` [rad/s]); the remaining drift is
   measured along every run.
 * **compliant grasp** (an option): each grasp is a spring-damper between the end effector and the payload,
-  acting on the pose mismatch g_i: F_ce_i = -(K g_i + B gd_i), K = diag(k_c, k_c, k_r), B = diag(b_c, b_c, b_r).
+  acting on the pose mismatch g_i: F_ce_i = -(K g_i + B gd_i), K = diag(k_c, k_c, k_r), B = diag(b_c, b_c, b_r)
+  (spatial: k_c, b_c on the three positions, k_r, b_r on the three Euler angles).
 
 Disturbances (3.16)-(3.17): tau_d_i = alpha * sign_i * (F_r qd_i + rho sin(omega t) + lambda), with alpha a
 run-time input (a sweep over alpha reuses one compiled plant).
@@ -195,8 +196,9 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
         F_ce = ca.reshape(lam, k0, m_arms)
         spring_energy = ca.SX(0)
     else:
-        K = ca.diag(ca.SX([compliance.k_c, compliance.k_c, compliance.k_r]))
-        B = ca.diag(ca.SX([compliance.b_c, compliance.b_c, compliance.b_r]))
+        n_rot = 3 if k0 == 6 else 1  # position coordinates first, then the orientation chart's
+        K = ca.diag(ca.SX([compliance.k_c] * (k0 - n_rot) + [compliance.k_r] * n_rot))
+        B = ca.diag(ca.SX([compliance.b_c] * (k0 - n_rot) + [compliance.b_r] * n_rot))
         F_ce = -(ca.mtimes(K, g) + ca.mtimes(B, gd))
         spring_energy = 0.5 * ca.sum2(ca.sum1(g * ca.mtimes(K, g)))
 
@@ -208,7 +210,7 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
                       ["Xdot", "F_ce", "tau_d"])
 
     kinetic = 0.5 * ca.mtimes(xd0.T, ca.mtimes(M0, xd0))
-    potential = ca.dot(W0, x0)  # planar payload: W0 = -m g is constant, so V0 = W0 . x0 = -m g . p
+    potential = ca.dot(W0, x0)  # W0 = (-m g, 0) is constant (both kinds), so V0 = W0 . x0 = -m g . p
     for a, dm in zip(per_arm, arms):
         arm = dm.arm
         T_i, V_i = dm.nominal(arm.kinetic_energy, arm.potential_energy)

@@ -8,12 +8,15 @@ For arm i, with J = J_phi_i(q_i) = d phi_i / d q_i and c_i = diag(c) its share o
     C_i = C_arm,i + J^T c_i (M0 Jdot + Q0 J)
     G_i = G_arm,i + J^T c_i W0
 
-Here C_arm is the arm's Christoffel matrix and friction is kept apart (the thesis folds viscous friction into
+Here C_arm is the arm's Christoffel matrix (Q0 = 0 for a planar payload, the payload's Christoffel matrix for a
+spatial one; see :mod:`coopsym.symbolic.payload`) and friction is kept apart (the thesis folds viscous friction into
 Q_i). The thesis writes the middle term as ``c_i (Mdot_0(q_i) + Q0(q_i, qd_i))``; the form that makes the
 property (3.13) hold is ``Mdot_0(q_i) = J^T M0 Jdot`` (not the full time derivative of J^T M0 J), and then
 
     2 C_i - (Ddot_i - cdot_i J^T M0 J)    is skew-symmetric                                             (3.13)
 
+(it needs c_i M0 symmetric: any diagonal c_i for the planar payload's diagonal M0, equal rotational entries of c_i
+for a spatial payload, whose M0 has a full rotational block; the description enforces it),
 i.e. the term removed from Ddot is cdot_i times the joint-space payload inertia J^T M0 J, where the thesis prints
 ``cdot_i Q0(q_i, qd_i)`` (these coincide only when cdot_i = 0). ``coopsym check thesis`` measures both.
 
@@ -31,7 +34,8 @@ from ..errors import ModelError
 from .bodies import ArmDescription
 from .lagrange import ArmModel, derive_arm
 from .parameters import ParameterSet
-from .payload import Grasp, PayloadDescription, PayloadModel, derive_payload, grasp_map, payload_pose_from_end_effector
+from .payload import (Grasp, PayloadDescription, PayloadModel, SpatialGrasp, derive_payload, grasp_map,
+                      payload_pose_from_end_effector, payload_pose_from_frame)
 
 
 @dataclass(frozen=True)
@@ -43,7 +47,7 @@ class CooperativeDescription:
     """
 
     arms: tuple[ArmDescription, ...]
-    grasps: tuple[Grasp, ...]
+    grasps: tuple[Grasp | SpatialGrasp, ...]
     payload: PayloadDescription
     load_distribution: tuple[tuple[float, ...], ...] | None = None
 
@@ -72,6 +76,11 @@ class CooperativeDescription:
             out.append(f"arms: a cooperative system needs at least 2 arms, got {m}")
         if len(self.grasps) != m:
             out.append(f"grasps: expected one per arm ({m}), got {len(self.grasps)}")
+        grasp_type = SpatialGrasp if self.payload.kind == "spatial" else Grasp
+        for i, g in enumerate(self.grasps):
+            if not isinstance(g, grasp_type):
+                out.append(f"grasps[{i}]: a {self.payload.kind} payload needs a {grasp_type.__name__}, "
+                           f"got {type(g).__name__}")
         names = [a.name for a in self.arms]
         if len(set(names)) != len(names):
             out.append(f"arms: names must differ (they name the generated functions), got {names}")
@@ -89,6 +98,13 @@ class CooperativeDescription:
             total = arr.sum(axis=0)
             if np.abs(total - 1.0).max() > 1e-12:
                 out.append(f"load_distribution: sum_i c_i must be the identity; column sums are {total.tolist()}")
+            if self.payload.kind == "spatial":
+                # c_i M0 must be symmetric for D_i to be and for (3.13): M0's rotational block is full, so c_i's
+                # three rotational entries must be equal (its translational block m I3 commutes with any c_i).
+                for i, ci in enumerate(arr):
+                    if np.ptp(ci[3:]) > 1e-12:
+                        out.append(f"load_distribution[{i}]: a spatial payload needs equal rotational entries "
+                                   f"(c_i M0 symmetric), got {ci[3:].tolist()}")
         return out
 
 
@@ -177,13 +193,19 @@ def _merge(a: ParameterSet, b: ParameterSet) -> ParameterSet:
 
 
 def decentralized_model(arm: ArmModel, payload: PayloadModel, grasp: Grasp, index: int = 0) -> DecentralizedModel:
-    """Arm ``index``'s decentralized model (3.12) (see the module docstring)."""
-    if arm.pose_kind != "planar":
-        raise ModelError(f"arm {arm.name!r}: the planar payload needs a planar arm pose, got {arm.pose_kind}",
-                         context="cooperative model")
+    """Arm ``index``'s decentralized model (3.12) (see the module docstring).
+
+    A planar payload reads phi_i from the planar arm pose (x, y, psi); a spatial payload from the end-effector
+    frame (:func:`~coopsym.symbolic.payload.payload_pose_from_frame`), in the payload's ZYX chart.
+    """
+    kind = payload.description.kind
+    if arm.pose_kind != kind:
+        raise ModelError(f"arm {arm.name!r}: the {kind} payload needs a {kind} arm pose, got {arm.pose_kind} "
+                         f"(a planar arm moves in the xy plane about z axes only)", context="cooperative model")
     q, qd = arm.q, arm.qd
     k0 = payload.k0
-    phi = payload_pose_from_end_effector(grasp, arm.pose)
+    phi = (payload_pose_from_frame(grasp, arm.ee_frame) if kind == "spatial"
+           else payload_pose_from_end_effector(grasp, arm.pose))
     J = ca.jacobian(phi, q)
     J_dot = ca.reshape(ca.jtimes(ca.reshape(J, -1, 1), q, qd), k0, arm.dof)
     c = ca.SX.sym("c", k0)

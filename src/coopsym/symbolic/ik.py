@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import ModelError
 from .lagrange import ArmModel
 
-__all__ = ["solve_ik", "check_nonsingular"]
+__all__ = ["solve_ik", "check_nonsingular", "sigma_ratio"]
 
 _CONTEXT = "inverse kinematics"
 _RESTARTS = 10  # random starts after the first one
@@ -235,3 +235,11 @@ def check_nonsingular(model: ArmModel, q, *, arm_label: str | None = None, singu
     problem = _singular_problem(model, qv, jac, singular_tol, arm_label)
     if problem:
         raise ModelError(problem, context=_CONTEXT)
+
+
+def sigma_ratio(model: ArmModel, q) -> float:
+    """sigma_min / sigma_max of J_phi(q) (the analytic Jacobian of the arm's pose): the margin to the
+    singularity that Assumption 4.3.1 rules out (0 when J has fewer columns than rows)."""
+    qv = _vector(q, model.dof, f"{_label(model, None)}: q must be {model.dof} finite numbers")
+    _, jac = _evaluate(_kinematics(model), qv)
+    return _rank(jac, 0.0)[1]
