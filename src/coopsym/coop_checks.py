@@ -115,13 +115,20 @@ class CoopSample:
 
 
 def coop_samples(dof: int, k0: int, samples: int, seed: int) -> list[CoopSample]:
-    """Seeded random :class:`CoopSample` s (arm states from :func:`coopsym.checks.sample_states`)."""
+    """Seeded random :class:`CoopSample` s (arm states from :func:`coopsym.checks.sample_states`).
+
+    For a spatial payload (k0 = 6) the three rotational entries of c, c_dot and c_unit are drawn once and
+    repeated: the load distributions the model admits (c_i M0 symmetric, see
+    :class:`~coopsym.symbolic.cooperative.CooperativeDescription`)."""
     rng = np.random.default_rng([seed, 1])
     out = []
     for q, qd, qr_dot, qr_ddot, _ in sample_states(dof, samples, seed):
         c = rng.uniform(0.2, 0.8, k0)
         c_dot = rng.standard_normal(k0)
         c_unit = rng.uniform(0.0, 1.0, k0)
+        if k0 == 6:
+            for v in (c, c_dot, c_unit):
+                v[3:] = v[3]
         out.append(CoopSample(q, qd, qr_dot, qr_ddot, c, c_dot, c_unit))
     return out
 
