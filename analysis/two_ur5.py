@@ -110,9 +110,9 @@ def figure(res, title: str):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, ncol=2, loc="upper right")
     fig.suptitle(title, fontsize=10)
-    fig.text(0.01, 0.005, "Beyond the thesis: its Fig. 4.8/7.4 layout (pose and internal-force errors) for two "
-             "UR5s and a 6-DOF payload; drift of the rigid grasp (Baumgarte 50 rad/s).", fontsize=7)
-    fig.tight_layout(rect=(0, 0.02, 1, 0.97))
+    fig.text(0.01, 0.005, "Beyond the thesis: the layout of its Fig. 4.8 / 7.4 (pose and internal-force errors) for "
+             "two UR5s and a 6-DOF payload,\nand the drift of the rigid grasp (Baumgarte 50 rad/s).", fontsize=7)
+    fig.tight_layout(rect=(0, 0.03, 1, 0.97))
     return fig
 
 
@@ -141,8 +141,12 @@ def markdown(report: dict) -> str:
     lines += ["", "CAC gains: gamma = 3 1/s, K_s = diag(60, 60, 30, 6, 6, 3), K_i = diag(200, 200, 200, 20, 20, 20), "
               "Gamma = 2e-3 (payload mass unknown, phi^(0) = 0), squeeze 10 N along each grasp's offset. HIC: the "
               "same CAC part on the half model (D* = D/2, ...) plus per-joint fuzzy systems (5 rules on q_l, 25 on "
-              "(q_l, qd_l) per joint; the thesis's full grid would need 5^12 rules), rates 1000 (Gamma^k = 1e-3), fuzzy part every 4 "
-              "samples. The internal wrench is in generalized coordinates (force; T^T moment).",
+              "(q_l, qd_l) per joint; the thesis's full grid would need 5^12 rules), rates 1000 (Gamma^k = 1e-3), "
+              "fuzzy part every 4 samples. The internal wrench is in generalized coordinates (force; T^T moment).",
+              "", "The HIC tracks (its per-joint fuzzy terms learn what the half model misses, as far as s_i sees "
+              "it) but holds an internal wrench error of a few newtons: a torque mismatch that only squeezes the "
+              "payload moves nothing, so neither s_i nor the fuzzy laws see it; the CAC's model is exact once the "
+              "mass is adapted, so its internal wrench follows f_d.",
               "", "Run time is the one compiled call of the whole loop (plant: KKT through the Schur complement, "
               "4 RK4 stages per sample; both arms' laws). Wall times on this machine (2 shared cores).", ""]
     return "\n".join(lines)

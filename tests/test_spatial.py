@@ -302,9 +302,9 @@ def test_cac_two_ur5_converges(ur5_pair):
     assert res.diverged is None
     err0 = np.linalg.norm(res["x_err"][0, :3])
     assert err0 > 0.02  # it started 2.4 cm off
-    # measured: 2.4e-5 m, 3.2e-5 rad, 4e-3 N at 3 s (errors fall ~e^(-3 t) after the transient)
-    assert s["final_position_error"] < 1e-3 and s["final_orientation_error"] < 1e-3
-    assert s["final_force_error"] < 0.2 and s["final_moment_error"] < 0.2  # against a 10 N squeeze
+    # measured at 3 s: 3.1e-6 m, 1.4e-6 rad, 7.9e-5 N, 3.5e-5 N m; asserted with a margin of ~30
+    assert s["final_position_error"] < 1e-4 and s["final_orientation_error"] < 1e-4
+    assert s["final_force_error"] < 3e-3 and s["final_moment_error"] < 3e-3  # against a 10 N squeeze
     assert s["constraint_drift_max"] < 1e-9
     f = np.stack([res[f"f{i}"][-1] for i in (1, 2)])
     assert np.abs(f.sum(axis=0)).max() < 1e-9
@@ -367,7 +367,7 @@ def _run_redundant(redundant_pair, null_space, duration=4.0):
 
 def test_redundant_arms_track_with_the_pseudo_inverse(redundant_pair):
     res, _ = _run_redundant(redundant_pair, None)
-    assert res.diverged is None
+    assert res.diverged is None  # measured at 4 s: 1.2e-5 m, 2.5e-6 rad, 4.4e-4 N
     assert res.summary["final_position_error"] < 1e-4 and res.summary["final_orientation_error"] < 1e-4
     assert res.summary["final_force_error"] < 0.05
 
@@ -377,6 +377,8 @@ def test_null_space_term_moves_the_joints_not_the_task(redundant_pair):
     rest = tuple(tuple(q + np.array([0.0, 0.4, -0.4, 0.3])) for q in qs)
     steered, _ = _run_redundant(redundant_pair, tuple(NullSpace(gain=3.0, rest=r) for r in rest))
     assert steered.diverged is None
+    # measured: joints differ by 0.41 / 0.43 rad at 4 s, distance to rest 0.30 vs 0.68 (arm 1), 0.46 vs 0.77;
+    # the task errors differ by 2.7e-3 during the first transient (s(0) differs) and by 1.9e-6 at 4 s
     for i in (1, 2):
         q_free, q_steered = free[f"q{i}"][-1], steered[f"q{i}"][-1]
         assert np.abs(q_free - q_steered).max() > 0.05  # the self-motion changed the joint motion
@@ -384,6 +386,15 @@ def test_null_space_term_moves_the_joints_not_the_task(redundant_pair):
         assert np.linalg.norm(q_steered - rest[i - 1]) < np.linalg.norm(q_free - rest[i - 1]) - 0.05
     assert steered.summary["final_position_error"] < 1e-4 and steered.summary["final_orientation_error"] < 1e-4
     np.testing.assert_allclose(steered["x_err"][-1], free["x_err"][-1], atol=1e-4)
+
+
+def test_afc_refuses_the_full_grid_for_six_joints(ur5_pair):
+    from coopsym.control.afc import AFCGains, afc_controller
+
+    model, _ = ur5_pair
+    gains = AFCGains(gamma=3.0, K_s=(10.0,) * 6, K_i=(100.0,) * 6, rates=(50.0, 50.0, 50.0))
+    with pytest.raises(ConfigError, match="244,140,625 rules"):
+        afc_controller(model, _trajectory(START, UR5_FINAL), gains, 1e-3)
 
 
 def test_null_space_needs_a_redundant_arm(ur5_pair):

@@ -191,6 +191,10 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
     key = dataclasses.replace(config, alpha=0.0)
     if key not in _LOOPS:
         model = derive_cooperative(thesis_system(friction=config.friction, model=config.model))
+        if model.k0 != THESIS_TRAJECTORY.k0:
+            raise ConfigError(f"{config.model}: a {model.description.payload.kind} payload (k0 = {model.k0}) cannot "
+                              f"follow the thesis's planar trajectory (k0 = {THESIS_TRAJECTORY.k0}) that simulate "
+                              f"runs; build its trajectory and gains in Python (see analysis/two_ur5.py)")
         compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
         plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
                             disturbance=disturbance_for(model))

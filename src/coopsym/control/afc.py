@@ -63,6 +63,9 @@ class AFCGains:
         return out
 
 
+_RULE_LIMIT = 15_625  # kappa^(2k) for the thesis's k = 3; a 6-joint arm would need 5^12 = 244 million rules
+
+
 def fuzzy_term(xi: ca.MX, theta: ca.MX, s: ca.MX, rate: float, dt: float) -> tuple[ca.MX, ca.MX]:
     """(U = Theta^T xi, Theta - dt rate xi s^T): a system's output and its Euler-integrated law (6.7).
 
@@ -78,10 +81,14 @@ def afc_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: AF
     state = [vec(Theta^1); vec(Theta^2); vec(Theta^3); qd_prev].
     """
     problems = gains.problems(dm.dof, dm.payload.k0)
+    part = thesis_partition()
+    if part.kappa ** (2 * dm.dof) > _RULE_LIMIT:
+        problems.append(f"the AFC's rule grid needs kappa^(2k) = {part.kappa ** (2 * dm.dof):,} rules per system "
+                        f"for a {dm.dof}-joint arm (the thesis's 3-joint arms: {_RULE_LIMIT:,}); for more joints use "
+                        f"the HIC with structure='per_joint'")
     if problems:
         raise ConfigError("AFC gains: " + "; ".join(problems))
     n = dm.dof
-    part = thesis_partition()
     L = part.kappa ** (2 * n)
     ref = sliding_reference(dm, trajectory, gains.gamma, gains.K_i, gains.squeeze)
     q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
