@@ -402,3 +402,40 @@ def test_null_space_needs_a_redundant_arm(ur5_pair):
     with pytest.raises(ConfigError, match="no null space"):
         cac_controller(model, _trajectory(START, UR5_FINAL), UR5_GAINS, 1e-3,
                        null_space=NullSpace(gain=1.0, rest=(0.0,) * 6))
+
+
+@pytest.mark.slow
+def test_two_redundant_pandas_track_with_and_without_the_null_space_term():
+    """k_i = 7 > k0 = 6: two Pandas (example-robot-data) on the box; each build compiles for ~3 minutes here.
+    Joint limits are not modelled (the IK's q5 = -3.1 rad is outside the real Panda's range)."""
+    robots = example_robot_data_dir()
+    if robots is None or not (robots / "panda_description/urdf/panda.urdf").is_file():
+        pytest.skip("example-robot-data's Panda is not installed")
+    from coopsym.models.urdf import load_urdf
+
+    panda = load_urdf(robots / "panda_description/urdf/panda.urdf", tip_link="panda_link8")
+    arms = (dataclasses.replace(panda, name="panda_left", base=Origin((-0.6, 0.0, 0.0))),
+            dataclasses.replace(panda, name="panda_right", base=Origin((0.6, 0.0, 0.0), (0.0, 0.0, math.pi))))
+    # the flange's z axis points at the box's centre, its x axis horizontal (so the end-effector chart's pitch is 0)
+    grasps = (SpatialGrasp((-0.2, 0.0, 0.0), (math.pi / 2, 0.0, math.pi / 2)),
+              SpatialGrasp((0.2, 0.0, 0.0), (math.pi / 2, 0.0, -math.pi / 2)))
+    model = derive_cooperative(CooperativeDescription(arms, grasps, BOX))
+    plant = build_plant(model)
+    start = np.array([0.0, 0.0, 0.4, 0.0, 0.0, 0.0])
+    traj = _trajectory(start, start + np.array([0.04, -0.05, 0.07, 0.08, -0.05, 0.1]))
+    guess = np.array([0.0, 0.3, 0.0, -2.0, 0.0, 2.3, 0.8])
+    gains = CACGains(gamma=3.0, K_s=(40.0, 40.0, 30.0, 20.0, 5.0, 5.0, 2.0), K_i=(200.0,) * 3 + (20.0,) * 3,
+                     Gamma=(2e-3,), squeeze=10.0)
+    x0 = start + np.array([0.01, -0.01, -0.02, 0.0, 0.03, -0.03])
+    qs = ex.ik_for_grasps(model, x0, [guess] * 2)
+    runs = []
+    for ns in (None, NullSpace(gain=2.0, rest=tuple(guess))):
+        loop = build_loop(plant, cac_controller(model, traj, gains, 1e-3, null_space=ns), 4000)
+        Zf, logs = loop.run(ex.grasped_state(plant, x0, np.zeros(6), qs), 0.0)
+        runs.append(ex.package(loop, ex.SimulationConfig(duration=4.0), Zf, logs, 0.0, trajectory=traj))
+    for res in runs:  # measured at 4 s: 1.8e-7 m, 5e-8 rad (free); 2.4e-7 m, 9e-7 rad (null-space term on)
+        assert res.diverged is None
+        assert res.summary["final_position_error"] < 1e-5 and res.summary["final_orientation_error"] < 1e-5
+        assert res.summary["constraint_drift_max"] < 1e-9
+    free, steered = runs
+    assert np.abs(free["q1"][-1] - steered["q1"][-1]).max() > 0.05  # the self-motion moved: measured 0.16 rad

@@ -122,10 +122,11 @@ def sliding_reference(dm: DecentralizedModel, trajectory: ExponentialTrajectory,
     v = xd_d - gamma * x_err
     qr_dot = ca.mtimes(J_pinv, v)
     qr_ddot = ca.mtimes(J_pinv, xdd_d - gamma * x_err_dot) + ca.mtimes(J_pinv_dot, v)
-    if null_space is not None and null_space.gain > 0:
+    if null_space is not None:
         problems = null_space.problems(dm.dof, dm.payload.k0)
         if problems:
             raise ConfigError("; ".join(problems))
+    if null_space is not None and null_space.gain > 0:
         z = null_space.gain * (ca.SX(np.asarray(null_space.rest, float)) - q)
         self_motion = ca.mtimes(ca.SX.eye(dm.dof) - ca.mtimes(J_pinv, J), z)
         qr_dot = qr_dot + self_motion
