@@ -439,3 +439,18 @@ def test_two_redundant_pandas_track_with_and_without_the_null_space_term():
         assert res.summary["constraint_drift_max"] < 1e-9
     free, steered = runs
     assert np.abs(free["q1"][-1] - steered["q1"][-1]).max() > 0.05  # the self-motion moved: measured 0.16 rad
+
+
+def test_cli_checks_and_refuses_the_two_ur5_system(ur5_pair, capsys):
+    import json
+    from importlib.resources import files
+
+    from coopsym.cli import main
+
+    path = str(files("coopsym.models") / "data" / "two_ur5.toml")
+    assert main(["check", path, "--json", "--samples", "3"]) == 0
+    checks = {c["id"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
+    assert checks["coop.skew"]["passed"] and checks["arm2.skew"]["passed"]
+    # simulate --model runs the thesis's planar trajectory: a spatial system is a clear error, not a traceback
+    assert main(["simulate", "--model", path, "--duration", "0.01"]) != 0
+    assert "spatial payload (k0 = 6)" in capsys.readouterr().err
