@@ -64,8 +64,8 @@ class CoopFunctions:
     """The numeric functions the cooperative checks evaluate for one arm (nominal parameters).
 
     ``kinematics`` (q, qd -> phi, J_phi, J_phi_dot, J_ce, J_e), ``dynamics`` (q, qd, c, c_dot -> D, D_dot, C,
-    G, M0_joint), ``friction`` (qd, v -> F_v v + F_c sgn(qd)), ``payload_inertia`` (x -> M0), ``regressors``.
-    """
+    G, M0_joint), ``friction`` (qd, v -> F_v v + F_c sgn(qd)), ``payload_inertia`` (x -> M0), ``regressors``,
+    ``payload_coriolis`` (x, xd -> Q0; zero for a planar payload)."""
 
     index: int
     name: str
@@ -74,6 +74,7 @@ class CoopFunctions:
     friction: NumericFunction
     payload_inertia: NumericFunction
     regressors: tuple[RegressorFunction, ...] = ()
+    payload_coriolis: NumericFunction | None = None
 
     @property
     def label(self) -> str:
@@ -86,6 +87,8 @@ class CoopFunctions:
         payload = dm.payload
         M0 = ca.substitute(payload.M0, payload.params.symbols, ca.SX(payload.params.nominal))
         m0_fn = ca.Function(f"{payload.description.name}_M0", [payload.x], [M0], ["x"], ["M0"])
+        Q0 = ca.substitute(payload.Q0, payload.params.symbols, ca.SX(payload.params.nominal))
+        q0_fn = ca.Function(f"{payload.description.name}_Q0", [payload.x, payload.xd], [Q0], ["x", "xd"], ["Q0"])
         if regressor_sets is None:
             mass = f"{payload.description.name}.mass"
             regressor_sets = (("unknown payload mass (CAC)", (mass,)),
@@ -97,7 +100,7 @@ class CoopFunctions:
         return cls(dm.index, dm.arm.name, numeric(dm.function("kinematics"), backend=backend),
                    numeric(dm.function("dynamics"), backend=backend),
                    numeric(dm.arm.function("friction"), backend=backend), numeric(m0_fn, backend=backend),
-                   tuple(regs))
+                   tuple(regs), numeric(q0_fn, backend=backend))
 
 
 @dataclass(frozen=True)
@@ -243,10 +246,13 @@ def _skew_forms(fns: CoopFunctions, s: CoopSample) -> dict[str, float]:
     removed = J.T @ np.diag(s.c_dot) @ M0 @ J  # cdot_i times the joint-space payload inertia
     C_b = C + J_dot.T @ np.diag(s.c) @ M0 @ J  # C with the full derivative d/dt (J^T M0 J) in place of J^T M0 Jdot
     D_dot_still = fns.dynamics(s.q, s.qd, s.c, np.zeros_like(s.c_dot))[1]
+    # the printed term cdot_i Q0(q_i, qd_i), Q0 in joint space: J^T diag(cdot) Q0(phi, J qd) J (0 when planar)
+    Q0 = np.zeros_like(M0) if fns.payload_coriolis is None else fns.payload_coriolis(phi, J @ s.qd)
+    printed = J.T @ np.diag(s.c_dot) @ Q0 @ J
     return {
         "a": _skew_residual(C, D_dot, removed),
         "b": _skew_residual(C_b, D_dot, removed),
-        "printed": _skew_residual(C, D_dot),  # cdot Q0(q_i, qd_i) = cdot J^T Q0 J = 0 for the planar payload
+        "printed": _skew_residual(C, D_dot, printed),
         "printed_still": _skew_residual(C, D_dot_still),
     }
 
@@ -279,9 +285,9 @@ def check_skew_printed_form(arms: ArmSamples, prefix: str = "coop", *, table=Non
     tol = 1e3 * _EPS
     held = "holds" if still <= tol else "does NOT hold"
     return result(f"{prefix}.skew.printed_form", worst, tol,
-                  f"(3.13) as printed, 2 C_i - (Ddot_i - cdot_i Q0(q_i, qd_i)) with Q0(q_i, qd_i) = J^T Q0 J = 0 "
-                  f"for the planar payload, i.e. N' = 2C - Ddot, with cdot ~ N(0, 1) (worst: {arm}): expected to "
-                  f"fail, since the symmetric part of N' is -J^T diag(cdot) M0 J; with cdot = 0 it {held} "
+                  f"(3.13) as printed, 2 C_i - (Ddot_i - cdot_i Q0(q_i, qd_i)) with Q0(q_i, qd_i) = J^T Q0 J (0 "
+                  f"for the planar payload, so N' = 2C - Ddot), with cdot ~ N(0, 1) (worst: {arm}): expected to "
+                  f"fail, since the symmetric part of N' keeps -J^T diag(cdot) M0 J; with cdot = 0 it {held} "
                   f"(residual {still:.3g}, worst: {still_arm}). The term to remove is cdot_i J^T M0 J (see "
                   f"{prefix}.skew)", _n_samples(arms), "(3.13) as printed (a finding when it fails)")
 
