@@ -441,7 +441,7 @@ def test_two_redundant_pandas_track_with_and_without_the_null_space_term():
     assert np.abs(free["q1"][-1] - steered["q1"][-1]).max() > 0.05  # the self-motion moved: measured 0.16 rad
 
 
-def test_cli_checks_and_refuses_the_two_ur5_system(ur5_pair, capsys):
+def test_cli_checks_and_refuses_the_two_ur5_system(ur5_pair, capsys, tmp_path):
     import json
     from importlib.resources import files
 
@@ -451,6 +451,11 @@ def test_cli_checks_and_refuses_the_two_ur5_system(ur5_pair, capsys):
     assert main(["check", path, "--json", "--samples", "3"]) == 0
     checks = {c["id"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
     assert checks["coop.skew"]["passed"] and checks["arm2.skew"]["passed"]
-    # simulate --model runs the thesis's planar trajectory: a spatial system is a clear error, not a traceback
-    assert main(["simulate", "--model", path, "--duration", "0.01"]) != 0
-    assert "spatial payload (k0 = 6)" in capsys.readouterr().err
+    # without a [system.scenario], simulate --model runs the thesis's planar trajectory: a spatial system is a
+    # clear error, not a traceback
+    text = open(path).read()
+    bare = tmp_path / "two_ur5_no_scenario.toml"
+    bare.write_text(text[: text.index("[system.scenario]")])
+    assert main(["simulate", "--model", str(bare), "--duration", "0.01"]) != 0
+    err = capsys.readouterr().err
+    assert "spatial payload (k0 = 6)" in err and "[system.scenario]" in err

@@ -60,3 +60,74 @@ def test_simulate_a_system_file(capsys):
     assert result.summary["final_position_error"] < 1e-3 and result.summary["constraint_drift_max"] < 1e-9
     assert main(["simulate", "--model", str(DATA / "thesis_system.toml"), "--duration", "1", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["steps"] == 1000
+
+
+def _with_scenario(tmp_path, scenario: str) -> Path:
+    """The thesis system file (its arm paths made absolute) with a [system.scenario] appended."""
+    text = (DATA / "thesis_system.toml").read_text().replace('model = "', f'model = "{DATA}/')
+    path = tmp_path / "scenario_system.toml"
+    path.write_text(text + "\n" + scenario)
+    return path
+
+
+def test_scenario_sets_trajectory_start_and_gains(tmp_path):
+    """A scenario's trajectory is what the run tracks (x_d in the result), its initial pose where the payload
+    starts, and its CAC gains what the controller uses."""
+    import numpy as np
+
+    from coopsym.experiments import SimulationConfig, simulate, with_scenario
+
+    path = _with_scenario(tmp_path, """
+[system.scenario]
+trajectory = [[0.55, -0.15, 2.0, 0.1, 1.0], [0.1, -0.1, 2.0, 0.05, 1.0], [1.0, 0.0, 1.0, 0.0, 1.0]]
+initial_pose = [0.5, 0.05, 1.0]
+cac = { K_s = [25.0, 25.0, 6.0] }
+""")
+    config = with_scenario(SimulationConfig(duration=2.0, model=str(path)))
+    assert config.gains.K_s == (25.0, 25.0, 6.0) and config.gains.gamma == 2.0  # the rest stays the thesis's
+    assert config.hic.cac.K_s == (25.0, 25.0, 6.0)
+    res = simulate(config)
+    np.testing.assert_allclose(res["x"][0], [0.5, 0.05, 1.0], atol=1e-9)
+    t = res.time
+    expected = np.stack([0.55 - 0.15 * np.exp(-t / 2) + 0.1 * np.exp(-t), 0.1 - 0.1 * np.exp(-t / 2)
+                         + 0.05 * np.exp(-t), np.ones_like(t)], axis=1)
+    np.testing.assert_allclose(res["x_d"], expected, atol=1e-12)
+    assert res.summary["final_position_error"] < 0.01  # it tracks the scenario's trajectory, not the thesis's
+    assert list(res.meta["controller"]["gains"][0]["K_s"]) == [25.0, 25.0, 6.0]
+
+
+def test_scenario_problems_are_reported_together(tmp_path):
+    from coopsym.models.system_file import load_scenario
+
+    path = _with_scenario(tmp_path, """
+[system.scenario]
+trajectory = [[0.5, 0.0, -1.0, 0.0, 1.0], [0.1, 0.0, 1.0]]
+initial_pose = [0.5, 0.1]
+ik_guess = [0.1, 0.2]
+speed = 3
+cac = { K_s = [1, 2, 3], stiffness = 4 }
+""")
+    with pytest.raises(ModelError) as err:
+        load_scenario(path)
+    text = str(err.value)
+    for needle in ("system.scenario.trajectory: expected 3 rows", "speed", "initial_pose: expected 3",
+                   "ik_guess", "stiffness"):
+        assert needle in text, needle
+
+
+def test_two_ur5_system_file_simulates_and_checks_its_lyapunov_function(capsys, tmp_path):
+    """The spatial system file carries its scenario: simulate and lyapunov --model run it (CAC, 1 s; one
+    compiled loop serves both commands); the HIC's Lyapunov analysis refuses its per-joint fuzzy systems."""
+    path = str(DATA / "two_ur5.toml")
+    assert main(["simulate", "--model", path, "--duration", "1", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["constraint_drift_max"] < 1e-9
+    assert summary["final_position_error"] < 0.01 and "final_moment_error" in summary
+    assert main(["lyapunov", "--model", path, "--duration", "1", "--out", str(tmp_path), "--json"]) == 0
+    checks = {c["id"]: c for c in json.loads(capsys.readouterr().out)["checks"]}
+    for cid in ("lyap.internal_force_terms_cancel", "lyap.adaptation_terms_vanish", "lyap.skew_along_trajectory",
+                "lyap.gain_condition"):
+        assert checks[cid]["passed"], checks[cid]
+    assert main(["lyapunov", "--controller", "hic", "--model", path, "--duration", "1", "--out",
+                 str(tmp_path)]) != 0
+    assert "per_joint" in capsys.readouterr().err

@@ -176,6 +176,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
                               model=args.model)
+    from .experiments import with_scenario
+
+    config = with_scenario(config)
     if args.gain:
         from .experiments import with_gains
 
@@ -266,7 +269,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_lyapunov(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from .experiments import SimulationConfig, with_gains
+    from .experiments import SimulationConfig, with_gains, with_scenario
     from .lyapunov import analyse
     from .report.figures import lyapunov_figure
 
@@ -274,6 +277,7 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
                               model=args.model,
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma
                               else None)
+    config = with_scenario(config)
     assignments = dict(_split_assignment(a) for a in (args.gain or []))
     if args.labels is not None:
         if args.controller == "cac":

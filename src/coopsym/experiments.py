@@ -184,6 +184,49 @@ def thesis_system(*, friction: bool = True, model: str | None = None):
     return dataclasses.replace(desc, arms=bare)
 
 
+_SCENARIOS: dict = {}
+
+
+def scenario_for(model: str | None):
+    """The ``[system.scenario]`` of the system file ``model`` (None for the thesis or a file without one)."""
+    if model is None:
+        return None
+    if model not in _SCENARIOS:
+        from .models.system_file import load_scenario
+
+        _SCENARIOS[model] = load_scenario(model)
+    return _SCENARIOS[model]
+
+
+def trajectory_for(config: SimulationConfig) -> ExponentialTrajectory:
+    """The desired payload trajectory of a run: the system file's scenario, else the thesis's (4.26)."""
+    sc = scenario_for(config.model)
+    return ExponentialTrajectory(sc.trajectory) if sc is not None else THESIS_TRAJECTORY
+
+
+def with_scenario(config: SimulationConfig) -> SimulationConfig:
+    """``config`` with the CAC and HIC gains that the system file's scenario gives (the rest unchanged)."""
+    sc = scenario_for(config.model)
+    if sc is None:
+        return config
+    rp = dataclasses.replace
+    try:
+        gains = rp(config.gains, **sc.cac) if sc.cac else config.gains
+        hic_table = {k: v for k, v in (sc.hic or {}).items() if k != "structure"}
+        hic = rp(config.hic, cac=gains, **hic_table)
+    except TypeError as err:
+        raise ConfigError(f"{config.model}: [system.scenario] gains: {err}") from None
+    return rp(config, gains=gains, hic=hic)
+
+
+def hic_structure(config: SimulationConfig, model) -> str:
+    """The HIC's fuzzy structure: the scenario's, else the thesis's full grid up to 3 joints, per joint beyond."""
+    sc = scenario_for(config.model)
+    if sc is not None and sc.hic and "structure" in sc.hic:
+        return str(sc.hic["structure"])
+    return "full" if max(a.dof for a in model.arms) <= 3 else "per_joint"
+
+
 _LOOPS: dict = {}
 
 
@@ -192,10 +235,11 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
     key = dataclasses.replace(config, alpha=0.0)
     if key not in _LOOPS:
         model = derive_cooperative(thesis_system(friction=config.friction, model=config.model))
-        if model.k0 != THESIS_TRAJECTORY.k0:
+        traj = trajectory_for(config)
+        if model.k0 != traj.k0:
             raise ConfigError(f"{config.model}: a {model.description.payload.kind} payload (k0 = {model.k0}) cannot "
-                              f"follow the thesis's planar trajectory (k0 = {THESIS_TRAJECTORY.k0}) that simulate "
-                              f"runs; build its trajectory and gains in Python (see analysis/two_ur5.py)")
+                              f"follow the thesis's planar trajectory (k0 = {traj.k0}); give the file a "
+                              f"[system.scenario] with its trajectory and gains (see models/data/two_ur5.toml)")
         compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
         plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
                             disturbance=disturbance_for(model))
@@ -218,17 +262,19 @@ def make_controller(config: SimulationConfig, model, plant):
             raise ConfigError(f"arm_gamma: expected {model.m} values (one per arm), got {len(config.arm_gamma)}")
         return tuple(set_gamma(gains, g) for g in config.arm_gamma)
 
+    traj = trajectory_for(config)
     if c == "cac":
         gains = arms(config.gains, lambda g, v: rp(g, gamma=v))
-        return cac_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt)
+        return cac_controller(model, traj, gains, dt, adapt=config.adapt)
     if c == "afc":
-        return afc_controller(model, THESIS_TRAJECTORY, arms(config.afc, lambda g, v: rp(g, gamma=v)), dt,
+        return afc_controller(model, traj, arms(config.afc, lambda g, v: rp(g, gamma=v)), dt,
                               adapt=config.adapt, monitor=config.monitor)
     if c == "hic":
         gains = arms(config.hic, lambda g, v: rp(g, cac=rp(g.cac, gamma=v)))
-        return hic_controller(model, THESIS_TRAJECTORY, gains, dt, adapt=config.adapt, monitor=config.monitor)
+        return hic_controller(model, traj, gains, dt, adapt=config.adapt, monitor=config.monitor,
+                              structure=hic_structure(config, model))
     if c == "fl":
-        return fl_controller(model, THESIS_TRAJECTORY, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
+        return fl_controller(model, traj, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
                              duration=config.duration, squeeze=config.gains.squeeze)
     return zero_controller(plant.layout.dofs, dt)
 
@@ -248,13 +294,15 @@ def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
     desired trajectory's initial velocity ('moving'); joint angles from the printed IK, rates qd_i = J_phi^+ xd0."""
     plant = loop.plant
     L = plant.layout
-    X0 = np.zeros(L.size)
-    pose = th.INITIAL_PAYLOAD_POSE
-    velocity = THESIS_TRAJECTORY.velocity(0.0) if start == "moving" else np.zeros(L.k0)
+    sc = scenario_for(loop.model_file)
+    traj = ExponentialTrajectory(sc.trajectory) if sc is not None else THESIS_TRAJECTORY
+    pose = th.INITIAL_PAYLOAD_POSE if sc is None else np.asarray(sc.initial_pose or traj(0.0), float)
+    velocity = traj.velocity(0.0) if start == "moving" else np.zeros(L.k0)
     if loop.model_file is None:
         qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(len(plant.model.arms))]
-    else:  # any system: numeric IK through each grasp (default starts; see ik_for_grasps)
-        qs = ik_for_grasps(plant.model, pose, [None] * plant.model.m)
+    else:  # any system: numeric IK through each grasp (the scenario's starts, or the solver's; ik_for_grasps)
+        guesses = [None] * plant.model.m if sc is None or sc.ik_guess is None else [np.asarray(g) for g in sc.ik_guess]
+        qs = ik_for_grasps(plant.model, pose, guesses)
     return grasped_state(plant, pose, velocity, qs)
 
 
@@ -315,7 +363,7 @@ def simulate(config: SimulationConfig = SimulationConfig(), *, controller_states
     start = _time.perf_counter()
     Z_final, logs = loop.run(X0, config.alpha, states=controller_states)
     wall = _time.perf_counter() - start
-    result = package(loop, config, Z_final, logs, wall)
+    result = package(loop, config, Z_final, logs, wall, trajectory=trajectory_for(config))
     if result.diverged is not None:
         err = SimulationDiverged(
             f"simulation diverged at t = {result.diverged['time']:.4f} s ({result.diverged['reason']}); the partial "

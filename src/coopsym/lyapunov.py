@@ -107,20 +107,20 @@ def _model(friction: bool, model_file: str | None = None):
     return _MODELS[key]
 
 
-def _arm_function(dm, gamma: float, K_i, squeeze: float, c_value, unknown: tuple[str, ...], backend: str):
-    """(q, qd, t) -> (x_err, s, Js, Y, D, F_v, qr_ddot, U_ref) for arm ``dm.index`` with nominal parameters;
-    U_ref = Y phi* + Y_known = U* (3.15), the full model's reference torque; memoized."""
+def _arm_function(dm, gamma: float, K_i, squeeze: float, c_value, unknown: tuple[str, ...], backend: str,
+                  trajectory):
+    """(q, qd, t) -> (x_err, s, Js, Y, D, F_v, qr_ddot, U_ref) for arm ``dm.index`` with nominal parameters along
+    ``trajectory``; U_ref = Y phi* + Y_known = U* (3.15), the full model's reference torque; memoized."""
     from .control.cac import sliding_reference
-    from .experiments import THESIS_TRAJECTORY
     from .symbolic.regressor import regressor
 
     key = (id(dm), float(gamma), tuple(map(float, K_i)), float(squeeze), tuple(map(float, c_value)), unknown,
-           backend)
+           backend, trajectory.components)
     if key in _FUNCS:
         return _FUNCS[key]
     q, qd = dm.q, dm.qd
     t = ca.SX.sym("t")
-    x_err, s, qr_dot, qr_ddot, _, _ = sliding_reference(dm, THESIS_TRAJECTORY, gamma, K_i, squeeze)(q, qd, t)
+    x_err, s, qr_dot, qr_ddot, _, _ = sliding_reference(dm, trajectory, gamma, K_i, squeeze)(q, qd, t)
     c = ca.SX(np.asarray(c_value, float))
     Y, Y_known = regressor(dm, unknown).function()(q, qd, qr_dot, qr_ddot, c)
     U_ref = ca.substitute(dm.nominal(dm.reference_torque(qr_dot, qr_ddot)), dm.c, c)
@@ -195,13 +195,16 @@ def _context(res, backend=None):
 
 
 def _arm_signals(res, model, gains, unknown, load, time, backend) -> list[_ArmSignals]:
+    from .experiments import SimulationConfig, trajectory_for
+
+    trajectory = trajectory_for(SimulationConfig(model=(res.meta or {}).get("config", {}).get("model")))
     out = []
     N = time.size
     for i, (dm, g) in enumerate(zip(model.arms, gains)):
         k = str(i + 1)
         sg = _sliding_gains(g)
         fn = _arm_function(dm, float(sg["gamma"]), np.asarray(sg["K_i"], float), float(sg.get("squeeze", 10.0)),
-                           load[i], unknown, backend)
+                           load[i], unknown, backend, trajectory)
         x_err, s, Js, Y, D, F_v, qr_ddot, U_ref = fn.batch(np.asarray(res["q" + k]), np.asarray(res["qd" + k]), time)
         out.append(_ArmSignals(x_err, s, Js, Y.reshape(N, dm.dof, len(unknown)), D,
                                np.asarray(F_v).reshape(N, dm.dof, dm.dof), np.asarray(qr_ddot).reshape(N, dm.dof),
@@ -356,6 +359,10 @@ def fit_theta_star(res, *, n_fit: int = 1500, ridge: float = 1e-4, backend: str 
     if not ridge > 0:
         raise ConfigError(f"fit_theta_star: ridge must be > 0, got {ridge}")
     model, gains, unknown, load, time, backend, cfg = _context(res, backend)
+    rules = (res.meta.get("controller") or {}).get("rules") or {}
+    if rules.get("structure", "full") != "full":
+        raise ConfigError(f"fit_theta_star: the run's HIC uses {rules['structure']!r} fuzzy systems; the fit is built "
+                          f"for the full rule grid")
     if any(g.get("firing_threshold") is not None for g in gains):
         raise ConfigError("fit_theta_star: thresholded firing breaks the factorized Gram matrix; analyse runs "
                           "without firing_threshold")
@@ -550,6 +557,14 @@ def analyse(config, *, n_fit: int = 1500, plain=None, **tolerances) -> LyapunovA
     if config.controller not in ("afc", "hic"):
         raise ConfigError(f"Lyapunov analysis: controller {config.controller!r} has no Lyapunov function here; "
                           f"valid: cac, afc, hic")
+    if config.controller == "hic":
+        from .experiments import hic_structure
+
+        structure = hic_structure(config, _model(config.friction, config.model))
+        if structure != "full":
+            raise ConfigError(f"Lyapunov analysis: this system's HIC uses {structure!r} fuzzy systems; the analysis "
+                              f"(Theta* fit and monitor) is built for the thesis's full rule grid (arms of up to 3 "
+                              f"joints). Analyse its CAC instead (--controller cac)")
     plain = plain if plain is not None else _simulate_partial(dataclasses.replace(config, monitor=False))
     fit = fit_theta_star(plain, n_fit=n_fit)
     mon_config = dataclasses.replace(config, monitor=True)

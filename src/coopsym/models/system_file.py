@@ -34,11 +34,24 @@ and the end effector's relative orientation ``rpy``::
     base = { xyz = [-0.65, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }
     grasp = { offset = [-0.2, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }
 
+An optional ``[system.scenario]`` says what ``coopsym simulate --model`` and ``coopsym lyapunov --model`` run on
+the system (without it they use the thesis's planar trajectory, initial pose and gains)::
+
+    [system.scenario]
+    # k0 rows (a, b, tau_b, c, tau_c): x_d = a + b e^(-t/tau_b) + c e^(-t/tau_c), the form of (4.26)
+    trajectory = [[0.06, -0.12, 1.0, 0.06, 0.5], ...]
+    initial_pose = [...]                    # optional: the payload at t = 0 (default x_d(0))
+    ik_guess = [0.0, -1.0, 1.5, -0.5, 1.57, 0.0]   # optional: one joint vector for all arms, or one per arm
+    cac = { gamma = 3.0, K_s = [...], K_i = [...], Gamma = [2e-3], squeeze = 10.0 }   # optional CAC gains
+    hic = { rates = [1000.0, 1000.0], afc_every = 4, model_scale = 0.5, structure = "per_joint" }  # optional
+
 Every problem (unknown keys, missing files, bad numbers, invalid arms) is reported at once.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -47,7 +60,10 @@ from ..symbolic.bodies import Origin, arm_from_dict, load_arm, read_toml, unknow
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
 
-_SYSTEM_KEYS = {"arms", "payload", "load_distribution", "name"}
+_SYSTEM_KEYS = {"arms", "payload", "load_distribution", "name", "scenario"}
+_SCENARIO_KEYS = {"trajectory", "initial_pose", "ik_guess", "cac", "hic"}
+_CAC_KEYS = {"gamma", "K_s", "K_i", "Gamma", "squeeze"}
+_HIC_KEYS = {"rates", "afc_every", "model_scale", "structure", "robust", "labels"}
 _ARM_ENTRY_KEYS = {"model", "arm", "name", "base", "grasp"}
 _PAYLOAD_KEYS = {"mass", "inertia", "gravity", "kind"}
 _GRASP_KEYS = {"planar": {"offset", "angle"}, "spatial": {"offset", "rpy"}}
@@ -189,3 +205,79 @@ def is_system_file(path: str | Path) -> bool:
         return "system" in read_toml(path)
     except ModelError:
         return False
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What a system file asks ``simulate --model`` / ``lyapunov --model`` to run: the desired trajectory (its
+    ExponentialTrajectory components), the initial payload pose (None: x_d(0)), IK starts per arm (None: the
+    solver's default) and gain tables for the CAC and the HIC (None: the thesis's)."""
+
+    trajectory: tuple[tuple[float, float, float, float, float], ...]
+    initial_pose: tuple[float, ...] | None = None
+    ik_guess: tuple[tuple[float, ...], ...] | None = None
+    cac: dict | None = None
+    hic: dict | None = None
+
+
+def _numbers(value, n: int | None) -> tuple[float, ...] | None:
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        return None
+    if (n is not None and len(out) != n) or not all(math.isfinite(v) for v in out):
+        return None
+    return out
+
+
+def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
+    """A :class:`Scenario` from ``[system.scenario]`` for the system ``desc``; every problem reported at once."""
+    problems: list[str] = []
+    where = "system.scenario"
+    unknown_keys(raw, _SCENARIO_KEYS, where, problems)
+    k0, dofs = desc.k0, [a.dof for a in desc.arms]
+    rows = raw.get("trajectory")
+    traj = None
+    if not isinstance(rows, list) or len(rows) != k0:
+        problems.append(f"{where}.trajectory: expected {k0} rows (a, b, tau_b, c, tau_c), one per payload "
+                        f"coordinate, got {rows!r}")
+    else:
+        traj = tuple(_numbers(r, 5) for r in rows)
+        for j, r in enumerate(traj):
+            if r is None or r[2] <= 0 or r[4] <= 0:
+                problems.append(f"{where}.trajectory[{j}]: expected 5 finite numbers with tau_b, tau_c > 0, "
+                                f"got {rows[j]!r}")
+    pose = raw.get("initial_pose")
+    if pose is not None and (pose := _numbers(pose, k0)) is None:
+        problems.append(f"{where}.initial_pose: expected {k0} finite numbers, got {raw['initial_pose']!r}")
+    guess = raw.get("ik_guess")
+    if guess is not None:
+        per_arm = guess if guess and isinstance(guess[0], list) else [guess] * len(dofs)
+        parsed = tuple(_numbers(g, n) for g, n in zip(per_arm, dofs))
+        if len(per_arm) != len(dofs) or any(g is None for g in parsed):
+            problems.append(f"{where}.ik_guess: expected one joint vector for all arms or one per arm "
+                            f"(joints {dofs}), got {guess!r}")
+        guess = parsed
+    tables = {}
+    for name, keys in (("cac", _CAC_KEYS), ("hic", _HIC_KEYS)):
+        table = raw.get(name)
+        if table is None:
+            continue
+        if not isinstance(table, Mapping):
+            problems.append(f"{where}.{name}: expected a table of gains, got {table!r}")
+            continue
+        unknown_keys(table, keys, f"{where}.{name}", problems)
+        tables[name] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in keys}
+    if problems:
+        raise ModelError(problems, context="cooperative system file")
+    return Scenario(traj, pose, guess, tables.get("cac"), tables.get("hic"))
+
+
+def load_scenario(path: str | Path) -> Scenario | None:
+    """The file's ``[system.scenario]`` (None when it has none)."""
+    path = Path(path)
+    data = read_toml(path)
+    raw = data.get("system", {}).get("scenario")
+    if raw is None:
+        return None
+    return scenario_from_dict(raw, system_from_dict(data["system"], path.parent))
