@@ -304,8 +304,8 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
 
 
 def time_loop_source(step: ca.Function) -> str:
-    """Generated C of ``step``: (Z, t, alpha) -> (Z_next, log) (dense), plus
-    ``coopsym_time_loop_<name>(n, z0, t0, dt, alpha, z_final, logs)``, which runs n steps with t_k = t0 + k dt,
+    """Generated C of ``step``: (Z, t, w) -> (Z_next, log) (dense; w: run-time parameters, held over the run), plus
+    ``coopsym_time_loop_<name>(n, z0, t0, dt, w, z_final, logs)``, which runs n steps with t_k = t0 + k dt,
     keeps only two state buffers (swapped each step; the state may be large, e.g. fuzzy parameters) and writes one
     log column per step into ``logs`` (n_log x n, column-major)."""
     name = step.name()
@@ -314,7 +314,7 @@ def time_loop_source(step: ca.Function) -> str:
 #include <stdlib.h>
 #include <string.h>
 CASADI_SYMBOL_EXPORT int coopsym_time_loop_{name}(casadi_int n, const casadi_real* z0, casadi_real t0,
-    casadi_real dt, casadi_real alpha, casadi_real* z_final, casadi_real* logs) {{
+    casadi_real dt, const casadi_real* w_in, casadi_real* z_final, casadi_real* logs) {{
   const casadi_real* arg[{max(step.sz_arg(), 3)}] = {{0}};
   casadi_real* res[{max(step.sz_res(), 2)}] = {{0}};
   casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * {max(step.sz_iw(), 1)});
@@ -328,7 +328,7 @@ CASADI_SYMBOL_EXPORT int coopsym_time_loop_{name}(casadi_int n, const casadi_rea
   if (!flag) memcpy(za, z0, sizeof(casadi_real) * {n_z});
   for (k = 0; k < n && !flag; ++k) {{
     t = t0 + k * dt;
-    arg[0] = za; arg[1] = &t; arg[2] = &alpha;
+    arg[0] = za; arg[1] = &t; arg[2] = w_in;
     res[0] = zb; res[1] = logs + k * {n_log};
     flag = {name}(arg, res, iw, w, 0);
     swap = za; za = zb; zb = swap;
@@ -343,25 +343,30 @@ CASADI_SYMBOL_EXPORT int coopsym_time_loop_{name}(casadi_int n, const casadi_rea
 
 @dataclass(frozen=True)
 class TimeLoop:
-    """A compiled time loop over ``step`` (see :func:`time_loop_source`); ``run(z0, n, t0, dt, alpha)`` returns
-    (z_final (n_z,), logs (n, n_log))."""
+    """A compiled time loop over ``step`` (see :func:`time_loop_source`); ``run(z0, n, t0, dt, w)`` returns
+    (z_final (n_z,), logs (n, n_log)); ``w`` is the step's third input (a float when it is a scalar)."""
 
     step: ca.Function
     library: str
     _lib: object = field(compare=False, repr=False)
 
-    def run(self, z0: np.ndarray, n: int, t0: float, dt: float, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    def run(self, z0: np.ndarray, n: int, t0: float, dt: float,
+            w: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n_z, n_log = self.step.nnz_out(0), self.step.nnz_out(1)
         z0 = np.ascontiguousarray(z0, dtype=float)
         if z0.size != n_z:
             raise ConfigError(f"{self.step.name()}: initial state has {z0.size} entries, expected {n_z}")
+        w = np.ascontiguousarray(np.atleast_1d(np.asarray(w, dtype=float)).ravel())
+        if w.size != self.step.nnz_in(2):
+            raise ConfigError(f"{self.step.name()}: run-time parameters have {w.size} entries, expected "
+                              f"{self.step.nnz_in(2)}")
         z_final = np.empty(n_z)
         logs = np.empty((n, n_log))  # row k = log column k of the column-major n_log x n buffer
         entry = getattr(self._lib, f"coopsym_time_loop_{self.step.name()}")
         entry.restype = ctypes.c_int
-        entry.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+        entry.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_void_p,
                           ctypes.c_void_p, ctypes.c_void_p]
-        flag = entry(n, z0.ctypes.data, t0, dt, alpha, z_final.ctypes.data, logs.ctypes.data)
+        flag = entry(n, z0.ctypes.data, t0, dt, w.ctypes.data, z_final.ctypes.data, logs.ctypes.data)
         if flag:
             raise CompileError(f"{self.step.name()}: the compiled loop returned error flag {flag} (2: out of memory)")
         return z_final, logs

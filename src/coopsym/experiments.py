@@ -40,7 +40,7 @@ from .models import thesis as th
 from .sim.engine import CompiledLoop, build_loop
 from .sim.results import SimResult, git_revision, summarize
 from .symbolic.bodies import Coordinate
-from .symbolic.closed_chain import Compliance, Disturbance, build_plant
+from .symbolic.closed_chain import PLANT_PARAMETERS, Compliance, Disturbance, build_plant
 from .symbolic.cooperative import derive_cooperative, internal_forces
 
 CONTROLLERS = ("fl", "cac", "afc", "hic", "none")
@@ -95,6 +95,12 @@ class SimulationConfig:
     k_c: float = th.PAYLOAD["k_c"]
     baumgarte: float = 50.0
     backend: str = "c"
+    # The plant's run-time parameters besides alpha (PLANT_PARAMETERS): they change "reality" only, the controller
+    # keeps its nominal model; None for the disturbance frequency means the model's (10 rad/s for the thesis).
+    payload_mass_scale: float = 1.0
+    link_inertia_scale: float = 1.0
+    friction_scale: float = 1.0
+    disturbance_omega: float | None = None
 
     def problems(self) -> list[str]:
         out = []
@@ -116,7 +122,18 @@ class SimulationConfig:
             out.append(f"k_c: must be > 0 N/m, got {self.k_c}")
         if self.backend not in ("c", "vm"):
             out.append(f"backend: 'c' or 'vm', got {self.backend!r}")
+        for name in ("payload_mass_scale", "link_inertia_scale"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                out.append(f"{name}: must be a finite factor > 0, got {getattr(self, name)}")
+        if not (math.isfinite(self.friction_scale) and self.friction_scale >= 0):
+            out.append(f"friction_scale: must be a finite factor >= 0, got {self.friction_scale}")
+        if self.disturbance_omega is not None and not math.isfinite(self.disturbance_omega):
+            out.append(f"disturbance_omega: must be finite [rad/s] or None (the model's), got {self.disturbance_omega}")
         return out
+
+    def plant_parameters(self) -> dict[str, float]:
+        """The run-time plant parameters this configuration sets (disturbance_omega only when given)."""
+        return {name: float(getattr(self, name)) for name in RUNTIME_FIELDS if getattr(self, name) is not None}
 
     @property
     def n_steps(self) -> int:
@@ -184,11 +201,17 @@ def thesis_system(*, friction: bool = True, model: str | None = None):
 
 
 _LOOPS: dict = {}
+# SimulationConfig fields that are run-time inputs of the compiled loop (the plant's w); every other field is
+# compiled in, so a new value of it builds (or loads from the on-disk cache) another loop.
+RUNTIME_FIELDS = PLANT_PARAMETERS
+_RUNTIME_DEFAULTS = {"alpha": 0.0, "payload_mass_scale": 1.0, "link_inertia_scale": 1.0, "friction_scale": 1.0,
+                     "disturbance_omega": None}
 
 
 def compiled_loop(config: SimulationConfig) -> CompiledLoop:
-    """The compiled loop for ``config`` (alpha is a run-time input: one loop serves every alpha); memoized."""
-    key = dataclasses.replace(config, alpha=0.0)
+    """The compiled loop for ``config`` (the run-time plant parameters RUNTIME_FIELDS, alpha among them, are inputs:
+    one loop serves every value of them); memoized per process."""
+    key = dataclasses.replace(config, **_RUNTIME_DEFAULTS)
     if key not in _LOOPS:
         model = derive_cooperative(thesis_system(friction=config.friction, model=config.model))
         compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
@@ -301,7 +324,7 @@ def simulate(config: SimulationConfig = SimulationConfig()) -> SimResult:
     loop = compiled_loop(config)
     X0 = initial_state(loop, config.start)
     start = _time.perf_counter()
-    Z_final, logs = loop.run(X0, config.alpha)
+    Z_final, logs = loop.run(X0, loop.plant.parameter_vector(config.plant_parameters()))
     wall = _time.perf_counter() - start
     result = package(loop, config, Z_final, logs, wall)
     if result.diverged is not None:
@@ -426,7 +449,10 @@ def config_key(config: SimulationConfig) -> str:
     import hashlib
     import json
 
-    text = json.dumps({"config": config.to_dict(), "coopsym": __version__}, sort_keys=True, default=str)
+    # Run-time plant parameters at their defaults are left out, so keys made before those fields existed still hold.
+    fields = {k: v for k, v in config.to_dict().items()
+              if not (k in _RUNTIME_DEFAULTS and k != "alpha" and v == _RUNTIME_DEFAULTS[k])}
+    text = json.dumps({"config": fields, "coopsym": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

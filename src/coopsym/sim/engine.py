@@ -2,7 +2,10 @@
 
 One *sample* (period ``controller.dt``): every arm's law reads its own (q_i, qd_i) and the time and returns a
 torque, held over the sample (zero-order hold), and its next state (adaptation integrated at the controller's rate);
-the plant is then integrated over the sample with ``substeps`` fixed RK4 steps. The step is a CasADi Function
+the plant is then integrated over the sample with ``substeps`` fixed RK4 steps. The plant's run-time parameters
+``w`` (alpha, the disturbance frequency, scales on payload mass, link inertias and friction; see
+:data:`coopsym.symbolic.closed_chain.PLANT_PARAMETERS`) are an input of the step and of the compiled loop, so one
+loop serves every value; the sample time, the number of samples and anything structural are compiled in. The step is a CasADi Function
 (MX, calling the plant's and the laws' SX Functions), compiled to C together with a loop over the samples
 (:func:`coopsym.codegen.compile_time_loop`, cached) whose time really advances (t_k = t0 + k dt): a run is a
 single call, no Python per step, and the loop keeps only two copies of the state (which may be large: the fuzzy
@@ -54,7 +57,9 @@ class LoopLayout:
 @dataclass(frozen=True)
 class CompiledLoop:
     """A simulation loop ready to run: ``run(X0, alpha, t0)`` -> (Z_final (n_z,), logs (n_steps, n_log)); the log's
-    last field ``diverged`` is 1 from the first sample whose successor state was non-finite or out of bound."""
+    last field ``diverged`` is 1 from the first sample whose successor state was non-finite or out of bound.
+    ``alpha``: the disturbance amplitude (the other run-time plant parameters nominal), a dict of run-time plant
+    parameters, or the whole vector w (``plant.parameter_vector``)."""
 
     plant: ClosedChainPlant
     controller: DecentralizedController
@@ -76,22 +81,24 @@ class CompiledLoop:
     def initial(self, X0: np.ndarray) -> np.ndarray:
         return np.concatenate([np.asarray(X0, float), *self.controller.initial_states, [0.0]])
 
-    def run(self, X0: np.ndarray, alpha: float, t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    def run(self, X0: np.ndarray, alpha: float | dict | np.ndarray = 0.0,
+            t0: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         Z0 = self.initial(X0)
+        w = self.plant.parameter_vector(alpha)
         if self.backend == "c":
-            return self.runner.run(Z0, self.n_steps, t0, self.dt, alpha)
-        Z_all, logs = self.runner(Z0, t0, alpha)
+            return self.runner.run(Z0, self.n_steps, t0, self.dt, w)
+        Z_all, logs = self.runner(Z0, t0, w)
         return np.asarray(Z_all)[:, -1], np.asarray(logs).T
 
 
-def _rk4(ode: ca.Function, X, tau, t, alpha, h: float, substeps: int, first_stage=None):
+def _rk4(ode: ca.Function, X, tau, t, w, h: float, substeps: int, first_stage=None):
     """``substeps`` RK4 steps of size h; ``first_stage`` is ode's Xdot at (X, t) when already evaluated."""
     for k in range(substeps):
         tk = t + k * h
-        k1 = first_stage if (k == 0 and first_stage is not None) else ode(X, tau, tk, alpha)[0]
-        k2 = ode(X + h / 2 * k1, tau, tk + h / 2, alpha)[0]
-        k3 = ode(X + h / 2 * k2, tau, tk + h / 2, alpha)[0]
-        k4 = ode(X + h * k3, tau, tk + h, alpha)[0]
+        k1 = first_stage if (k == 0 and first_stage is not None) else ode(X, tau, tk, w)[0]
+        k2 = ode(X + h / 2 * k1, tau, tk + h / 2, w)[0]
+        k3 = ode(X + h / 2 * k2, tau, tk + h / 2, w)[0]
+        k4 = ode(X + h * k3, tau, tk + h, w)[0]
         X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return X
 
@@ -115,7 +122,7 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
 
     Z = ca.MX.sym("Z", layout.n_z)
     t = ca.MX.sym("t")
-    alpha = ca.MX.sym("alpha")
+    w = ca.MX.sym("w", len(plant.parameter_nominal))
     X = Z[: L.size]
     offs = np.cumsum([L.size, *sizes])
     states = [Z[offs[i] : offs[i + 1]] for i in range(len(sizes))]
@@ -128,9 +135,9 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         next_states.append(st_next)
         ctrl_logs.append(log_i)
     tau = ca.vertcat(*taus)
-    Xdot, F_ce, tau_d = plant.ode(X, tau, t, alpha)  # logged, and RK4's first stage
-    X_next = _rk4(plant.ode, X, tau, t, alpha, controller.dt / substeps, substeps, first_stage=Xdot)
-    Tk, Vk = plant.energy(X)
+    Xdot, F_ce, tau_d = plant.ode(X, tau, t, w)  # logged, and RK4's first stage
+    X_next = _rk4(plant.ode, X, tau, t, w, controller.dt / substeps, substeps, first_stage=Xdot)
+    Tk, Vk = plant.energy(X, w)
     g = plant.constraint(X)
 
     # Divergence: X_next non-finite or out of bound (a non-finite controller state reaches X through tau). Only
@@ -142,14 +149,14 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
                      Z_next[layout.n_z - 1])
     name = f"sim_{controller.name}_{plant.grasp}"
-    step = ca.Function(name, [Z, t, alpha], [Z_next, log], ["Z", "t", "alpha"], ["Z_next", "log"], {"cse": True})
+    step = ca.Function(name, [Z, t, w], [Z_next, log], ["Z", "t", "w"], ["Z_next", "log"], {"cse": True})
     build_s = _time.perf_counter() - start
     start = _time.perf_counter()
     runner = compile_time_loop(step) if backend == "c" else None
     if runner is None:  # the VM: mapaccum over the samples, one call
         backend = "vm"
         loop = step.mapaccum(f"{name}_loop", n_steps)
-        Z0, t0, a = ca.MX.sym("Z0", layout.n_z), ca.MX.sym("t0"), ca.MX.sym("alpha")
+        Z0, t0, a = ca.MX.sym("Z0", layout.n_z), ca.MX.sym("t0"), ca.MX.sym("w", w.numel())
         times = t0 + controller.dt * ca.DM(np.arange(n_steps)).T
         runner = ca.Function(f"{name}_run", [Z0, t0, a], list(loop(Z0, times, ca.repmat(a, 1, n_steps))))
     compile_s = _time.perf_counter() - start

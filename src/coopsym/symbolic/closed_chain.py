@@ -15,8 +15,18 @@ their rates). Each arm obeys its Lagrangian dynamics with the contact wrench F_c
 * **compliant grasp** (an option): each grasp is a spring-damper between the end effector and the payload,
   acting on the pose mismatch g_i: F_ce_i = -(K g_i + B gd_i), K = diag(k_c, k_c, k_r), B = diag(b_c, b_c, b_r).
 
-Disturbances (3.16)-(3.17): tau_d_i = alpha * sign_i * (F_r qd_i + rho sin(omega t) + lambda), with alpha a
-run-time input (a sweep over alpha reuses one compiled plant).
+Disturbances (3.16)-(3.17): tau_d_i = alpha * sign_i * (F_r qd_i + rho sin(omega t) + lambda).
+
+Run-time plant parameters ``w`` (:data:`PLANT_PARAMETERS`, an input of every plant Function, so one compiled plant
+serves a whole Monte-Carlo study): the disturbance amplitude alpha and frequency omega, and scale factors on the
+plant's own physical parameters. They change only "reality": a controller built on the same model keeps its
+nominal parameters. At the nominal ``w`` (``plant.parameter_vector()``) the plant is today's nominal plant: a
+scaled parameter enters as ``nominal * s`` and s = 1 is exact in floating point.
+
+* ``payload_mass_scale``: the payload's mass (its inertia m rho^2 follows, the radius of gyration fixed)
+* ``link_inertia_scale``: every link's mass and inertia tensor (same shape, other density; centres of mass, the
+  geometry and rotor inertias fixed)
+* ``friction_scale``: every joint's viscous and Coulomb coefficient
 """
 from __future__ import annotations
 
@@ -31,11 +41,17 @@ from .cooperative import CooperativeModel
 
 GRASPS = ("rigid", "compliant")
 
+# The run-time parameter vector w, in order. Their nominal values: alpha = 0, scales 1, omega the disturbance's.
+PLANT_PARAMETERS = ("alpha", "payload_mass_scale", "link_inertia_scale", "friction_scale", "disturbance_omega")
+_LINK_INERTIAL = ("mass", "izz", "ixx", "iyy", "ixy", "ixz", "iyz")
+_FRICTION = ("viscous", "coulomb")
+
 
 @dataclass(frozen=True)
 class Disturbance:
     """tau_d_i = alpha * signs[i] * (friction * qd_i + rho * sin(omega t) + lam); vectors have one entry per joint
-    (the same for every arm)."""
+    (the same for every arm). ``omega`` [rad/s] is the nominal frequency: the plant reads the run-time
+    ``disturbance_omega`` (see :data:`PLANT_PARAMETERS`), nominally this."""
 
     friction: tuple[float, ...]
     rho: tuple[float, ...]
@@ -105,10 +121,10 @@ class StateLayout:
 
 @dataclass(frozen=True)
 class ClosedChainPlant:
-    """The plant's Functions (nominal parameters):
+    """The plant's Functions (``w``: the run-time parameters :data:`PLANT_PARAMETERS`, shape (n_w,)):
 
-    * ``ode``: (X, tau, t, alpha) -> (Xdot, F_ce (k0 x m: column i is arm i's contact wrench), tau_d)
-    * ``energy``: (X) -> (T, V) total kinetic and potential energy (springs included when compliant)
+    * ``ode``: (X, tau, t, w) -> (Xdot, F_ce (k0 x m: column i is arm i's contact wrench), tau_d)
+    * ``energy``: (X, w) -> (T, V) total kinetic and potential energy (springs included when compliant)
     * ``constraint``: (X) -> g (k0 x m), column i = phi_i(q_i) - x0, the grasp mismatch (drift when rigid)
     * ``payload_views``: (X) -> phi (k0 x m), the payload pose through each arm's kinematics
     """
@@ -123,7 +139,33 @@ class ClosedChainPlant:
     energy: ca.Function
     constraint: ca.Function
     payload_views: ca.Function
+    parameter_nominal: tuple[float, ...] = ()
     _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return PLANT_PARAMETERS
+
+    def parameter_vector(self, values: float | dict | np.ndarray = 0.0) -> np.ndarray:
+        """The run-time vector w, shape (n_w,): from a float (alpha, the rest nominal), a dict {name: value} (the
+        rest nominal) or a full vector (checked)."""
+        w = np.array(self.parameter_nominal, dtype=float)
+        if isinstance(values, dict):
+            unknown = [k for k in values if k not in PLANT_PARAMETERS]
+            if unknown:
+                raise ModelError(f"unknown run-time plant parameter(s) {', '.join(map(repr, unknown))}; valid: "
+                                 f"{', '.join(PLANT_PARAMETERS)}", context="plant parameters")
+            for k, v in values.items():
+                w[PLANT_PARAMETERS.index(k)] = float(v)
+            return w
+        arr = np.asarray(values, dtype=float)
+        if arr.ndim == 0:
+            w[0] = float(arr)
+            return w
+        if arr.shape != w.shape:
+            raise ModelError(f"run-time plant parameters: expected a float (alpha) or {w.size} values "
+                             f"({', '.join(PLANT_PARAMETERS)}), got shape {arr.shape}", context="plant parameters")
+        return arr.copy()
 
 
 def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: float = 50.0,
@@ -147,27 +189,38 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
     X = ca.SX.sym("X", layout.size)
     tau = ca.SX.sym("tau", sum(layout.dofs))
     t = ca.SX.sym("t")
-    alpha = ca.SX.sym("alpha")
+    w_run = ca.SX.sym("w", len(PLANT_PARAMETERS))  # (``w`` below is the Baumgarte rate)
+    alpha, payload_mass_scale, link_inertia_scale, friction_scale, omega = (w_run[k] for k in range(w_run.numel()))
     x0, xd0 = X[layout.x_slice], X[layout.xd_slice]
+    payload_mass = f"{model.description.payload.name}.mass"
+
+    def scale_of(name: str):
+        if name == payload_mass:
+            return payload_mass_scale
+        suffix = name.rsplit(".", 1)[-1]
+        if suffix in _LINK_INERTIAL and not name.startswith(f"{model.description.payload.name}."):
+            return link_inertia_scale
+        return friction_scale if suffix in _FRICTION else None
 
     # Per arm: its dynamics at (q_i, qd_i), its view of the payload and the constraint Jacobian.
     per_arm = []
     for i, dm in enumerate(arms):
         arm = dm.arm
         qi, qdi = X[layout.q_slices[i]], X[layout.qd_slices[i]]
-        exprs = dm.nominal(arm.M, arm.C, arm.G, arm.F_v, arm.coulomb, dm.phi, dm.J_phi, dm.J_phi_dot)
+        exprs = _actual(dm.params, [arm.M, arm.C, arm.G, arm.F_v, arm.coulomb, dm.phi, dm.J_phi, dm.J_phi_dot],
+                        scale_of)
         exprs = [ca.substitute(e, ca.vertcat(arm.q, arm.qd), ca.vertcat(qi, qdi)) for e in exprs]
         M, C, G, F_v, coulomb, phi, J, J_dot = exprs
         tau_d = ca.SX.zeros(dm.dof)
         if disturbance is not None:
             tau_d = alpha * disturbance.signs[i] * (ca.SX(np.asarray(disturbance.friction)) * qdi
-                                                    + ca.SX(np.asarray(disturbance.rho)) * ca.sin(disturbance.omega * t)
+                                                    + ca.SX(np.asarray(disturbance.rho)) * ca.sin(omega * t)
                                                     + ca.SX(np.asarray(disturbance.lam)))
         f = tau[layout.tau_slices[i]] + tau_d - ca.mtimes(C, qdi) - G - ca.mtimes(F_v, qdi) - coulomb
         per_arm.append(dict(q=qi, qd=qdi, M=M, f=f, phi=phi, J=J, J_dot=J_dot, tau_d=tau_d))
 
     pm = model.payload
-    M0, Q0, W0 = _payload_nominal(pm, x0, xd0)
+    M0, Q0, W0 = _payload_actual(pm, x0, xd0, scale_of)
     f0 = -ca.mtimes(Q0, xd0) - W0
     g = ca.horzcat(*[a["phi"] - x0 for a in per_arm])
     gd = ca.horzcat(*[ca.mtimes(a["J"], a["qd"]) - xd0 for a in per_arm])
@@ -178,7 +231,9 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
         w = baumgarte
         Minv_f = [ca.solve(a["M"], a["f"]) for a in per_arm]
         Minv_JT = [ca.solve(a["M"], a["J"].T) for a in per_arm]
-        M0inv = ca.inv(M0)
+        # M0 is linear in the payload mass (m and m rho^2), so M0^-1 = M0_nominal^-1 / s: the constant inverse the
+        # nominal plant folds, and the same numbers at s = 1 (a symbolic inv(M0) rounds differently).
+        M0inv = ca.inv(_payload_actual(pm, x0, xd0, lambda name: None)[0]) / payload_mass_scale
         m_arms = len(per_arm)
         blocks, rhs = [], []
         M0inv_f0 = ca.mtimes(M0inv, f0)
@@ -204,23 +259,33 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
     xdd0 = ca.solve(M0, f0 - ca.sum2(F_ce))
     Xdot = ca.vertcat(X[layout.n_q:], *qdd, xdd0)
     tau_d_all = ca.vertcat(*[a["tau_d"] for a in per_arm])
-    ode = ca.Function("plant_ode", [X, tau, t, alpha], [Xdot, F_ce, tau_d_all], ["X", "tau", "t", "alpha"],
+    ode = ca.Function("plant_ode", [X, tau, t, w_run], [Xdot, F_ce, tau_d_all], ["X", "tau", "t", "w"],
                       ["Xdot", "F_ce", "tau_d"])
 
     kinetic = 0.5 * ca.mtimes(xd0.T, ca.mtimes(M0, xd0))
     potential = ca.dot(W0, x0)  # planar payload: W0 = -m g is constant, so V0 = W0 . x0 = -m g . p
     for a, dm in zip(per_arm, arms):
         arm = dm.arm
-        T_i, V_i = dm.nominal(arm.kinetic_energy, arm.potential_energy)
+        T_i, V_i = _actual(dm.params, [arm.kinetic_energy, arm.potential_energy], scale_of)
         T_i, V_i = (ca.substitute(e, ca.vertcat(arm.q, arm.qd), ca.vertcat(a["q"], a["qd"])) for e in (T_i, V_i))
         kinetic += T_i
         potential += V_i
-    energy = ca.Function("plant_energy", [X], [kinetic, potential + spring_energy], ["X"], ["T", "V"])
+    energy = ca.Function("plant_energy", [X, w_run], [kinetic, potential + spring_energy], ["X", "w"], ["T", "V"])
     constraint = ca.Function("plant_constraint", [X], [g], ["X"], ["g"])
     views = ca.Function("plant_payload_views", [X], [ca.horzcat(*[a["phi"] for a in per_arm])], ["X"], ["phi"])
-    return ClosedChainPlant(model, grasp, layout, baumgarte, compliance, disturbance, ode, energy, constraint, views)
+    nominal_w = (0.0, 1.0, 1.0, 1.0, disturbance.omega if disturbance is not None else 0.0)
+    return ClosedChainPlant(model, grasp, layout, baumgarte, compliance, disturbance, ode, energy, constraint, views,
+                            nominal_w)
 
 
-def _payload_nominal(pm, x0: ca.SX, xd0: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-    out = pm.params.substitute([pm.M0, pm.Q0, pm.W0])
+def _actual(params, exprs: list, scale_of) -> list:
+    """``exprs`` with every parameter at its nominal value, times its run-time scale where it has one (one pass;
+    an unscaled parameter becomes the same constant as in ``ParameterSet.substitute``)."""
+    values = [ca.SX(v) if scale_of(n) is None else ca.SX(v) * scale_of(n) for n, v in zip(params.names,
+                                                                                         params.nominal)]
+    return list(ca.substitute(list(exprs), [params.symbols], [ca.vertcat(*values)]))
+
+
+def _payload_actual(pm, x0: ca.SX, xd0: ca.SX, scale_of) -> tuple[ca.SX, ca.SX, ca.SX]:
+    out = _actual(pm.params, [pm.M0, pm.Q0, pm.W0], scale_of)
     return tuple(ca.substitute(ca.substitute(e, pm.x, x0), pm.xd, xd0) for e in out)
