@@ -5,6 +5,7 @@
     coopsym derive MODEL [--json] [--c-source DIR]  derive an arm: parameters, base parameters, generated C
     coopsym lyapunov --controller cac --alpha A [--json]  Lyapunov terms along a run, checked
     coopsym simulate [--controller fl|cac|afc|hic|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
+    coopsym study STUDY.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--fresh] [--save-runs]
 
 Errors in the input are reported in one message, with exit status 2 and no traceback.
 """
@@ -409,7 +410,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="reports", help="output folder (default reports/)")
     _parallel(p)
     p.set_defaults(func=_cmd_sweep)
+
+    _add_study(sub)
     return parser
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .study import load_study, run_study
+
+    study = load_study(args.study)
+    out = Path(args.out) if args.out else Path("reports") / "study" / study.name
+    outcome = run_study(study, out, processes=args.jobs, scheduler=args.scheduler, fresh=args.fresh,
+                        save_runs=args.save_runs, progress=not args.no_progress, retries=args.retries)
+    failed = sum(1 for r in outcome.rows if r["status"] != "ok")
+    print(f"{len(outcome.rows)} runs in {out / 'results.csv'} ({outcome.ran} now, {outcome.skipped} done before; "
+          f"{failed} diverged or failed); report {out / 'STUDY.md'}", file=sys.stderr)
+    return 0
+
+
+def _add_study(sub) -> None:
+    p = sub.add_parser("study", help="Monte-Carlo study over uncertain plant parameters (local pool or Dask)",
+                       description="Run a study file's runs (every controller x grid point x random draw) on local "
+                                   "processes or a Dask cluster. Every finished run is written at once "
+                                   "(OUT/rows/<id>.json and OUT/results.csv); running it again resumes. At the end: "
+                                   "OUT/summary.json, summary.md, figures and STUDY.md.")
+    p.add_argument("study", metavar="STUDY.toml", help="the study file (format: coopsym.study, README)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default reports/study/<name>)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler's workers instead of "
+                                                                  "local processes")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", dest="fresh", action="store_false", help="skip the runs already in OUT (default)")
+    mode.add_argument("--fresh", dest="fresh", action="store_true", help="discard OUT's runs and start over")
+    p.add_argument("--save-runs", action="store_true", help="also save each run's result (OUT/runs/<id>.npz)")
+    p.add_argument("--retries", type=int, default=2, help="times a run is retried after its worker died (default 2)")
+    _parallel(p)
+    p.set_defaults(func=_cmd_study, fresh=False)
 
 
 def main(argv: list[str] | None = None) -> int:
