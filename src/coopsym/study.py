@@ -386,6 +386,7 @@ def _expand(name, controllers, configs, grid, random, draws, seed, metrics, prob
     runs = []
     axes = [p.values for p in grid]
     points = list(itertools.product(*axes)) if axes else [()]
+    indices = list(itertools.product(*[range(len(a)) for a in axes])) if axes else [()]
     seeds = [int(np.random.SeedSequence([seed, k]).generate_state(1)[0]) for k in range(draws)]
     drawn = [[p.draw(s) for p in random] for s in seeds]
     for c in controllers:
@@ -395,8 +396,10 @@ def _expand(name, controllers, configs, grid, random, draws, seed, metrics, prob
                 cfg = dataclasses.replace(configs[c], **dict(values))
                 for p in cfg.problems():
                     problems.append(f"run {c} at {dict(values)}: {p}")
-                index = gi * draws + k
-                runs.append(RunSpec(f"{c}-{index:05d}", c, gi, k, seeds[k], values, cfg, metrics))
+                # ids name the index on each grid axis and the draw, so a study extended by more draws or by
+                # values appended to an axis keeps the ids (and the rows) of the runs it had
+                rid = f"{c}-g{'.'.join(map(str, indices[gi]))}-d{k:05d}" if grid else f"{c}-d{k:05d}"
+                runs.append(RunSpec(rid, c, gi, k, seeds[k], values, cfg, metrics))
     return runs
 
 
@@ -603,8 +606,10 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
     atomic_write_text(out / "study.json", json.dumps({
         "name": study.name, "fingerprint": study.fingerprint, "metrics": list(study.metrics), "runs": len(study.runs),
         "coopsym": __version__, "source": study.source}, indent=2, default=str) + "\n")
+    # Draw by draw, every controller in turn: an interrupted study has comparable partial results per controller.
+    order = sorted(study.runs, key=lambda r: (r.draw, r.point, study.controllers.index(r.controller)))
     todo = [dataclasses.replace(r, save_path=str(out / "runs" / f"{r.id}.npz") if save_runs else None)
-            for r in study.runs if r.id not in done]
+            for r in order if r.id not in done]
     bar = tqdm(total=len(todo), desc=f"{study.name} ({len(done)} done before)" if done else study.name, unit="run",
                disable=not progress, smoothing=0.1)
     recorder = _Recorder(study, out, dict(done), bar)
