@@ -307,6 +307,9 @@ def test_kill_and_resume_loses_nothing_and_matches_an_uninterrupted_run(tmp_path
     assert not (out / "STUDY.md").exists()
     partial = read_table(out / "results.csv")
     assert len(partial) in (done - 1, done)  # the CSV follows each row file
+    rep = subprocess.run([*cmd, "--report-only"], env=ENV, capture_output=True, text=True, timeout=300)
+    assert rep.returncode == 0, rep.stderr
+    assert f"Partial: {done} of 24 runs finished" in (out / "STUDY.md").read_text()
     res = subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert f"{done} done before" in res.stderr
@@ -325,7 +328,7 @@ def test_local_pool_retries_the_runs_of_a_dead_worker(tmp_path):
     cmd = [sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(out), "--jobs", "2", "--no-progress"]
     proc = subprocess.Popen(cmd, env=ENV, stderr=subprocess.PIPE, text=True)
     try:
-        _wait_rows(out, 2, proc)
+        assert _wait_rows(out, 2, proc) < 16
         workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
                    if "spawn_main" in " ".join(p.cmdline())]
         assert workers
@@ -425,7 +428,7 @@ def test_a_killed_dask_worker_has_its_runs_retried(tmp_path):
         proc = subprocess.Popen([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(out),
                                  "--scheduler", cluster.address, "--no-progress"], env=ENV, stderr=subprocess.PIPE,
                                 text=True)
-        _wait_rows(out, 2, proc)
+        assert _wait_rows(out, 2, proc) < 16
         cluster.workers[0].kill()  # SIGKILL mid-study: its task in flight is lost with it
         _, err = proc.communicate(timeout=600)
     finally:

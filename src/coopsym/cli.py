@@ -416,10 +416,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .study import load_study, run_study
+    from .study import load_study, report_from_disk, run_study
 
     study = load_study(args.study)
     out = Path(args.out) if args.out else Path("reports") / "study" / study.name
+    if args.report_only:
+        outcome = report_from_disk(study, out)
+        print(f"report of {len(outcome.rows)} of {len(study.runs)} runs: {out / 'STUDY.md'}", file=sys.stderr)
+        return 0
     outcome = run_study(study, out, processes=args.jobs, scheduler=args.scheduler, fresh=args.fresh,
                         save_runs=args.save_runs, progress=not args.no_progress, retries=args.retries)
     failed = sum(1 for r in outcome.rows if r["status"] != "ok")
@@ -442,6 +446,8 @@ def _add_study(sub) -> None:
     mode.add_argument("--resume", dest="fresh", action="store_false", help="skip the runs already in OUT (default)")
     mode.add_argument("--fresh", dest="fresh", action="store_true", help="discard OUT's runs and start over")
     p.add_argument("--save-runs", action="store_true", help="also save each run's result (OUT/runs/<id>.npz)")
+    p.add_argument("--report-only", action="store_true", help="write the report from the runs in OUT, run nothing "
+                                                              "(e.g. of a partial study)")
     p.add_argument("--retries", type=int, default=2, help="times a run is retried after its worker died (default 2)")
     _parallel(p)
     p.set_defaults(func=_cmd_study, fresh=False)

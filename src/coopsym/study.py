@@ -632,6 +632,19 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
     return outcome
 
 
+def report_from_disk(study: Study, out: str | os.PathLike) -> StudyOutcome:
+    """Write the report from the runs already in ``out`` without running any (a partial study says so)."""
+    out = Path(out)
+    done = _load_done(study, out, fresh=False)
+    if not done:
+        raise ConfigError(f"{out}: no finished runs of study {study.name!r} to report on; run the study first")
+    rows = tuple(done[r.id] for r in study.runs if r.id in done)
+    atomic_write_text(out / "results.csv", table_csv(study, list(rows)))
+    outcome = StudyOutcome(study, rows, 0, len(rows), out, 0.0)
+    write_report(outcome)
+    return outcome
+
+
 def _run_pool(todo: list[RunSpec], recorder: _Recorder, processes: int, retries: int) -> None:
     import concurrent.futures as cf
     import multiprocessing

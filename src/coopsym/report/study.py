@@ -116,8 +116,11 @@ def study_markdown(study, stats: dict, rows, figures: list[str], wall_s: float) 
     lines = [f"# Monte-Carlo study `{study.name}`", "",
              f"*coopsym {__version__}, {datetime.date.today().isoformat()}; {len(study.runs)} runs "
              f"({len(study.controllers)} controller(s) x {len(study.runs) // max(len(study.controllers), 1)} "
-             f"point(s)), study seed {study.seed}, fingerprint `{study.fingerprint}`; this invocation took "
-             f"{wall_s:.0f} s.*", "",
+             f"point(s)), study seed {study.seed}, fingerprint `{study.fingerprint}`; "
+             + (f"this invocation took {wall_s:.0f} s.*" if wall_s else "report written from the runs on disk.*"), "",
+             *([f"**Partial: {len(rows)} of {len(study.runs)} runs finished** (the study was stopped; running it "
+                "again resumes). The statistics are over the finished runs.", ""] if len(rows) < len(study.runs)
+               else []),
              "Each run simulates the thesis system with the plant's parameters drawn as below while each controller "
              "keeps its nominal model (the uncertainty is in \"reality\" only). Every controller meets the same "
              "draws.", "",
