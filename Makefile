@@ -34,6 +34,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/simulate.py
 	$(PY) benchmarks/controllers.py
 	$(PY) benchmarks/scaling.py
+	$(PY) benchmarks/study.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache

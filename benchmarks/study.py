@@ -1,0 +1,79 @@
+"""Monte-Carlo study throughput: the same batch of short CAC runs on 1 and 2 local processes and on a 2-worker Dask
+LocalCluster (127.0.0.1, processes, 1 thread each).
+
+    .venv/bin/python benchmarks/study.py [--runs 40] [--duration 5]
+
+Prints ONE JSON object (progress on stderr):
+
+* ``runs_per_s``: {``pool_1`` (in this process), ``pool_2`` (2 spawned processes), ``dask_2`` (LocalCluster)}: runs
+  over the wall time of :func:`coopsym.study.run_study` (rows and CSV written as in a real study, no report). The
+  pool's time includes starting its processes and each loading the compiled loop (a real study pays that too); the
+  cluster is started, and its workers warmed by one run each, before the clock starts (a cluster outlives studies).
+* ``dask_over_pool``: pool_2 runs/s over dask_2 runs/s (> 1: Dask's per-task overhead costs that factor).
+* ``run_s``: one run's simulation wall time (from the rows), to set the rates against.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def log(*a):
+    print(*a, file=sys.stderr, flush=True)
+
+
+def batch(runs: int, duration: float) -> dict:
+    return {"study": {"name": "bench", "controllers": ["cac"], "seed": 1, "draws": runs,
+                      "metrics": ["final_position_error"]},
+            "base": {"duration": duration},
+            "parameters": {"payload_mass_scale": {"distribution": "uniform", "low": 0.5, "high": 2.0},
+                           "alpha": {"distribution": "uniform", "low": 0.0, "high": 2.5}}}
+
+
+def timed(study, **backend) -> tuple[float, list]:
+    from coopsym.study import run_study
+
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        outcome = run_study(study, out, progress=False, report=False, **backend)
+        return time.perf_counter() - start, list(outcome.rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--duration", type=float, default=5.0)
+    args = ap.parse_args()
+    from distributed import Client, LocalCluster
+
+    from coopsym.study import study_from_dict
+
+    study = study_from_dict(batch(args.runs, args.duration))
+    log("warm-up (compile or load the loop)")
+    timed(study_from_dict(batch(1, args.duration)), processes=1)
+    out = {"runs": args.runs, "duration_s": args.duration, "cpu_count": os.cpu_count(), "loadavg_1min_at_start": os.getloadavg()[0],
+           "platform": platform.platform(), "runs_per_s": {}}
+    for name, procs in (("pool_1", 1), ("pool_2", 2)):
+        wall, rows = timed(study, processes=procs)
+        out["runs_per_s"][name] = args.runs / wall
+        log(f"{name}: {wall:.2f} s")
+    out["run_s"] = float(np.median([r["wall_time_s"] for r in rows]))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        timed(study_from_dict(batch(4, args.duration)), client=client)  # each worker imports and loads the loop
+        wall, _ = timed(study, client=client)
+        out["runs_per_s"]["dask_2"] = args.runs / wall
+        log(f"dask_2: {wall:.2f} s")
+    out["dask_over_pool"] = out["runs_per_s"]["pool_2"] / out["runs_per_s"]["dask_2"]
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
