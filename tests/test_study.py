@@ -441,3 +441,21 @@ def test_a_killed_dask_worker_has_its_runs_retried(tmp_path):
     rows = read_table(out / "results.csv")
     assert len(rows) == 16 and len({r["id"] for r in rows}) == 16
     assert {r["status"] for r in rows} == {"ok"}
+
+
+def test_readme_and_shipped_study_files_are_valid():
+    import re
+
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib
+
+    block = re.search(r"```toml\n(\[study\].*?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    readme = study_from_dict(tomllib.loads(block))
+    assert len(readme.runs) == 3 * 3 * 200
+    shipped = load_study(ROOT / "analysis" / "study_robustness.toml")
+    assert len(shipped.runs) == 600 and shipped.parameter_names == ("payload_mass_scale", "friction_scale", "alpha")
+    lows = {p.name: dict(p.args) for p in shipped.parameters}
+    assert lows == {"payload_mass_scale": {"low": 0.5, "high": 2.0}, "friction_scale": {"low": 0.5, "high": 2.0},
+                    "alpha": {"low": 0.0, "high": 2.5}}
