@@ -384,14 +384,14 @@ class _DaskProcesses:
             client.wait_for_workers(workers, timeout=120)
 
     def close(self):
-        for p in reversed(self.procs):
+        for p in reversed(self.procs):  # the workers, then the scheduler
             if p.poll() is None:
                 p.terminate()
-        for p in self.procs:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+                p.wait()
 
 
 def test_study_on_real_dask_scheduler_and_workers(tmp_path):
