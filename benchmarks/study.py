@@ -58,8 +58,8 @@ def main() -> None:
     study = study_from_dict(batch(args.runs, args.duration))
     log("warm-up (compile or load the loop)")
     timed(study_from_dict(batch(1, args.duration)), processes=1)
-    out = {"runs": args.runs, "duration_s": args.duration, "cpu_count": os.cpu_count(), "loadavg_1min_at_start": os.getloadavg()[0],
-           "platform": platform.platform(), "runs_per_s": {}}
+    out = {"runs": args.runs, "duration_s": args.duration, "cpu_count": os.cpu_count(),
+           "loadavg_1min_at_start": os.getloadavg()[0], "platform": platform.platform(), "runs_per_s": {}}
     for name, procs in (("pool_1", 1), ("pool_2", 2)):
         wall, rows = timed(study, processes=procs)
         out["runs_per_s"][name] = args.runs / wall

@@ -36,13 +36,16 @@ value builds, or loads from the on-disk cache, another loop, memoized per worker
 lengths and other geometry are not study parameters: they live in the system file (``base.model``).
 
 Metrics: the scalar keys of the run summary (:data:`SUMMARY_METRICS`) and ``lyap.<check id>``: the check's
-``max_residual`` in the Lyapunov check report for the run's controller (``coopsym.lyapunov.<controller>_lyapunov_checks``);
-NaN, with the reason in ``note``, where the controller has no such report or the report no such check.
+``max_residual`` in the Lyapunov check report for the run's controller
+(``coopsym.lyapunov.<controller>_lyapunov_checks``); NaN, with the reason in ``note``, where the controller has no
+such report or the report no such check. (Those reports evaluate V with the controller's nominal model, so on a
+perturbed plant they measure the nominal V along the perturbed run.)
 
 Output folder: ``rows/<id>.json`` (one file per finished run, written atomically the moment it finishes; with
-``save_runs`` also the run's result ``runs/<id>.npz`` and its sidecar), ``results.csv`` (rebuilt atomically after every run), ``study.json`` (the
-plan's fingerprint), and at the end ``summary.json``, ``summary.md``, the figures and ``STUDY.md``. Running the same
-study again skips the runs on disk; a changed study whose runs no longer match them is refused.
+``save_runs`` also the run's result ``runs/<id>.npz`` and its sidecar), ``results.csv`` (rebuilt atomically after
+every run), ``study.json`` (the plan's fingerprint), and at the end ``summary.json``, ``summary.md``, the figures
+and ``STUDY.md``. Running the same study again skips the runs on disk; a changed study whose runs no longer match
+them is refused.
 """
 from __future__ import annotations
 

@@ -5,10 +5,11 @@ torque, held over the sample (zero-order hold), and its next state (adaptation i
 the plant is then integrated over the sample with ``substeps`` fixed RK4 steps. The plant's run-time parameters
 ``w`` (alpha, the disturbance frequency, scales on payload mass, link inertias and friction; see
 :data:`coopsym.symbolic.closed_chain.PLANT_PARAMETERS`) are an input of the step and of the compiled loop, so one
-loop serves every value; the sample time, the number of samples and anything structural are compiled in. The step is a CasADi Function
-(MX, calling the plant's and the laws' SX Functions), compiled to C together with a loop over the samples
-(:func:`coopsym.codegen.compile_time_loop`, cached) whose time really advances (t_k = t0 + k dt): a run is a
-single call, no Python per step, and the loop keeps only two copies of the state (which may be large: the fuzzy
+loop serves every value; the sample time, the number of samples and anything structural are compiled in.
+
+The step is a CasADi Function (MX, calling the plant's and the laws' SX Functions), compiled to C together with a
+loop over the samples (:func:`coopsym.codegen.compile_time_loop`, cached) whose time really advances
+(t_k = t0 + k dt): a run is a single call, no Python per step, and the loop keeps only two copies of the state (which may be large: the fuzzy
 controllers adapt ~10^5 parameters) while it logs a small vector per sample. Without a compiler, or with
 ``backend='vm'``, the same step runs under ``Function.mapaccum`` on CasADi's virtual machine.
 
