@@ -5,7 +5,6 @@ Runs are short CAC runs (1-2 s, ~10 ms each once compiled); the process tests sl
 """
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
