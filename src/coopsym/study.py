@@ -663,9 +663,13 @@ def _run_pool(todo: list[RunSpec], recorder: _Recorder, processes: int, retries:
             for fut in cf.as_completed(futures):
                 spec = futures[fut]
                 try:
-                    recorder.record(fut.result())
+                    row = fut.result()
                 except BrokenProcessPool:
                     lost.append(spec)
+                    continue
+                except Exception as err:  # noqa: BLE001 - e.g. the run's result could not be saved or sent back
+                    row = _error_row(spec, f"{type(err).__name__}: {err}")
+                recorder.record(row)
         pending = []
         for spec in lost:  # a worker died: every unfinished run of that pool is lost with it
             attempts[spec.id] += 1
