@@ -379,8 +379,12 @@ class _DaskProcesses:
         self.procs += self.workers
         from distributed import Client
 
-        with Client(self.address, timeout="60s") as client:
-            client.wait_for_workers(workers, timeout=120)
+        try:
+            with Client(self.address, timeout="60s") as client:
+                client.wait_for_workers(workers, timeout=120)
+        except BaseException:
+            self.close()  # the caller never gets the object: clean up here
+            raise
 
     def close(self):
         for p in reversed(self.procs):  # the workers, then the scheduler
