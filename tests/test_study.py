@@ -370,7 +370,7 @@ class _DaskProcesses:
         self.port = _free_port()
         self.address = f"tcp://127.0.0.1:{self.port}"
         self.procs = []
-        log = open(tmp_path / "dask.log", "w")
+        self.log = log = open(tmp_path / "dask.log", "w")
         self.procs.append(subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", str(self.port),
                                             "--no-dashboard"], env=ENV, stdout=log, stderr=log))
         self.workers = [subprocess.Popen([str(DASK), "worker", self.address, "--nthreads", "1", "--no-nanny",
@@ -395,6 +395,7 @@ class _DaskProcesses:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+        self.log.close()
 
 
 def test_study_on_real_dask_scheduler_and_workers(tmp_path):
