@@ -108,7 +108,7 @@ class Parameter:
         """This parameter's value for the run seeded ``run_seed`` (its own stream: seed and name)."""
         rng = np.random.default_rng(np.random.SeedSequence([run_seed, zlib.crc32(self.name.encode())]))
         a = dict(self.args)
-        u = rng.random()
+        u = rng.random() or 2.0**-54  # in (0, 1): an unbounded normal's inverse CDF is finite there
         if self.distribution == "uniform":
             return float(a["low"] + (a["high"] - a["low"]) * u)
         if self.distribution == "log-uniform":
