@@ -250,25 +250,26 @@ def test_ur5_closed_chain_conserves_energy_with_rk4_order(ur5_pair):
     qs = ex.ik_for_grasps(model, START, [GUESS] * 2)
     X0 = ex.grasped_state(plant, START, np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.2]), qs)
     tau = np.zeros(12)
+    w = plant.parameter_vector(0.0)  # alpha = 0, the plant's nominal parameters
 
     def drift(h, duration=0.2):
         X = X0.copy()
-        E0 = sum(energy(X))
+        E0 = sum(energy(X, w))
         worst = 0.0
         for k in range(int(round(duration / h))):
-            f = lambda Z: np.asarray(ode(Z, tau, 0.0, 0.0)[0]).ravel()  # noqa: E731
+            f = lambda Z: np.asarray(ode(Z, tau, 0.0, w)[0]).ravel()  # noqa: E731
             k1 = f(X)
             k2 = f(X + h / 2 * k1)
             k3 = f(X + h / 2 * k2)
             k4 = f(X + h * k3)
             X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            worst = max(worst, abs(sum(energy(X)) - E0))
+            worst = max(worst, abs(sum(energy(X, w)) - E0))
         return worst, np.abs(np.asarray(plant.constraint(X))).max(), X
 
     e1, g1, X1 = drift(4e-3)
     e2, g2, _ = drift(2e-3)
     assert np.abs(X1[:6] - X0[:6]).max() > 0.05  # the chain really moved (it falls under gravity)
-    assert e2 < 1e-6 * abs(sum(energy(X0)))
+    assert e2 < 1e-6 * abs(sum(energy(X0, w)))
     rate = math.log2(e1 / e2)
     assert 3.0 < rate < 5.5, (e1, e2, rate)  # RK4: the energy error falls with h^4 (measured 3.8)
     # grasp drift under Baumgarte (50 rad/s) is the integrator's error too: measured 6.7e-8 m -> 3.8e-9 m
