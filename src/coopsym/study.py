@@ -424,6 +424,9 @@ def _lyapunov_metric(result, controller: str, check_id: str) -> tuple[float, str
     """(max_residual, note) of check ``check_id`` in the run's controller's Lyapunov report; NaN and why if none."""
     from . import lyapunov
 
+    if controller in ("afc", "hic"):
+        return math.nan, (f"{check_id}: the {controller.upper()}'s Lyapunov analysis needs a Theta* fit and a second, "
+                          f"monitored run (coopsym.lyapunov.analyse / coopsym lyapunov), not done per study run")
     fn = getattr(lyapunov, f"{controller}_lyapunov_checks", None)
     if fn is None:
         return math.nan, f"{check_id}: no Lyapunov checks for controller {controller!r} in coopsym.lyapunov"
