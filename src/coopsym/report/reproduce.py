@@ -201,6 +201,20 @@ def _lyapunov_markdown(lyap: dict) -> list[str]:
                      "through eps_i = tau_d (CAC) or through a w_i that a fixed parameter budget cannot shrink "
                      "(rho(t) = sin(10 t) is no smooth function of the fuzzy inputs), as the thesis says for rho(t); "
                      "where V rises, the rise intervals above name the term responsible.")
+    def residual(key, cid):
+        return next((c["max_residual"] for c in lyap.get(key, {}).get("checks", []) if c["id"] == cid), None)
+
+    fuzzy0 = [k for k in ("afc_alpha0", "hic_alpha0") if passed(k, "lyap.approximation_error") is False]
+    if fuzzy0:
+        pairs = [(k, residual(k, "lyap.approximation_error"),
+                  residual(k.replace("alpha0", "alpha1"), "lyap.approximation_error")) for k in fuzzy0]
+        txt = "; ".join(f"{k}: {100 * r0:.2g} %" + (f" (alpha = 1: {100 * r1:.2g} %)" if r1 is not None else "")
+                        for k, r0, r1 in pairs)
+        notes.append(f"Even at alpha = 0 the fitted fuzzy systems leave w_i above the 1 % reading of \"practically "
+                     f"zero\" ({txt}): at a fixed budget on |Theta*| the thesis's five labels per input do not "
+                     f"make eps_i vanish along this run, though the disturbance makes it several times larger. "
+                     f"The fit's ridge weight is the choice behind that number (`fit_theta_star(ridge=...)`): "
+                     f"a smaller weight buys a smaller w_i with a much larger |Theta*|.")
     if passed("hic_alpha0", "lyap.adaptation_terms_vanish") is False and \
             passed("hic_alpha0_every1", "lyap.adaptation_terms_vanish"):
         notes.append("The HIC's fuzzy torque is held over its 4-sample period, so (7.33)-(7.34) cancel only "
