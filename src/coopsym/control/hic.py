@@ -73,6 +73,19 @@ STRUCTURES = ("full", "per_joint")
 _FULL_RULE_LIMIT = 15_625  # the thesis's 3-joint U^2; beyond it the full grid is refused
 
 
+def _cac_part(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value, dt: float,
+              unknown: tuple[str, ...], q, qd, t, phi) -> tuple:
+    """The HIC's CAC on the partial model (7.6)-(7.7): (x_err, s, qr_ddot, f_d, tau^(c), phi*^ after the step)."""
+    cg = gains.cac
+    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
+    x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
+    Y, Y_known = regressor(dm, unknown).function()(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
+    Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known
+    tau_c = ca.mtimes(Y, phi) + Y_known - ca.mtimes(ca.diag(ca.DM(list(cg.K_s))), s) - coupling         # (7.6)
+    phi_next = phi - dt * ca.mtimes(ca.diag(ca.DM([1.0 / g for g in cg.Gamma])), ca.mtimes(Y.T, s))    # (7.7)
+    return x_err, s, qr_ddot, f_d, tau_c, phi_next
+
+
 def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value, dt: float, *,
             unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
             monitor: bool = False, structure: str = "full") -> tuple[ca.Function, tuple, int]:
@@ -101,9 +114,6 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
     n, p = dm.dof, len(unknown)
     part = partition(gains.labels)
     L1, L2 = part.kappa**n, part.kappa ** (2 * n)
-    cg = gains.cac
-    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
-    reg = regressor(dm, unknown).function()
     q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
     n_theta = n * L1 * n + L2 * n
     size = p + n_theta + (2 * n + n_theta if monitor else n)
@@ -123,11 +133,7 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
         star1 = [ca.reshape(state[off + j * L1 * n : off + (j + 1) * L1 * n], L1, n) for j in range(n)]
         star2 = ca.reshape(state[off + n * L1 * n : off + n_theta], L2, n)
 
-    x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
-    Y, Y_known = reg(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
-    Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known
-    tau_c = ca.mtimes(Y, phi) + Y_known - ca.mtimes(ca.diag(ca.DM(list(cg.K_s))), s) - coupling         # (7.6)
-    phi_next = phi - dt * ca.mtimes(ca.diag(ca.DM([1.0 / g for g in cg.Gamma])), ca.mtimes(Y.T, s))    # (7.7)
+    x_err, s, qr_ddot, f_d, tau_c, phi_next = _cac_part(dm, trajectory, gains, c_value, dt, unknown, q, qd, t, phi)
 
     # The fuzzy part, as a Function evaluated only on its samples (period afc_every * dt).
     dt_f = gains.afc_every * dt
@@ -182,9 +188,6 @@ def _hic_law_per_joint(dm: DecentralizedModel, trajectory: ExponentialTrajectory
     n, p = dm.dof, len(unknown)
     part = thesis_partition()
     L1, L2 = part.kappa, part.kappa**2
-    cg = gains.cac
-    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
-    reg = regressor(dm, unknown).function()
     q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
     size = p + L1 * n + L2 * n + n
     state = ca.MX.sym("state", size)
@@ -193,11 +196,7 @@ def _hic_law_per_joint(dm: DecentralizedModel, trajectory: ExponentialTrajectory
     theta2 = ca.reshape(state[p + L1 * n : p + (L1 + L2) * n], L2, n)
     tau_f_held = state[p + (L1 + L2) * n :]
 
-    x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
-    Y, Y_known = reg(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
-    Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known
-    tau_c = ca.mtimes(Y, phi) + Y_known - ca.mtimes(ca.diag(ca.DM(list(cg.K_s))), s) - coupling         # (7.6)
-    phi_next = phi - dt * ca.mtimes(ca.diag(ca.DM([1.0 / g for g in cg.Gamma])), ca.mtimes(Y.T, s))    # (7.7)
+    x_err, s, qr_ddot, f_d, tau_c, phi_next = _cac_part(dm, trajectory, gains, c_value, dt, unknown, q, qd, t, phi)
 
     dt_f = gains.afc_every * dt
     fq, fqd, fs, fqr = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("s", n), ca.MX.sym("qr_ddot", n)
