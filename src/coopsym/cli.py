@@ -316,6 +316,21 @@ def _split_assignment(text: str) -> tuple[str, str]:
     return name.strip(), value.strip()
 
 
+def _run_options(p: argparse.ArgumentParser) -> None:
+    """The options that say which run to make, shared by simulate and lyapunov."""
+    p.add_argument("--model", metavar="SYSTEM.toml",
+                   help="a cooperative-system file instead of the thesis's system (its [system.scenario] gives the "
+                        "trajectory, initial pose and gains, else the thesis's; joint angles by IK per grasp)")
+    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s] (default 0.001)")
+    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
+                                                        "cancellation: allowed, with a warning)")
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
+                   help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
+                        "(HIC: cac.K_s=... for its CAC part, afc_every=1; AFC/HIC: labels=3); repeatable")
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
@@ -363,29 +378,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_derive)
 
     p = sub.add_parser("simulate", help="simulate the thesis system (closed chain, compiled loop)",
-                       description="Simulate the two thesis arms carrying the payload along the desired "
-                                   "trajectory of Sec. 3.5, in one compiled call. Prints the summary; exit status 3 "
+                       description="Simulate the two thesis arms (or the system of --model) carrying the payload "
+                                   "along the desired trajectory of Sec. 3.5 (or the file's scenario), in one compiled "
+                                   "call. Prints the summary; exit status 3 "
                                    "if the run diverged (the partial result is still saved).")
     p.add_argument("--controller", choices=("fl", "cac", "afc", "hic", "none"), default="cac",
                    help="fl (Sec. 4.2), cac (Sec. 4.3), afc (Ch. 6), hic (Ch. 7), or none (zero torque, chain "
                         "started moving: the plant's sanity check)")
-    p.add_argument("--model", metavar="SYSTEM.toml", help="a cooperative-system file instead of the thesis's system "
-                                                          "(same trajectory and initial payload pose; IK per grasp)")
+    _run_options(p)
     p.add_argument("--fl-model-scale", type=float, default=1.0,
                    help="FL's model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01)")
-    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
-    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s] (default 0.001)")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per sample (default 1)")
     p.add_argument("--plant", choices=("rigid", "compliant"), default="rigid", help="grasp model (default rigid)")
     p.add_argument("--k-c", dest="k_c", type=float, default=300.0, help="compliant grasp stiffness [N/m]")
     p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
     p.add_argument("--frozen", action="store_true", help="freeze the adaptation at phi^(0) (ablation)")
-    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
-                                                        "cancellation: allowed, with a warning)")
-    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
-                   help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
-                        "(HIC: cac.K_s=... for its CAC part); repeatable")
     p.add_argument("--backend", choices=("c", "vm"), default="c", help="compiled C (default) or the CasADi VM")
     p.add_argument("--out", metavar="RUN.npz", help="save the result (.npz plus a .json sidecar)")
     p.add_argument("--plot", metavar="FIG.png", help="plot pose errors, internal-force errors and torques")
@@ -413,13 +420,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "Theta* is fitted along a first run and carried by a second, monitored one. "
                                    "Writes a plot and the JSON report to OUT.")
     p.add_argument("--controller", choices=("cac", "afc", "hic"), default="cac", help="the controller (default cac)")
-    p.add_argument("--model", metavar="SYSTEM.toml", help="a cooperative-system file instead of the thesis's system")
-    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
-    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s]")
-    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal: the cancellation must fail)")
-    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
-                   help="change a gain of the chosen controller (as in simulate), e.g. --gain afc_every=1")
+    _run_options(p)
     p.add_argument("--labels", type=int, choices=(1, 2, 3, 5),
                    help="AFC/HIC: fuzzy labels per input (5: the thesis; 3, 2: coarser; 1: every fuzzy system a "
                         "constant, the coarsest partition)")
