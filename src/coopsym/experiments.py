@@ -215,9 +215,9 @@ def scenario_for(model: str | None):
     return _SCENARIOS[model]
 
 
-def trajectory_for(config: SimulationConfig) -> ExponentialTrajectory:
-    """The desired payload trajectory of a run: the system file's scenario, else the thesis's (4.26)."""
-    sc = scenario_for(config.model)
+def trajectory_for(model: str | None) -> ExponentialTrajectory:
+    """The desired payload trajectory on the system file ``model``: its scenario's, else the thesis's (4.26)."""
+    sc = scenario_for(model)
     return ExponentialTrajectory(sc.trajectory) if sc is not None else THESIS_TRAJECTORY
 
 
@@ -258,7 +258,7 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
     key = dataclasses.replace(config, **_RUNTIME_DEFAULTS)
     if key not in _LOOPS:
         model = derive_cooperative(thesis_system(friction=config.friction, model=config.model))
-        traj = trajectory_for(config)
+        traj = trajectory_for(config.model)
         if model.k0 != traj.k0:
             raise ConfigError(f"{config.model}: a {model.description.payload.kind} payload (k0 = {model.k0}) cannot "
                               f"follow the thesis's planar trajectory (k0 = {traj.k0}); give the file a "
@@ -285,7 +285,7 @@ def make_controller(config: SimulationConfig, model, plant):
             raise ConfigError(f"arm_gamma: expected {model.m} values (one per arm), got {len(config.arm_gamma)}")
         return tuple(set_gamma(gains, g) for g in config.arm_gamma)
 
-    traj = trajectory_for(config)
+    traj = trajectory_for(config.model)
     if c == "cac":
         gains = arms(config.gains, lambda g, v: rp(g, gamma=v))
         return cac_controller(model, traj, gains, dt, adapt=config.adapt)
@@ -318,7 +318,7 @@ def initial_state(loop: CompiledLoop, start: str) -> np.ndarray:
     plant = loop.plant
     L = plant.layout
     sc = scenario_for(loop.model_file)
-    traj = ExponentialTrajectory(sc.trajectory) if sc is not None else THESIS_TRAJECTORY
+    traj = trajectory_for(loop.model_file)
     pose = th.INITIAL_PAYLOAD_POSE if sc is None else np.asarray(sc.initial_pose or traj(0.0), float)
     velocity = traj.velocity(0.0) if start == "moving" else np.zeros(L.k0)
     if loop.model_file is None:
@@ -386,7 +386,7 @@ def simulate(config: SimulationConfig = SimulationConfig(), *, controller_states
     start = _time.perf_counter()
     Z_final, logs = loop.run(X0, loop.plant.parameter_vector(config.plant_parameters()), states=controller_states)
     wall = _time.perf_counter() - start
-    result = package(loop, config, Z_final, logs, wall, trajectory=trajectory_for(config))
+    result = package(loop, config, Z_final, logs, wall, trajectory=trajectory_for(config.model))
     if result.diverged is not None:
         err = SimulationDiverged(
             f"simulation diverged at t = {result.diverged['time']:.4f} s ({result.diverged['reason']}); the partial "

@@ -195,9 +195,9 @@ def _context(res, backend=None):
 
 
 def _arm_signals(res, model, gains, unknown, load, time, backend) -> list[_ArmSignals]:
-    from .experiments import SimulationConfig, trajectory_for
+    from .experiments import trajectory_for
 
-    trajectory = trajectory_for(SimulationConfig(model=(res.meta or {}).get("config", {}).get("model")))
+    trajectory = trajectory_for((res.meta or {}).get("config", {}).get("model"))
     out = []
     N = time.size
     for i, (dm, g) in enumerate(zip(model.arms, gains)):
@@ -268,8 +268,8 @@ def _assemble(time, V_i, per_arm: list[dict], eps: list, targets: list, info: di
 def cac_lyapunov_terms(res, *, backend: str | None = None) -> LyapunovTerms:
     """V, V_i and the derivative terms of the CAC's Lyapunov function along the run ``res`` (a SimResult)."""
     if _controller(res) != "cac":
-        raise ConfigError(f"cac_lyapunov_terms: the run's controller is {_controller(res)!r}, not 'cac'; use "
-                          f"lyapunov_terms (with the fuzzy fit for the AFC and HIC)")
+        raise ConfigError(f"cac_lyapunov_terms: the run's controller is {_controller(res)!r}, not 'cac'; the AFC "
+                          f"and HIC need a Theta* fit and a monitored run: use analyse (or fuzzy_lyapunov_terms)")
     model, gains, unknown, load, time, backend, cfg = _context(res, backend)
     phi_star = _phi_star(model, unknown)
     arms = _arm_signals(res, model, gains, unknown, load, time, backend)
@@ -335,6 +335,14 @@ def _take(inputs: tuple, idx) -> tuple:
     return tuple(tuple(x[idx] for x in sysin) if isinstance(sysin, tuple) else sysin[idx] for sysin in inputs)
 
 
+def _predict(controller: str, part, rates, inputs: tuple, points: tuple, alpha: np.ndarray) -> list[np.ndarray]:
+    """Each system's output with Theta* at every sample of ``inputs``, through the Gram matrix with the fit
+    samples ``points`` (chunks of 4000 samples keep the N x N_fit matrices small)."""
+    n = (inputs[0][0] if isinstance(inputs[0], tuple) else inputs[0]).shape[0]
+    chunks = [_grams(controller, part, rates, _take(inputs, slice(c0, c0 + 4000)), points) for c0 in range(0, n, 4000)]
+    return [np.vstack([c[k] @ alpha for c in chunks]) for k in range(len(chunks[0]))]
+
+
 def _targets(controller: str, a: _ArmSignals, model_scale: float) -> np.ndarray:
     """The torque the adaptive fuzzy part stands for: U* - tau_d (AFC), (1 - scale) U* - tau_d (HIC)."""
     return (a.U_ref if controller == "afc" else (1.0 - model_scale) * a.U_ref) - a.tau_d
@@ -385,8 +393,7 @@ def fit_theta_star(res, *, n_fit: int = 1500, ridge: float = 1e-4, backend: str 
         U = _targets(controller, a, scale)
         P = _take(inputs, fit_idx)
         K = sum(_grams(controller, part, rates, P, P))
-        lam = ridge
-        al = np.linalg.solve(K + lam * float(np.mean(np.diag(K))) * np.eye(K.shape[0]), U[fit_idx])
+        al = np.linalg.solve(K + ridge * float(np.mean(np.diag(K))) * np.eye(K.shape[0]), U[fit_idx])
         # Theta^k* = rate_k sum_n phi^k(x_n) alpha_n^T, in chunks (the bases are N x L)
         mats = []
         sys_inputs = P if controller == "afc" else (P[0][0], P[1])
@@ -405,11 +412,9 @@ def fit_theta_star(res, *, n_fit: int = 1500, ridge: float = 1e-4, backend: str 
                 else:
                     th += rates[k] * xi.T @ al[c0 : c0 + 200]
             mats.extend(th if isinstance(th, list) else [th])
-        pred = np.vstack([sum(_grams(controller, part, rates, _take(inputs, slice(c0, c0 + 4000)), P)) @ al
-                          for c0 in range(0, N, 4000)])
-        w = pred - U
+        w = sum(_predict(controller, part, rates, inputs, P, al)) - U
         rms_U = float(np.sqrt(np.mean(U**2)))
-        quality.append({"arm": i + 1, "ridge": lam, "n_fit": int(fit_idx.size),
+        quality.append({"arm": i + 1, "ridge": ridge, "n_fit": int(fit_idx.size),
                         "w_rms_rel_fit": float(np.sqrt(np.mean(w[fit_idx] ** 2)) / rms_U),
                         "w_rms_rel_between": float(np.sqrt(np.mean(w[val_idx] ** 2)) / rms_U),
                         "w_rms_rel": float(np.sqrt(np.mean(w**2)) / rms_U), "w_max": float(np.abs(w).max()),
@@ -430,20 +435,19 @@ def _energy(mats, rates, controller: str, n: int) -> float:
     return float(0.5 * gam[0] * sum(np.sum(m**2) for m in mats[:n]) + 0.5 * gam[1] * np.sum(mats[n] ** 2))
 
 
-def fit_prediction(fit: FuzzyFit, res, i: int, *, backend: str | None = None) -> list[np.ndarray]:
+def fit_prediction(fit: FuzzyFit, res, i: int, *, backend: str | None = None, arm=None) -> list[np.ndarray]:
     """Arm i's (0-based) fuzzy outputs with Theta*, per system, at every sample of ``res`` (through the Gram
-    matrix with the fit samples; equal to Theta*^T xi(x), which the tests check against the explicit bases)."""
+    matrix with the fit samples; equal to Theta*^T xi(x), which the tests check against the explicit bases).
+    ``arm``: the arm's signals along ``res`` when already evaluated."""
     from .symbolic.fuzzy import partition
 
-    model, gains, unknown, load, time, backend, cfg = _context(res, backend)
-    a = _arm_signals(res, model, gains, unknown, load, time, backend)[i]
-    dt = float(np.median(np.diff(time)))
-    inputs = _fuzzy_inputs(fit.controller, np.asarray(res[f"q{i + 1}"]), np.asarray(res[f"qd{i + 1}"]), a.qr_ddot, dt)
-    part = partition(fit.labels)
-    chunks = [_grams(fit.controller, part, fit.rates[i], _take(inputs, slice(c0, c0 + 4000)), fit.points[i])
-              for c0 in range(0, time.size, 4000)]
-    n_sys = len(chunks[0])
-    return [np.vstack([c[k] @ fit.alpha[i] for c in chunks]) for k in range(n_sys)]
+    if arm is None:
+        model, gains, unknown, load, time, backend, cfg = _context(res, backend)
+        arm = _arm_signals(res, model, gains, unknown, load, time, backend)[i]
+    dt = float(np.median(np.diff(np.asarray(res.time, float))))
+    inputs = _fuzzy_inputs(fit.controller, np.asarray(res[f"q{i + 1}"]), np.asarray(res[f"qd{i + 1}"]), arm.qr_ddot,
+                           dt)
+    return _predict(fit.controller, partition(fit.labels), fit.rates[i], inputs, fit.points[i], fit.alpha[i])
 
 
 def monitored_states(controller, fit: FuzzyFit) -> tuple[np.ndarray, ...]:
@@ -482,7 +486,7 @@ def fuzzy_lyapunov_terms(res, fit: FuzzyFit, *, backend: str | None = None) -> L
         V_c, t = _common_terms(a, g)
         Gam = 1.0 / np.asarray(fit.rates[i], float)
         sq, rate = np.asarray(res["theta_err_sq" + k]), np.asarray(res["theta_err_rate" + k])
-        preds = fit_prediction(fit, res, i, backend=backend)
+        preds = fit_prediction(fit, res, i, arm=a)
         U = _targets(controller, a, fit.model_scale)
         U_star = sum(preds)
         V_i[i] = V_c + 0.5 * sq @ Gam
@@ -512,16 +516,6 @@ def fuzzy_lyapunov_terms(res, fit: FuzzyFit, *, backend: str | None = None) -> L
             "K_s": [list(map(float, g["K_s"])) for g in sliding], "fit": [dict(q) for q in fit.quality],
             "labels": fit.labels, "afc_every": int(gains[0].get("afc_every", 1)) if controller == "hic" else 1}
     return _assemble(time, V_i, per_arm, eps, targets, info)
-
-
-def lyapunov_terms(res, fit: FuzzyFit | None = None, *, backend: str | None = None) -> LyapunovTerms:
-    """The terms of the run's controller: CAC directly, AFC/HIC with a fit (a monitored run)."""
-    if _controller(res) == "cac":
-        return cac_lyapunov_terms(res, backend=backend)
-    if fit is None:
-        raise ConfigError(f"lyapunov_terms: the {_controller(res).upper()} needs Theta* (fit_theta_star on a run, "
-                          f"then a monitored run; analyse() does both)")
-    return fuzzy_lyapunov_terms(res, fit, backend=backend)
 
 
 @dataclass(frozen=True)
