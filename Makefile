@@ -10,8 +10,9 @@ $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
 
+# demo installs every extra a README example needs (the shipped two_ur5.toml needs example-robot-data).
 $(VENV)/.installed: pyproject.toml | $(VENV)/bin/python
-	$(PIP) install --quiet -e .
+	$(PIP) install --quiet -e '.[robots]'
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
@@ -22,6 +23,7 @@ demo: $(VENV)/.installed
 	$(VENV)/bin/coopsym audit thesis --out reports/
 	$(PY) analysis/closed_chain.py --out reports/
 	$(VENV)/bin/coopsym reproduce --out reports/
+	@echo "done: reports/REPORT.md. To call coopsym from this shell: . $(VENV)/bin/activate (or run $(VENV)/bin/coopsym)"
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest
