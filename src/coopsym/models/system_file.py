@@ -114,7 +114,8 @@ def _model_path(text: str, folder: Path) -> Path:
 
     robots = example_robot_data_dir()
     if robots is None:
-        raise ModelError(f"{text}: example-robot-data is not installed: pip install "coopsym[robots]" (or pip install example-robot-data)",
+        raise ModelError(f"{text}: example-robot-data is not installed: pip install 'coopsym[robots]' "
+                         "(or pip install example-robot-data)",
                          context="arm file")
     return robots / text[len(EXAMPLE_ROBOT_DATA):]
 
