@@ -10,8 +10,7 @@ import pytest
 from coopsym.checks import CheckReport, CheckResult
 from coopsym.cli import main
 from coopsym.coop_checks import (CoopFunctions, check_internal_forces_sum, check_load_distribution,
-                                 check_regressor_identity, check_skew_printed_form, coop_samples, cooperative_checks,
-                                 required_checks_passed)
+                                 check_regressor_identity, check_skew_printed_form, coop_samples, cooperative_checks)
 from coopsym.models.thesis import thesis_system
 from coopsym.symbolic.cooperative import derive_cooperative
 
@@ -37,7 +36,8 @@ def test_every_check_but_the_printed_form_passes_on_the_thesis_system(report):
         if c.id != "coop.skew.printed_form":
             assert c.passed, report.table()
     assert report["coop.skew"].max_residual < 1e3 * np.finfo(float).eps
-    assert required_checks_passed(report) and not report.all_passed
+    assert report.passed and not report.all_passed
+    assert [c.id for c in report.findings] == ["coop.skew.printed_form"] and report.failures == ()
 
 
 def test_printed_form_fails_with_cdot_and_holds_without(system, report):
@@ -114,12 +114,16 @@ def test_load_distribution_and_internal_forces_fail_when_c_does_not_sum_to_ident
     assert not rep["coop.load_distribution"].passed and not rep["coop.internal_forces_sum"].passed
 
 
-def test_required_checks_passed_ignores_only_printed_form():
+def test_report_passes_with_findings_and_fails_on_a_failed_check():
     ok = CheckResult("a.x", True, 0.0, 1.0, "")
-    finding = CheckResult("coop.skew.printed_form", False, 1.0, 0.0, "")
+    finding = CheckResult("coop.skew.printed_form", False, 1.0, 0.0, "", finding=True)
     bad = CheckResult("coop.skew", False, 1.0, 0.0, "")
-    assert required_checks_passed(CheckReport("t", (ok, finding)))
-    assert not required_checks_passed(CheckReport("t", (ok, finding, bad)))
+    assert CheckReport("t", (ok, finding)).passed
+    assert not CheckReport("t", (ok, finding, bad)).passed
+    # the role is data on the check, not its name: the same id without the flag is a failure
+    assert not CheckReport("t", (ok, CheckResult("coop.skew.printed_form", False, 1.0, 0.0, ""))).passed
+    text = CheckReport("t", (ok, finding, bad)).table()
+    assert "finding" in text and "FAIL" in text and "1 of 3 checks FAILED: coop.skew" in text
 
 
 def test_cli_check_thesis_merges_arm_and_cooperative_checks(capsys):
@@ -131,3 +135,10 @@ def test_cli_check_thesis_merges_arm_and_cooperative_checks(capsys):
         assert expected in ids
     assert len(ids) == len(set(ids))
     assert all(c["passed"] for c in data["checks"] if not c["id"].endswith(".printed_form"))
+    # the JSON, the table and the exit status say the same: no failure, one finding about the printed text
+    assert data["passed"] is True and data["failures"] == [] and data["findings"] == ["coop.skew.printed_form"]
+    printed = next(c for c in data["checks"] if c["id"] == "coop.skew.printed_form")
+    assert printed["status"] == "finding" and printed["finding"] is True
+    assert main(["check", "thesis", "--samples", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "FAIL" not in out and "1 finding(s) about the thesis's printed text" in out

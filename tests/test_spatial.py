@@ -215,12 +215,12 @@ START = np.array([0.0, 0.0, 0.35, 0.0, 0.0, 0.0])
 
 
 def test_ur5_decentralized_model_properties(ur5_pair):
-    from coopsym.coop_checks import cooperative_checks, required_checks_passed
+    from coopsym.coop_checks import cooperative_checks
 
     model, _ = ur5_pair
     report = cooperative_checks(model, samples=8)
     checks = {c.id: c for c in report.checks}
-    assert required_checks_passed(report), [c for c in report.checks if not c.passed]
+    assert report.passed, [c for c in report.checks if not c.passed]
     assert checks["coop.skew"].max_residual < 1e3 * EPS  # (3.13) with cdot != 0
     assert checks["coop.jacobian_fd"].max_residual < 1e-6
 

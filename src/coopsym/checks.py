@@ -34,7 +34,12 @@ _EPS = np.finfo(float).eps
 
 @dataclass(frozen=True)
 class CheckResult:
-    """One check: ``passed`` when ``max_residual <= tolerance`` (unless the check defines it otherwise)."""
+    """One check: ``passed`` when ``max_residual <= tolerance`` (unless the check defines it otherwise).
+
+    ``finding``: the check compares the model with what the thesis *printed*; when it fails it records a finding
+    about the text (expected, explained in ``detail``), not a failure of the model, and leaves a command's exit
+    status alone.
+    """
 
     id: str
     passed: bool
@@ -43,6 +48,14 @@ class CheckResult:
     detail: str
     samples: int = 0
     title: str = ""
+    finding: bool = False
+
+    @property
+    def status(self) -> str:
+        """'pass', 'FAIL' (a failure of the model) or 'finding' (the thesis's printed text differs)."""
+        if self.passed:
+            return "pass"
+        return "finding" if self.finding else "FAIL"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -68,10 +81,28 @@ class CheckReport:
 
     @property
     def all_passed(self) -> bool:
+        """Every check passed, findings included."""
         return all(c.passed for c in self.checks)
 
+    @property
+    def failures(self) -> tuple[CheckResult, ...]:
+        """The failed checks of the model (not the findings): a command exits 1 when there is one."""
+        return tuple(c for c in self.checks if not c.passed and not c.finding)
+
+    @property
+    def findings(self) -> tuple[CheckResult, ...]:
+        """The failed findings: places where the thesis's printed text differs from the derived model."""
+        return tuple(c for c in self.checks if not c.passed and c.finding)
+
+    @property
+    def passed(self) -> bool:
+        """No failure of the model (findings do not count): the exit rule of ``coopsym check``."""
+        return not self.failures
+
     def to_dict(self) -> dict:
-        return {"title": self.title, "meta": self.meta, "checks": [c.to_dict() for c in self.checks]}
+        return {"title": self.title, "passed": self.passed, "failures": [c.id for c in self.failures],
+                "findings": [c.id for c in self.findings], "meta": self.meta,
+                "checks": [dict(c.to_dict(), status=c.status) for c in self.checks]}
 
     def to_json(self, **kwargs) -> str:
         return json.dumps(self.to_dict(), **kwargs)
@@ -80,29 +111,40 @@ class CheckReport:
         """A plain-text table, one row per check."""
         rows = [("id", "result", "max residual", "tolerance", "detail")]
         for c in self.checks:
-            rows.append((c.id, "pass" if c.passed else "FAIL", f"{c.max_residual:.3g}", f"{c.tolerance:.3g}",
-                         c.detail))
+            rows.append((c.id, c.status, f"{c.max_residual:.3g}", f"{c.tolerance:.3g}", c.detail))
         widths = [max(len(r[k]) for r in rows) for k in range(4)]
         lines = [self.title, ""]
         for r in rows:
             lines.append("  ".join(r[k].ljust(widths[k]) for k in range(4)) + "  " + r[4])
+        lines += ["", self.verdict()]
         return "\n".join(lines)
+
+    def verdict(self) -> str:
+        """One line: how many checks failed and how many findings about the thesis's text were recorded."""
+        n = len(self.checks)
+        text = (f"{len(self.failures)} of {n} checks FAILED: {', '.join(c.id for c in self.failures)}"
+                if self.failures else f"all {n - len(self.findings)} checks of the model passed")
+        if self.findings:
+            text += (f"; {len(self.findings)} finding(s) about the thesis's printed text (expected, not failures): "
+                     f"{', '.join(c.id for c in self.findings)}")
+        return text
 
     def markdown(self) -> str:
         lines = ["| id | result | max residual | tolerance | detail |", "|---|---|---|---|---|"]
         for c in self.checks:
             detail = c.detail.replace("|", "\\|").replace("\n", " ")
-            lines.append(f"| `{c.id}` | {'pass' if c.passed else '**FAIL**'} | {c.max_residual:.3g} | "
+            status = {"pass": "pass", "FAIL": "**FAIL**", "finding": "finding"}[c.status]
+            lines.append(f"| `{c.id}` | {status} | {c.max_residual:.3g} | "
                          f"{c.tolerance:.3g} | {detail} |")
         return "\n".join(lines)
 
 
 def result(check_id: str, residual: float, tolerance: float, detail: str, samples: int, title: str = "",
-           *, passed: bool | None = None) -> CheckResult:
+           *, passed: bool | None = None, finding: bool = False) -> CheckResult:
     """A CheckResult that passes when ``residual <= tolerance`` (NaN never passes) unless ``passed`` is given."""
     residual = float(residual)
     ok = bool(np.isfinite(residual) and residual <= tolerance) if passed is None else bool(passed)
-    return CheckResult(check_id, ok, residual, float(tolerance), detail, samples, title)
+    return CheckResult(check_id, ok, residual, float(tolerance), detail, samples, title, finding)
 
 
 @dataclass(frozen=True)

@@ -89,11 +89,11 @@ def _cmd_check(args: argparse.Namespace) -> int:
     report = arm_checks(model, samples=args.samples, seed=args.seed)
     if args.model != "thesis":
         print(report.to_json(indent=2) if args.json else report.table())
-        return 0 if report.all_passed else 1
-    # The thesis: arm 1's checks and the cooperative system's, in one report; a '*.printed_form' failure is a
-    # finding about the thesis's text and leaves the exit status at 0.
+        return 0 if report.passed else 1
+    # The thesis: arm 1's checks and the cooperative system's, in one report; a failed finding (the thesis's
+    # printed (3.13)) is reported as such and leaves the exit status at 0.
     from .checks import CheckReport
-    from .coop_checks import cooperative_checks, required_checks_passed
+    from .coop_checks import cooperative_checks
     from .models.thesis import thesis_system
     from .symbolic.cooperative import derive_cooperative
 
@@ -101,13 +101,13 @@ def _cmd_check(args: argparse.Namespace) -> int:
     report = CheckReport(f"{report.title}; {coop.title}", report.checks + coop.checks,
                          {"arm": report.meta, "cooperative": coop.meta})
     print(report.to_json(indent=2) if args.json else report.table())
-    return 0 if required_checks_passed(report) else 1
+    return 0 if report.passed else 1
 
 
 def _check_system(args: argparse.Namespace) -> int:
     """A cooperative system file: every arm's checks (ids arm1.*, arm2.*, ...) and the cooperative ones."""
     from .checks import CheckReport, arm_checks
-    from .coop_checks import cooperative_checks, required_checks_passed
+    from .coop_checks import cooperative_checks
     from .models.system_file import load_system
     from .symbolic.cooperative import derive_cooperative
 
@@ -121,7 +121,7 @@ def _check_system(args: argparse.Namespace) -> int:
     report = CheckReport(f"checks of the {model.m}-arm system {args.model}", checks + coop.checks,
                          {**meta, "cooperative": coop.meta})
     print(report.to_json(indent=2) if args.json else report.table())
-    return 0 if required_checks_passed(report) else 1
+    return 0 if report.passed else 1
 
 
 def _cmd_derive(args: argparse.Namespace) -> int:

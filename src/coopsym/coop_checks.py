@@ -21,8 +21,9 @@ Checks (ids ``{prefix}.<name>``, prefix ``coop``):
                                CAC's unknown (payload.mass) and for every linear parameter of the arm plus it
 * ``internal_forces_sum``      sum_i f_i = 0 for random contact wrenches, f_i = F_ce_i - c_i sum_j F_ce_j
 
-``coopsym check thesis`` reports these beside the arm checks; :func:`required_checks_passed` is its exit rule
-(a ``*.printed_form`` check records a finding about the thesis's text and does not fail the command).
+``coopsym check thesis`` reports these beside the arm checks. ``coop.skew.printed_form`` is a *finding*
+(``CheckResult.finding``): it tests (3.13) as the thesis printed it, is expected to fail, and does not fail the
+command (``CheckReport.passed`` is the exit rule).
 """
 from __future__ import annotations
 
@@ -38,14 +39,6 @@ from .symbolic.regressor import linear_parameter_names, regressor
 
 _EPS = np.finfo(float).eps
 _TINY = 1e-300
-
-FINDING_SUFFIXES = (".printed_form",)
-"""Checks whose failure is a finding about the thesis's printed text, not a failure of coopsym's model."""
-
-
-def required_checks_passed(report: CheckReport) -> bool:
-    """True when every check whose id does not end in one of :data:`FINDING_SUFFIXES` passed."""
-    return all(c.passed for c in report.checks if not c.id.endswith(FINDING_SUFFIXES))
 
 
 # --------------------------------------------------------------------------------------------- functions
@@ -289,7 +282,7 @@ def check_skew_printed_form(arms: ArmSamples, prefix: str = "coop", *, table=Non
                   f"for the planar payload, so N' = 2C - Ddot), with cdot ~ N(0, 1) (worst: {arm}): expected to "
                   f"fail, since the symmetric part of N' keeps -J^T diag(cdot) M0 J; with cdot = 0 it {held} "
                   f"(residual {still:.3g}, worst: {still_arm}). The term to remove is cdot_i J^T M0 J (see "
-                  f"{prefix}.skew)", _n_samples(arms), "(3.13) as printed (a finding when it fails)")
+                  f"{prefix}.skew)", _n_samples(arms), "(3.13) as printed (a finding when it fails)", finding=True)
 
 
 def check_mdot0_notation(arms: ArmSamples, prefix: str = "coop", *, table=None) -> CheckResult:
