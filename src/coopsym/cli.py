@@ -167,14 +167,72 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     return 0
 
 
+ADAPTIVE = ("cac", "afc", "hic")
+"""The controllers that adapt (and so have gamma, --frozen and gains to change)."""
+
+
+def _options_that_do_not_apply(args: argparse.Namespace) -> list[str]:
+    """Options given on the command line that the chosen controller or plant would ignore, one message each."""
+    problems = []
+    controller = args.controller
+    if getattr(args, "fl_model_scale", None) is not None and controller != "fl":
+        problems.append(f"--fl-model-scale scales the model of the FL controller (--controller fl); the {controller} "
+                        f"controller has no such model")
+    if getattr(args, "frozen", False) and controller not in ADAPTIVE:
+        problems.append(f"--frozen freezes the adaptation of the {', '.join(ADAPTIVE)} controllers; {controller} "
+                        f"does not adapt")
+    if args.arm_gamma and controller not in ADAPTIVE:
+        problems.append(f"--arm-gamma sets the sliding-reference gain gamma of the {', '.join(ADAPTIVE)} "
+                        f"controllers; controller {controller!r} has none")
+    if args.gain and controller not in ADAPTIVE:
+        problems.append(f"--gain changes gains of the {', '.join(ADAPTIVE)} controllers; controller {controller!r} has none "
+                        f"to change here")
+    if getattr(args, "k_c", None) is not None and getattr(args, "plant", "rigid") != "compliant":
+        problems.append("--k-c is the stiffness of the compliant grasp: add --plant compliant")
+    if getattr(args, "n_fit", None) is not None and controller == "cac":
+        problems.append("--n-fit sets the samples of the AFC's and HIC's Theta* fit; the CAC has no fuzzy systems")
+    if getattr(args, "labels", None) is not None and controller == "cac":
+        problems.append("--labels: the CAC has no fuzzy systems (use --controller afc or hic)")
+    return problems
+
+
+def _refuse_options_that_do_not_apply(args: argparse.Namespace) -> None:
+    problems = _options_that_do_not_apply(args)
+    if problems:
+        raise ConfigError("options that do not apply to this run:\n" + "\n".join(f"  - {p}" for p in problems))
+
+
+def _run_title(args: argparse.Namespace, command: str) -> str:
+    """A figure title that names the run: controller, alpha, plant, and every run-defining option not left at its
+    default (so two figures of different runs never carry the same title)."""
+    defaults = vars(build_parser().parse_args([command]))
+    skip = {"func", "command", "out", "plot", "json", "controller", "alpha", "plant", "backend"}
+    extra = []
+    for key, value in vars(args).items():
+        if key in skip or value == defaults.get(key) or value is None or value is False:
+            continue
+        name = "--" + key.replace("_", "-")
+        if value is True:
+            extra.append(name.lstrip("-"))
+        elif isinstance(value, list):
+            extra.append(", ".join(f"{name} {v}" for v in value))
+        else:
+            extra.append(f"{name} {value:g}" if isinstance(value, float) else f"{name} {value}")
+    head = f"{args.controller.upper()}, alpha = {args.alpha:g}, {getattr(args, 'plant', 'rigid')} grasp"
+    return head + (f" ({'; '.join(extra)})" if extra else "")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .errors import SimulationDiverged
     from .experiments import SimulationConfig, simulate
 
+    _refuse_options_that_do_not_apply(args)
     config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
-                              start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
-                              adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
+                              start="moving" if args.controller == "none" else "thesis",
+                              k_c=300.0 if args.k_c is None else args.k_c, adapt=not args.frozen,
+                              backend=args.backend,
+                              fl_model_scale=1.0 if args.fl_model_scale is None else args.fl_model_scale,
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
                               model=args.model)
     from .experiments import with_scenario
@@ -196,7 +254,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot:
         from .report.figures import simulation_figure
 
-        _save_figure(simulation_figure(result), Path(args.plot))
+        _save_figure(simulation_figure(result, title=_run_title(args, "simulate")), Path(args.plot))
         print(f"wrote {args.plot}", file=sys.stderr)
     summary = dict(result.summary, diverged=result.diverged and {k: v for k, v in result.diverged.items()
                                                                     if k != "last_state"})
@@ -274,6 +332,7 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
     from .lyapunov import analyse
     from .report.figures import lyapunov_figure
 
+    _refuse_options_that_do_not_apply(args)
     config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
                               model=args.model,
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma
@@ -281,8 +340,6 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
     config = with_scenario(config)
     assignments = dict(_split_assignment(a) for a in (args.gain or []))
     if args.labels is not None:
-        if args.controller == "cac":
-            raise ConfigError("--labels: the CAC has no fuzzy systems (use --controller afc or hic)")
         assignments["labels"] = str(args.labels)
     if assignments:
         config = with_gains(config, assignments)
@@ -292,15 +349,15 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
     if args.controller != "cac":
         print(f"coopsym: {args.controller.upper()}: a run to fit Theta*, then a monitored run that carries it",
               file=sys.stderr)
-    analysis = analyse(config, n_fit=args.n_fit)
+    analysis = analyse(config, n_fit=1500 if args.n_fit is None else args.n_fit)
     if analysis.result.diverged is not None:
         print(f"coopsym: the run diverged at t = {analysis.result.diverged['time']:.4f} s; analysing the partial run",
               file=sys.stderr)
     out = Path(args.out)
     stem = f"lyapunov_{args.controller}_alpha{args.alpha:g}"
     figure = out / f"{stem}.png"
-    _save_figure(lyapunov_figure(analysis.terms, title=f"{args.controller.upper()}, alpha = {args.alpha:g}: V, "
-                                                     f"dV/dt terms and eps_i"), figure)
+    _save_figure(lyapunov_figure(analysis.terms, title=f"{_run_title(args, 'lyapunov')}: V, dV/dt terms and eps_i"),
+                 figure)
     from .io import atomic_write_text
 
     atomic_write_text(out / f"{stem}.json", analysis.report.to_json(indent=2))
@@ -386,13 +443,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="fl (Sec. 4.2), cac (Sec. 4.3), afc (Ch. 6), hic (Ch. 7), or none (zero torque, chain "
                         "started moving: the plant's sanity check)")
     _run_options(p)
-    p.add_argument("--fl-model-scale", type=float, default=1.0,
-                   help="FL's model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01)")
+    p.add_argument("--fl-model-scale", type=float,
+                   help="FL only: its model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01; default 1)")
     p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per sample (default 1)")
     p.add_argument("--plant", choices=("rigid", "compliant"), default="rigid", help="grasp model (default rigid)")
-    p.add_argument("--k-c", dest="k_c", type=float, default=300.0, help="compliant grasp stiffness [N/m]")
+    p.add_argument("--k-c", dest="k_c", type=float, help="compliant grasp stiffness [N/m] (with --plant compliant; "
+                                                          "default 300, Table 3.1)")
     p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
-    p.add_argument("--frozen", action="store_true", help="freeze the adaptation at phi^(0) (ablation)")
+    p.add_argument("--frozen", action="store_true", help="cac, afc, hic: freeze the adaptation at its initial "
+                                                         "value (ablation)")
     p.add_argument("--backend", choices=("c", "vm"), default="c", help="compiled C (default) or the CasADi VM")
     p.add_argument("--out", metavar="RUN.npz", help="save the result (.npz plus a .json sidecar)")
     p.add_argument("--plot", metavar="FIG.png", help="plot pose errors, internal-force errors and torques")
@@ -424,7 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", type=int, choices=(1, 2, 3, 5),
                    help="AFC/HIC: fuzzy labels per input (5: the thesis; 3, 2: coarser; 1: every fuzzy system a "
                         "constant, the coarsest partition)")
-    p.add_argument("--n-fit", type=int, default=1500, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
+    p.add_argument("--n-fit", type=int, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
     p.add_argument("--out", default="reports", help="folder for the plot and JSON (default reports/)")
     p.add_argument("--json", action="store_true", help='print {"checks": [...]} as JSON')
     p.set_defaults(func=_cmd_lyapunov)
