@@ -185,8 +185,8 @@ def _options_that_do_not_apply(args: argparse.Namespace) -> list[str]:
         problems.append(f"--arm-gamma sets the sliding-reference gain gamma of the {', '.join(ADAPTIVE)} "
                         f"controllers; controller {controller!r} has none")
     if args.gain and controller not in ADAPTIVE:
-        problems.append(f"--gain changes gains of the {', '.join(ADAPTIVE)} controllers; controller {controller!r} has none "
-                        f"to change here")
+        problems.append(f"--gain changes gains of the {', '.join(ADAPTIVE)} controllers; controller {controller!r} "
+                        f"has none to change here")
     if getattr(args, "k_c", None) is not None and getattr(args, "plant", "rigid") != "compliant":
         problems.append("--k-c is the stiffness of the compliant grasp: add --plant compliant")
     if getattr(args, "n_fit", None) is not None and controller == "cac":
