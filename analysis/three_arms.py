@@ -28,10 +28,11 @@ GUESSES = [np.array([1.0, 0.0, 0.0]), np.array([1.5, 3.5, 0.0]), np.array([-1.0,
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="reports")
-    p.add_argument("--duration", type=float, default=30.0)
+    p.add_argument("--out", default="reports", help="output folder, created if missing (default reports/)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
     args = p.parse_args()
     out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     model = derive_cooperative(th.three_arm_system())
     plant = build_plant(model)
     cfg = ex.SimulationConfig(duration=args.duration)

@@ -154,7 +154,7 @@ def markdown(report: dict) -> str:
 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="reports")
+    p.add_argument("--out", default="reports", help="output folder, created if missing (default reports/)")
     p.add_argument("--duration", type=float, default=8.0)
     p.add_argument("--dt", type=float, default=1e-3)
     p.add_argument("--controllers", default="cac,hic")
