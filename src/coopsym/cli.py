@@ -363,7 +363,7 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
     atomic_write_text(out / f"{stem}.json", analysis.report.to_json(indent=2))
     print(f"wrote {figure} and {out / (stem + '.json')}", file=sys.stderr)
     print(analysis.report.to_json(indent=2) if args.json else analysis.report.table())
-    return 0
+    return 0 if analysis.report.passed else 1
 
 
 def _split_assignment(text: str) -> tuple[str, str]:
@@ -477,7 +477,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "neglected term eps_i, non-increase of V (with the term responsible for any "
                                    "rise), the gain condition and skew symmetry along the run. For the AFC and HIC "
                                    "Theta* is fitted along a first run and carried by a second, monitored one. "
-                                   "Writes a plot and the JSON report to OUT.")
+                                   "Writes a plot and the JSON report to OUT. Exit status 1 when a check fails.")
     p.add_argument("--controller", choices=("cac", "afc", "hic"), default="cac", help="the controller (default cac)")
     _run_options(p)
     p.add_argument("--labels", type=int, choices=(1, 2, 3, 5),
