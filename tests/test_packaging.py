@@ -1,0 +1,59 @@
+"""Packaging: the license as an SPDX expression with its file shipped, and make demo installing what the README's
+examples need."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+
+def test_license_is_an_spdx_string_with_its_file_shipped():
+    project = PYPROJECT["project"]
+    assert isinstance(project["license"], str) and project["license"] == "BSD-3-Clause"
+    for name in project["license-files"]:
+        assert "BSD 3-Clause License" in (ROOT / name).read_text()
+    # the SPDX form needs setuptools >= 77 (PEP 639); an older floor would fail to build
+    (req,) = [r for r in PYPROJECT["build-system"]["requires"] if r.startswith("setuptools")]
+    assert int(re.search(r">=\s*(\d+)", req).group(1)) >= 77
+
+
+def _extra_of(target: str) -> set[str]:
+    """The extras the Makefile rule ``target`` installs with ``pip install -e '.[...]'``."""
+    makefile = (ROOT / "Makefile").read_text()
+    rule = re.search(rf"^{re.escape(target)}:.*?(?=^\S|\Z)", makefile, re.M | re.S).group(0)
+    extras = re.search(r"install[^\n]*-e '\.\[([^\]]*)\]'", rule)
+    return set(extras.group(1).split(",")) if extras else set()
+
+
+def test_make_demo_installs_what_the_readme_examples_need():
+    readme = (ROOT / "README.md").read_text()
+    needs = set()
+    if "two_ur5.toml" in readme:  # the shipped two-UR5 system names its URDF through example-robot-data
+        needs.add("example-robot-data")
+    installed = set()
+    for extra in _extra_of("$(VENV)/.installed"):
+        installed |= {re.split(r"[<>=;\s]", dep)[0] for dep in PYPROJECT["project"]["optional-dependencies"][extra]}
+    assert needs <= installed, f"make demo does not install {needs - installed}"
+
+
+@pytest.mark.slow
+def test_the_wheel_builds_without_deprecation_warnings(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-v", "-w", str(tmp_path), str(ROOT)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    log = proc.stdout + proc.stderr
+    assert "SetuptoolsDeprecationWarning" not in log and "License classifiers are deprecated" not in log
+    (wheel,) = tmp_path.glob("coopsym-*.whl")
+    import zipfile
+
+    names = zipfile.ZipFile(wheel).namelist()
+    assert any(n.endswith("licenses/LICENSE") for n in names), names
