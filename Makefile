@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 PIP     = $(PY) -m pip
 
-.PHONY: demo test test-slow bench clean
+.PHONY: demo test test-slow bench docs clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,15 @@ test: $(VENV)/.installed-test
 test-slow: $(VENV)/.installed-test
 	$(PY) -m pytest -m slow
 
+$(VENV)/.installed-docs: pyproject.toml | $(VENV)/bin/python
+	$(PIP) install --quiet -e '.[docs]'
+	touch $@
+
+# The API reference and tutorial -> docs/_build/html/index.html; any warning fails the build.
+docs: $(VENV)/.installed-docs
+	$(PY) -m sphinx -W --keep-going -E -q -b html docs docs/_build/html
+	@echo "wrote docs/_build/html/index.html"
+
 bench: $(VENV)/.installed-test
 	$(PY) benchmarks/derive.py
 	$(PY) benchmarks/simulate.py
@@ -39,4 +48,4 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/study.py
 
 clean:
-	rm -rf $(VENV) build src/*.egg-info .pytest_cache
+	rm -rf $(VENV) build src/*.egg-info .pytest_cache docs/_build docs/_autosummary docs/gallery.rst
