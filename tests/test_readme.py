@@ -46,13 +46,20 @@ def _python_blocks():
 
 
 def _absolute_paths(command: str) -> str:
-    """Arguments naming a file or folder of the checkout, made absolute (the tests run elsewhere)."""
+    """Arguments naming an existing *file* of the checkout (an input: a model or study file), made absolute; folders
+    stay relative, so outputs such as ``--out reports/`` land in the test's own folder, never in the checkout."""
     out = []
     for token in shlex.split(command):
-        if not token.startswith(("/", "-")) and "/" in token and (ROOT / token).exists():
+        if not token.startswith(("/", "-")) and "/" in token and (ROOT / token).is_file():
             token = str(ROOT / token)
         out.append(shlex.quote(token) if token not in (">", ">>", "|") else token)
     return " ".join(out)
+
+
+def test_outputs_never_point_into_the_checkout():
+    assert _absolute_paths("coopsym reproduce --out reports/") == "coopsym reproduce --out reports/"
+    assert _absolute_paths("coopsym check src/coopsym/models/data/two_ur5.toml").endswith(
+        str(ROOT / "src/coopsym/models/data/two_ur5.toml"))
 
 
 def test_the_readme_has_runnable_examples():
