@@ -46,6 +46,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/controllers.py
 	$(PY) benchmarks/scaling.py
 	$(PY) benchmarks/study.py
+	$(PY) benchmarks/optimal_control.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache docs/_build docs/_autosummary docs/gallery.rst

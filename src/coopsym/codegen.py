@@ -72,10 +72,28 @@ def _compiler_version(compiler: str) -> str:
     return _COMPILER_VERSIONS[compiler]
 
 
-def generate_source(fn: ca.Function) -> str:
-    """The C source CasADi generates for ``fn`` (with its entry points ``fn.name()``, ``*_work``, ...)."""
+DERIVATIVE_ORDERS = (0, 1, 2)
+
+
+def derivative_functions(fn: ca.Function, order: int) -> list[ca.Function]:
+    """``fn`` and its forward and reverse directional derivatives up to ``order``, named as ``casadi.external``
+    looks them up in a library (``fwd1_<name>``, ``adj1_<name>``, ``fwd1_adj1_<name>``, ...): a library holding
+    them gives the loaded function its derivatives, to that order (order 2: exact Hessians, e.g. for ipopt)."""
+    if order not in DERIVATIVE_ORDERS:
+        raise ConfigError(f"derivatives: expected one of {DERIVATIVE_ORDERS}, got {order!r}")
+    out, level = [fn], [fn]
+    for _ in range(order):
+        level = [d for g in level for d in (g.forward(1), g.reverse(1))]
+        out += level
+    return out
+
+
+def generate_source(fn: ca.Function, *, derivatives: int = 0) -> str:
+    """The C source CasADi generates for ``fn`` (with its entry points ``fn.name()``, ``*_work``, ...), and for
+    its directional derivatives up to order ``derivatives`` (:func:`derivative_functions`)."""
     gen = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False, "casadi_real": "double"})
-    gen.add(fn)
+    for g in derivative_functions(fn, derivatives):
+        gen.add(g)
     return gen.dump()
 
 
@@ -87,9 +105,10 @@ def densified(fn: ca.Function) -> ca.Function:
                        if fn.is_a("SXFunction") else {})
 
 
-def batch_source(fn: ca.Function) -> str:
-    """Generated C of (densified) ``fn`` plus ``coopsym_batch_<name>(count, in, out)``, a loop over samples
-    whose inputs and outputs are contiguous column-major blocks, one per sample."""
+def batch_source(fn: ca.Function, *, derivatives: int = 0) -> str:
+    """Generated C of (densified) ``fn`` (and its derivatives up to order ``derivatives``) plus
+    ``coopsym_batch_<name>(count, in, out)``, a loop over samples whose inputs and outputs are contiguous
+    column-major blocks, one per sample."""
     name = fn.name()
     sets = "\n".join(
         [f"    arg[{i}] = in[{i}] + k * {fn.nnz_in(i)};" for i in range(fn.n_in())]
@@ -114,7 +133,7 @@ CASADI_SYMBOL_EXPORT int coopsym_batch_{name}(casadi_int count, const casadi_rea
   return flag;
 }}
 """
-    return generate_source(fn) + loop
+    return generate_source(fn, derivatives=derivatives) + loop
 
 
 def _shape(sparsity: ca.Sparsity) -> tuple[int, int]:
@@ -285,8 +304,14 @@ def _no_compiler_warning(name: str) -> None:
 
 
 def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
-                     directory: str | os.PathLike | None = None, compiler: str | None = None) -> NumericFunction:
+                     directory: str | os.PathLike | None = None, compiler: str | None = None,
+                     derivatives: int = 0) -> NumericFunction:
     """Compile ``fn`` to a shared library (cached), or fall back to the VM with a warning if no compiler exists.
+
+    ``derivatives``: 0 (default) compiles the function alone, and its ``.function`` (a ``casadi.external``) has
+    no derivatives; 1 also compiles its forward and reverse directional derivatives, so CasADi can differentiate
+    through the compiled code (gradients, Jacobians: ``casadi.Opti`` with a quasi-Newton Hessian, do-mpc); 2
+    adds the second-order ones (exact Hessians). The VM fallback is the symbolic function, differentiable anyway.
 
     Raises
     ------
@@ -297,8 +322,11 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
     if cc is None:
         _no_compiler_warning(fn.name())
         return NumericFunction(fn, fn, "vm")
+    if derivatives not in DERIVATIVE_ORDERS:
+        raise ConfigError(f"compile_function(derivatives=...): expected one of {DERIVATIVE_ORDERS}, got "
+                          f"{derivatives!r}")
     dense = densified(fn)
-    library = _library(fn.name(), batch_source(dense), flags, directory, cc)
+    library = _library(fn.name(), batch_source(dense, derivatives=derivatives), flags, directory, cc)
     compiled = ca.external(fn.name(), str(library))
     return NumericFunction(compiled, dense, "c", str(library), _CompiledLoop(str(library), dense))
 
