@@ -52,7 +52,7 @@ def _absolute_paths(command: str) -> str:
     for token in shlex.split(command):
         if not token.startswith(("/", "-")) and "/" in token and (ROOT / token).is_file():
             token = str(ROOT / token)
-        out.append(shlex.quote(token) if token not in (">", ">>", "|") else token)
+        out.append(shlex.quote(token) if token not in (">", ">>", "|", "&&") else token)
     return " ".join(out)
 
 

@@ -6,6 +6,7 @@
     coopsym lyapunov --controller cac --alpha A [--json]  Lyapunov terms along a run, checked
     coopsym simulate [--controller fl|cac|afc|hic|none] [--alpha A] [--duration T] [--out run.npz] [--json] ...
     coopsym study STUDY.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--fresh] [--save-runs]
+    coopsym animate RUN.npz --out FILE.gif [--fps F] [--speed S]   the run as an animation
 
 Errors in the input are reported in one message, with exit status 2 and no traceback.
 """
@@ -499,7 +500,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sweep)
 
     _add_study(sub)
+
+    p = sub.add_parser("animate", help="animate a saved run: arms, payload and the desired pose (GIF or MP4)",
+                       description="Draw a run saved by 'coopsym simulate --out RUN.npz' (with its .json sidecar) "
+                                   "as an animation: each arm a stick figure through its link frames, the payload "
+                                   "(centre and grasp points), the desired payload pose ghosted. Planar systems in "
+                                   "the plane, spatial ones in 3-D.")
+    p.add_argument("run", metavar="RUN.npz", help="a saved run (RUN.npz and RUN.json side by side)")
+    p.add_argument("--out", metavar="FILE.gif", required=True, help="the animation: .gif, or .mp4 (needs ffmpeg)")
+    p.add_argument("--fps", type=float, default=15.0, help="frames per second of the animation (default 15)")
+    p.add_argument("--speed", type=float, default=1.0, help="play the run this many times faster than real time")
+    p.set_defaults(func=_cmd_animate)
     return parser
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from .experiments import thesis_system
+    from .report.animation import animate, scene
+    from .sim.results import SimResult
+    from .symbolic.cooperative import derive_cooperative
+
+    result = SimResult.load(args.run)
+    cfg = result.meta.get("config", {})
+    # A saved run names its system (a system file, or the thesis's when None): rebuilt here, at the top.
+    model = derive_cooperative(thesis_system(friction=cfg.get("friction", True), model=cfg.get("model")))
+    title = f"{str(cfg.get('controller', '?')).upper()}, alpha = {cfg.get('alpha', '?')}: {Path(args.run).name}"
+    sc = scene(model, result, fps=args.fps, speed=args.speed, title=title)
+    path = animate(sc, args.out, fps=args.fps)
+    print(f"wrote {path} ({sc.frames} frames)", file=sys.stderr)
+    return 0
 
 
 def _cmd_study(args: argparse.Namespace) -> int:

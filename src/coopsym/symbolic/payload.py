@@ -274,3 +274,15 @@ def wrench_from_generalized(F, payload_pose) -> np.ndarray:
                   np.stack([-sp, zero, one], -1)], -2)
     n = np.linalg.solve(np.swapaxes(T, -1, -2), F[..., 3:, None])[..., 0]
     return np.concatenate([F[..., :3], n], axis=-1)
+
+
+def grasp_points_function(grasps, kind: str) -> ca.Function:
+    """``grasp_points``: payload pose (k0,) -> the grasp points' positions in the world, (3, len(grasps)) [m]
+    (planar points at z = 0); with the payload's centre, what a drawing of the payload needs."""
+    k0 = 6 if kind == "spatial" else 3
+    pose = ca.SX.sym("x", k0)
+    cols = []
+    for g in grasps:
+        e = grasp_pose_map(g, pose)
+        cols.append(e[:3] if kind == "spatial" else ca.vertcat(e[0], e[1], 0))
+    return ca.Function("grasp_points", [pose], [ca.horzcat(*cols)], ["x"], ["points"])
