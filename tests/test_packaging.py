@@ -57,3 +57,13 @@ def test_the_wheel_builds_without_deprecation_warnings(tmp_path):
 
     names = zipfile.ZipFile(wheel).namelist()
     assert any(n.endswith("licenses/LICENSE") for n in names), names
+
+
+def test_import_and_help_stay_light():
+    """`import coopsym` and `coopsym --help` load neither scipy nor matplotlib (measured start-up cost:
+    benchmarks/startup.py)."""
+    code = ("import sys, coopsym, coopsym.cli\n"
+            "heavy = [m for m in ('scipy', 'matplotlib', 'dask', 'distributed') if m in sys.modules]\n"
+            "print(','.join(heavy))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert proc.stdout.strip() == "", f"imported at start-up: {proc.stdout.strip()}"

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
 
 from ..errors import NonlinearParameterError
 from .lagrange import BARYCENTRIC_SUFFIXES, ArmModel
@@ -202,6 +201,8 @@ def base_parameters(model: ArmModel, names=None, *, samples: int = 200, seed: in
     alive = [k for k in range(len(names)) if col_norm[k] > tolerance * top]
     no_effect = tuple(names[k] for k in range(len(names)) if k not in alive)
     Wa = W[:, alive]
+    import scipy.linalg  # here, not at the top: it is ~40 % of `import coopsym`'s CPU (benchmarks/startup.py)
+
     _, R, piv = scipy.linalg.qr(Wa, mode="economic", pivoting=True)
     diag = np.abs(np.diag(R))
     rank = int(np.sum(diag > tolerance * diag[0])) if diag.size else 0
