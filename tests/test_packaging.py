@@ -67,3 +67,11 @@ def test_import_and_help_stay_light():
             "print(','.join(heavy))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert proc.stdout.strip() == "", f"imported at start-up: {proc.stdout.strip()}"
+
+
+def test_every_package_has_an_init_and_the_wheel_marks_types():
+    src = ROOT / "src" / "coopsym"
+    for folder in [src, *[p for p in src.rglob("*") if p.is_dir() and any(p.glob("*.py"))]]:
+        assert (folder / "__init__.py").is_file(), f"{folder.relative_to(ROOT)} has no __init__.py"
+    assert (src / "py.typed").is_file()
+    assert "py.typed" in PYPROJECT["tool"]["setuptools"]["package-data"]["coopsym"]
