@@ -75,3 +75,11 @@ def test_every_package_has_an_init_and_the_wheel_marks_types():
         assert (folder / "__init__.py").is_file(), f"{folder.relative_to(ROOT)} has no __init__.py"
     assert (src / "py.typed").is_file()
     assert "py.typed" in PYPROJECT["tool"]["setuptools"]["package-data"]["coopsym"]
+
+
+def test_importing_the_figures_leaves_the_users_backend_alone():
+    code = "import matplotlib; import coopsym.report.figures; print(matplotlib.get_backend())"
+    env = {k: v for k, v in __import__("os").environ.items() if k != "MPLBACKEND"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                          env=dict(env, MPLBACKEND="svg"))
+    assert proc.stdout.strip().lower() == "svg"

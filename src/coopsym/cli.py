@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -572,6 +573,8 @@ def _add_study(sub) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # The commands write figures to files and show none: a headless backend, unless the user chose one.
+    os.environ.setdefault("MPLBACKEND", "Agg")
     if getattr(args, "samples", 1) < 1:
         parser.error("--samples must be at least 1")
     try:

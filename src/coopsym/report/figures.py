@@ -3,11 +3,8 @@ from __future__ import annotations
 
 import re
 
-import matplotlib
-
-matplotlib.use("Agg")  # headless: reports are written to files
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt  # the backend is the user's: the CLI alone chooses Agg (it only writes files)
+import numpy as np
 
 
 def thesis_configuration_figure(config: dict):
