@@ -96,6 +96,7 @@ class SimulationConfig:
     baumgarte: float = 50.0
     backend: str = "c"
     monitor: bool = False  # AFC/HIC: carry Theta* and log the parameter-error signals (coopsym.lyapunov)
+    fuzzy_kernel: str = "exact"  # AFC/HIC parameters stepped in place: "exact", "fast" or "casadi" (sim.split_loop)
     # The plant's run-time parameters besides alpha (PLANT_PARAMETERS): they change "reality" only, the controller
     # keeps its nominal model; None for the disturbance frequency means the model's (10 rad/s for the thesis).
     payload_mass_scale: float = 1.0
@@ -268,7 +269,8 @@ def compiled_loop(config: SimulationConfig) -> CompiledLoop:
                             disturbance=disturbance_for(model))
         ctrl = make_controller(config, model, plant)
         _LOOPS[key] = dataclasses.replace(
-            build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend),
+            build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend,
+                       kernel=config.fuzzy_kernel),
             model_file=config.model)
     return _LOOPS[key]
 
@@ -513,8 +515,10 @@ def config_key(config: SimulationConfig) -> str:
     import json
 
     # Run-time plant parameters at their defaults are left out, so keys made before those fields existed still hold.
+    # The exact fuzzy kernel reproduces the runs before it bit for bit, so it keeps their keys too.
     fields = {k: v for k, v in config.to_dict().items()
-              if not (k in _RUNTIME_DEFAULTS and k != "alpha" and v == _RUNTIME_DEFAULTS[k])}
+              if not (k in _RUNTIME_DEFAULTS and k != "alpha" and v == _RUNTIME_DEFAULTS[k])
+              and not (k == "fuzzy_kernel" and v == "exact")}
     text = json.dumps({"config": fields, "coopsym": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

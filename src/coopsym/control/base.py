@@ -7,6 +7,10 @@ A decentralized controller is one CasADi Function per arm,
 evaluated once per sample (period ``dt``); ``tau`` is held over the sample (zero-order hold) and ``state`` carries
 what the controller integrates at its own rate (adapted parameters, ...). ``log`` is a vector of the signals named
 in ``log_signals`` (name, size, unit), recorded at every sample.
+
+The fuzzy controllers also hand over a :class:`SplitLaw` per arm: the same law cut around its adapted parameters
+Theta, so that the loop keeps Theta in place and updates it with a C kernel (:mod:`coopsym.sim.split_loop`)
+while CasADi generates everything else.
 """
 from __future__ import annotations
 
@@ -58,10 +62,80 @@ class DecentralizedController:
     log_signals: tuple[tuple[tuple[str, int, str], ...], ...]
     dt: float
     config: dict = field(default_factory=dict)
+    split: tuple["SplitLaw", ...] | None = None  # the laws cut around Theta (fuzzy controllers), else None
 
     @property
     def m(self) -> int:
         return len(self.laws)
+
+
+@dataclass(frozen=True)
+class ParameterBlock:
+    """An adapted matrix Theta (rows x cols, column-major at ``offset`` of the arm's state), kept in place.
+
+    Per sample the kernel forms the block's output U = Theta^T xi (xi: the split law's basis ``basis``) and,
+    when the law adapts, takes the Euler step Theta <- Theta + xi c^T (c: coefficient vector ``coefficient``,
+    e.g. c = -dt Gamma^-1 s for (6.7)). Accumulators (indices into the law's ``acc`` vector, -1 for none), each
+    a sum over the block in column-major order, continued from the block before when two share one:
+    ``norm`` ||Theta||_F^2; with a constant Theta* at ``star``: ``err_sq`` ||Theta - Theta*||^2, ``err_rate``
+    tr((Theta - Theta*)^T (Theta_next - Theta)) and ``err_sq_next`` ||Theta_next - Theta*||^2."""
+
+    offset: int
+    rows: int
+    cols: int
+    basis: int
+    coefficient: int
+    norm: int = -1
+    star: int = -1
+    err_sq: int = -1
+    err_rate: int = -1
+    err_sq_next: int = -1
+
+
+@dataclass(frozen=True)
+class SplitLaw:
+    """One arm's law cut around its parameter blocks (same arithmetic as the whole law, in the same order).
+
+    ``pre``: (q, qd, t, small) -> (active, xi_0, ..., c_0, ..., carry) and ``pre_memberships``: the same with
+    each basis xi_b replaced by its inputs' label memberships (inputs x kappa, input 1 first), from which the
+    kernel forms xi_b itself (fast and sparse modes). ``active`` = 0 skips the blocks (U = 0, Theta held: the
+    HIC's held samples). ``post``: (q, qd, t, small, carry, U_0, ..., acc) -> (tau, small_next, log).
+    ``small``: the (offset, size) segments of the arm's state other than the blocks and Theta*, concatenated in
+    this order as the ``small`` input. ``bases``: (inputs, kappa) of each basis. ``threshold``: the firing
+    threshold of the rules (None: every rule)."""
+
+    pre: ca.Function
+    pre_memberships: ca.Function
+    post: ca.Function
+    small: tuple[tuple[int, int], ...]
+    blocks: tuple[ParameterBlock, ...]
+    bases: tuple[tuple[int, int], ...]
+    n_acc: int
+    adapt: bool
+    threshold: float | None = None
+
+    @property
+    def n_coefficients(self) -> int:
+        return 1 + max(b.coefficient for b in self.blocks)
+
+
+def split_functions(name: str, q, qd, t, small, *, active, inputs, partitions, coefficients, carry,
+                    post_outputs, post_symbols, firing_threshold: float | None = None
+                    ) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """(pre, pre_memberships, post) of a :class:`SplitLaw` from MX expressions: ``inputs[b]`` (the fuzzy
+    system's input vector, one Partition per entry of ``partitions``), ``post_outputs`` (tau, small_next, log)
+    in ``post_symbols`` = (carry, U_0, ..., acc) besides (q, qd, t, small)."""
+    from ..symbolic.fuzzy import basis, memberships
+
+    xis = [ca.densify(basis(p, x, firing_threshold=firing_threshold)) for p, x in zip(partitions, inputs)]
+    mus = [ca.densify(ca.vertcat(*[memberships(p, x[j]) for j in range(x.shape[0])])) for p, x in zip(partitions, inputs)]
+    rest = [ca.densify(c) for c in coefficients] + [ca.densify(carry)]
+    ins, names = [q, qd, t, small], ["q", "qd", "t", "small"]
+    pre = ca.Function(f"{name}_pre", ins, [active, *xis, *rest])
+    pre_mu = ca.Function(f"{name}_pre_mu", ins, [active, *mus, *rest])
+    post = ca.Function(f"{name}_post", ins + list(post_symbols), [ca.densify(o) for o in post_outputs],
+                       names + [f"in{k}" for k in range(len(post_symbols))], ["tau", "small_next", "log"])
+    return pre, pre_mu, post
 
 
 def zero_controller(dofs: tuple[int, ...], dt: float) -> DecentralizedController:

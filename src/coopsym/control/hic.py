@@ -38,8 +38,8 @@ from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.fuzzy import basis, partition, thesis_partition
 from ..symbolic.regressor import regressor
-from .afc import fuzzy_term, parameter_error_signals
-from .base import DecentralizedController, check_theorem_conditions, per_arm
+from .afc import fuzzy_term, law_coefficient, parameter_error_signals
+from .base import DecentralizedController, ParameterBlock, SplitLaw, check_theorem_conditions, per_arm, split_functions
 from .cac import CACGains, sliding_reference
 from .reference import ExponentialTrajectory
 
@@ -127,7 +127,6 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
     theta2 = ca.reshape(state[off : off + L2 * n], L2, n)
     off += L2 * n
     held = state[off : off + (2 * n if monitor else n)]
-    tau_f_held = held[:n] + held[n:] if monitor else held
     off += held.shape[0]
     if monitor:
         star1 = [ca.reshape(state[off + j * L1 * n : off + (j + 1) * L1 * n], L1, n) for j in range(n)]
@@ -136,50 +135,115 @@ def hic_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HI
     x_err, s, qr_ddot, f_d, tau_c, phi_next = _cac_part(dm, trajectory, gains, c_value, dt, unknown, q, qd, t, phi)
 
     # The fuzzy part, as a Function evaluated only on its samples (period afc_every * dt).
-    dt_f = gains.afc_every * dt
     fq, fqd, fs, fqr = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("s", n), ca.MX.sym("qr_ddot", n)
     fth1 = [ca.MX.sym(f"theta1_{j}", L1, n) for j in range(n)]
     fth2 = ca.MX.sym("theta2", L2, n)
-    xi1 = basis(part, fq)
-    tau_f1 = ca.MX.zeros(n)
-    th1_next = []
-    for j in range(n):
-        u, nxt = fuzzy_term(xi1, fth1[j], fs * fqr[j], gains.rates[0], dt_f)                            # (7.11)
-        tau_f1 = tau_f1 + u * fqr[j]
-        th1_next.append(nxt if adapt else fth1[j])
-    tau_f2, th2_next = fuzzy_term(basis(part, ca.vertcat(fq, fqd)), fth2, fs, gains.rates[1], dt_f)       # (7.12)
-    parts = [tau_f1, tau_f2] if monitor else [tau_f1 + tau_f2]                                        # (7.13)
+    xi1, xi2 = basis(part, fq), basis(part, ca.vertcat(fq, fqd))
+    c1, c2 = _fuzzy_coefficients(gains, fs, fqr, dt)
+    u1, th1_next = zip(*[fuzzy_term(xi1, fth1[j], c1[j]) for j in range(n)])                         # (7.11)
+    tau_f2, th2_next = fuzzy_term(xi2, fth2, c2)                                                      # (7.12)
+    parts = _fuzzy_torque(u1, tau_f2, fqr, monitor)
+    th1_next = th1_next if adapt else fth1
     fuzzy = ca.Function(f"hic_fuzzy_arm{dm.index + 1}", [fq, fqd, fs, fqr, *fth1, fth2],
                         [*parts, *[ca.vec(x) for x in th1_next], ca.vec(th2_next if adapt else fth2)])
     hold = ca.Function(f"hic_hold_arm{dm.index + 1}", [fq, fqd, fs, fqr, *fth1, fth2],
                        [*[ca.MX.zeros(n)] * len(parts), *[ca.vec(x) for x in fth1], ca.vec(fth2)])
-    k = ca.floor(t / dt + 0.5)
-    now = ca.fmod(k, gains.afc_every) == 0
+    now = _fuzzy_sample(gains, t, dt)
     branch = ca.Function.conditional(f"hic_switch_arm{dm.index + 1}", [hold], fuzzy)
     outs = branch(now, q, qd, s, qr_ddot, *theta1, theta2)
-    held_new = ca.if_else(now, ca.vertcat(*outs[: len(parts)]), held)
+    held_new, tau = _held_and_torque(gains, now, outs[: len(parts)], held, tau_c, s, monitor)
     tau_f_new = held_new[:n] + held_new[n:] if monitor else held_new
-    tau = tau_c + tau_f_new                                                                            # (7.14)
-    if gains.robust:
-        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
     theta_next = outs[len(parts):]
     stars = []
     if monitor:
         stars = [ca.vec(x) for x in star1] + [ca.vec(star2)]
     state_next = ca.vertcat(phi_next if adapt else phi, *theta_next, held_new, *stars)
     log = [x_err, s, phi, f_d, tau_f_new]
-    signals = _signals(dm, p)
     if monitor:
         # system 1 is the k matrices Theta^1_j together, system 2 is Theta^2
         th1 = ca.vertcat(*[ca.vec(x) for x in theta1])
         sq, rate = parameter_error_signals([th1, ca.vec(theta2)], [ca.vertcat(*stars[:n]), stars[n]],
                                            [ca.vertcat(*theta_next[:n]), theta_next[n]], dt)
         log += [sq, rate, held_new[:n], held_new[n:]]
-        signals += (("theta_err_sq", 2, "(N m s/rad)^2"), ("theta_err_rate", 2, "(N m s/rad)^2 / s"),
-                    ("tau_fuzzy_a", n, "N m"), ("tau_fuzzy_b", n, "N m"))
     fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, ca.vertcat(*log)],
                      ["q", "qd", "t", "state"], ["tau", "state_next", "log"])
-    return fn, signals, size
+    return fn, _signals(dm, p, monitor), size
+
+
+def _fuzzy_sample(gains: HICGains, t, dt: float):
+    """1 on the fuzzy part's samples (one in afc_every, from t = 0), else 0."""
+    k = ca.floor(t / dt + 0.5)
+    return ca.fmod(k, gains.afc_every) == 0
+
+
+def _fuzzy_coefficients(gains: HICGains, s, qr_ddot, dt: float) -> tuple[list, ca.MX]:
+    """The Euler steps' coefficients of (7.11) (one per joint j: s qr_ddot_j) and (7.12), at the fuzzy part's
+    period afc_every * dt."""
+    dt_f = gains.afc_every * dt
+    n = s.shape[0]
+    return ([law_coefficient(s * qr_ddot[j], gains.rates[0], dt_f) for j in range(n)],
+            law_coefficient(s, gains.rates[1], dt_f))
+
+
+def _fuzzy_torque(u1, u2, qr_ddot, monitor: bool) -> list:
+    """tau^(f) = sum_j U^1_j qr_ddot_j + U^2 (7.13), or its two parts (monitor)."""
+    tau_f1 = ca.MX.zeros(qr_ddot.shape[0])
+    for j, u in enumerate(u1):
+        tau_f1 = tau_f1 + u * qr_ddot[j]
+    return [tau_f1, u2] if monitor else [tau_f1 + u2]
+
+
+def _held_and_torque(gains: HICGains, now, parts, held, tau_c, s, monitor: bool) -> tuple[ca.MX, ca.MX]:
+    """(tau^(f) as held after this sample, tau (7.14) with the robust term (7.35) when on)."""
+    n = s.shape[0]
+    held_new = ca.if_else(now, ca.vertcat(*parts), held)
+    tau_f_new = held_new[:n] + held_new[n:] if monitor else held_new
+    tau = tau_c + tau_f_new                                                                            # (7.14)
+    if gains.robust:
+        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
+    return held_new, tau
+
+
+def hic_split_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value,
+                  dt: float, *, unknown: tuple[str, ...] = ("payload.mass",), adapt: bool = True,
+                  monitor: bool = False) -> SplitLaw:
+    """:func:`hic_law` (full structure) cut around Theta^1_1 ... Theta^1_k and Theta^2 (same state layout, same
+    arithmetic in the same order); on the held samples the kernel touches none of them."""
+    n, p = dm.dof, len(unknown)
+    part = partition(gains.labels)
+    L1, L2 = part.kappa**n, part.kappa ** (2 * n)
+    n_theta = n * L1 * n + L2 * n
+    n_held = 2 * n if monitor else n
+    q, qd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("t")
+    small = ca.MX.sym("small", p + n_held)
+    phi, held = small[:p], small[p:]
+    cac = _cac_part(dm, trajectory, gains, c_value, dt, unknown, q, qd, t, phi)
+    now = _fuzzy_sample(gains, t, dt)
+    c1, c2 = _fuzzy_coefficients(gains, cac[1], cac[2], dt)
+    carry = ca.MX.sym("carry", sum(x.shape[0] for x in cac) + 1)
+    offs = np.cumsum([0] + [x.shape[0] for x in cac])
+    x_err, s, qr_ddot, f_d, tau_c, phi_next = (carry[offs[i] : offs[i + 1]] for i in range(6))
+    cnow = carry[offs[6]]
+    us = [ca.MX.sym(f"U{b + 1}", n) for b in range(n + 1)]
+    acc = ca.MX.sym("acc", 6 if monitor else 0)  # ||Theta^s - Theta^s*||^2, the traces, then after the step
+    held_new, tau = _held_and_torque(gains, cnow, _fuzzy_torque(us[:n], us[n], qr_ddot, monitor), held, tau_c, s,
+                                     monitor)
+    tau_f_new = held_new[:n] + held_new[n:] if monitor else held_new
+    log = [x_err, s, phi, f_d, tau_f_new]
+    if monitor:
+        log += [acc[0:2], acc[2:4] / dt, held_new[:n], held_new[n:]]
+    offsets = [p + b * L1 * n for b in range(n + 1)]  # Theta^1_1 ... Theta^1_k, then Theta^2
+    shift = n_theta + n_held  # Theta* follows the held torque in Theta's layout: block b's at offsets[b] + shift
+    blocks = tuple(ParameterBlock(offsets[b], L1 if b < n else L2, n, int(b == n), b, **(
+        dict(star=offsets[b] + shift, err_sq=int(b == n), err_rate=2 + int(b == n), err_sq_next=4 + int(b == n))
+        if monitor else {})) for b in range(n + 1))
+    pre, pre_mu, post = split_functions(
+        f"hic_arm{dm.index + 1}", q, qd, t, small, active=now, inputs=[q, ca.vertcat(q, qd)],
+        partitions=[part, part], coefficients=[*c1, c2], carry=ca.vertcat(*cac, now),
+        post_outputs=[tau, ca.vertcat(phi_next if adapt else phi, held_new), ca.vertcat(*log)],
+        post_symbols=[carry, *us, acc])
+    return SplitLaw(pre, pre_mu, post, ((0, p), (p + n_theta, n_held)), blocks, ((n, part.kappa), (2 * n, part.kappa)),
+                    int(acc.shape[0]), adapt)
 
 
 def _hic_law_per_joint(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: HICGains, c_value,
@@ -229,10 +293,14 @@ def _hic_law_per_joint(dm: DecentralizedModel, trajectory: ExponentialTrajectory
     return fn, _signals(dm, p), size
 
 
-def _signals(dm: DecentralizedModel, p: int) -> tuple:
-    desc = dm.payload.description
-    return (("x_err_view", dm.payload.k0, desc.pose_units), ("s", dm.dof, "rad/s"), ("phi_hat", p, "kg"),
-            ("f_d", dm.payload.k0, desc.wrench_units), ("tau_fuzzy", dm.dof, "N m"))
+def _signals(dm: DecentralizedModel, p: int, monitor: bool = False) -> tuple:
+    desc, n = dm.payload.description, dm.dof
+    out = (("x_err_view", dm.payload.k0, desc.pose_units), ("s", n, "rad/s"), ("phi_hat", p, "kg"),
+           ("f_d", dm.payload.k0, desc.wrench_units), ("tau_fuzzy", n, "N m"))
+    if monitor:
+        out += (("theta_err_sq", 2, "(N m s/rad)^2"), ("theta_err_rate", 2, "(N m s/rad)^2 / s"),
+                ("tau_fuzzy_a", n, "N m"), ("tau_fuzzy_b", n, "N m"))
+    return out
 
 
 def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, gains: HICGains, dt: float, *,
@@ -241,12 +309,14 @@ def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, g
     """The HIC for every arm; phi*^(0) = 0 and Theta(0) = 0 (the thesis); ``structure``: the fuzzy part's
     ``"full"`` rule grid (the thesis; up to 3 joints) or ``"per_joint"`` systems (module docstring);
     ``monitor``: see :func:`hic_law`."""
-    laws, logs, states = [], [], []
+    laws, logs, states, splits = [], [], [], []
     arm_gains = per_arm(gains, model.m)
     check_theorem_conditions([g.cac.gamma for g in arm_gains], [g.cac.K_s for g in arm_gains])
     for dm, c_i, g in zip(model.arms, model.description.load_distribution, arm_gains):
         fn, signals, size = hic_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt, monitor=monitor,
                                     structure=structure)
+        if structure == "full":
+            splits.append(hic_split_law(dm, trajectory, g, c_i, dt, unknown=unknown, adapt=adapt, monitor=monitor))
         laws.append(fn)
         logs.append(signals)
         states.append(np.zeros(size))
@@ -257,4 +327,4 @@ def hic_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, g
     config = {"controller": "hic", "gains": [asdict(g) for g in arm_gains], "unknown": list(unknown),
               "adapt": adapt, "dt": dt, "monitor": monitor, "rules": rules}
     return DecentralizedController("hic" if adapt else "hic_frozen", tuple(laws), tuple(states), tuple(logs), dt,
-                                   config)
+                                   config, tuple(splits) if splits else None)

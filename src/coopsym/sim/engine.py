@@ -28,6 +28,7 @@ import numpy as np
 from ..codegen import compile_time_loop
 from ..control.base import DecentralizedController
 from ..errors import ConfigError
+from .split_loop import KERNELS, build_split_loop
 from ..symbolic.closed_chain import ClosedChainPlant
 
 
@@ -74,6 +75,7 @@ class CompiledLoop:
     build_s: float
     compile_s: float
     model_file: str | None = None  # the cooperative-system file the loop was built from (None: the thesis)
+    kernel: str = "casadi"  # how the fuzzy parameters are stepped: "exact", "fast" or "casadi" (the whole law)
 
     @property
     def dt(self) -> float:
@@ -111,8 +113,14 @@ def _rk4(ode: ca.Function, X, tau, t, w, h: float, substeps: int, first_stage=No
 
 
 def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_steps: int, *, substeps: int = 1,
-               bound: float = 1e6, backend: str = "c") -> CompiledLoop:
-    """Compose controller and plant into one compiled loop of ``n_steps`` samples (see the module docstring)."""
+               bound: float = 1e6, backend: str = "c", kernel: str = "exact") -> CompiledLoop:
+    """Compose controller and plant into one compiled loop of ``n_steps`` samples (see the module docstring).
+
+    ``kernel``: for controllers with split laws (the AFC, the HIC's full grid), how their adapted parameters are
+    stepped: ``"exact"`` (in place, the whole-law loop's results bit for bit), ``"fast"`` (in place, vectorized,
+    sparse with a firing threshold) or ``"casadi"`` (the whole-law loop; see :mod:`coopsym.sim.split_loop`)."""
+    if kernel not in (*KERNELS, "casadi"):
+        raise ConfigError(f"kernel: expected one of {', '.join((*KERNELS, 'casadi'))}, got {kernel!r}")
     if controller.m != len(plant.layout.dofs):
         raise ConfigError(f"controller has {controller.m} arm laws, the plant {len(plant.layout.dofs)} arms")
     if n_steps < 1 or substeps < 1:
@@ -141,25 +149,35 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         taus.append(tau_i)
         next_states.append(st_next)
         ctrl_logs.append(log_i)
-    tau = ca.vertcat(*taus)
-    Xdot, F_ce, tau_d = plant.ode(X, tau, t, w)  # logged, and RK4's first stage
-    X_next = _rk4(plant.ode, X, tau, t, w, controller.dt / substeps, substeps, first_stage=Xdot)
-    Tk, Vk = plant.energy(X, w)
-    g = plant.constraint(X)
 
-    # Divergence: X_next non-finite or out of bound (a non-finite controller state reaches X through tau). Only
-    # the plant state is frozen: controller states may be large (fuzzy parameters), and after divergence nothing
-    # but the last good plant state is kept.
-    finite = ca.logic_and(ca.mmin(ca.fabs(X_next - X_next) == 0), ca.mmax(ca.fabs(X_next)) < bound)
-    ok = ca.logic_and(flag == 0, finite)
-    Z_next = ca.vertcat(ca.if_else(ok, X_next, X), *next_states, 1 - ok)
-    log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
-                     Z_next[layout.n_z - 1])
+    def finish(X, t, w, flag, taus, next_states, ctrl_logs):
+        """The end of a sample from the laws' outputs: the plant over the sample, divergence, the log."""
+        tau = ca.vertcat(*taus)
+        Xdot, F_ce, tau_d = plant.ode(X, tau, t, w)  # logged, and RK4's first stage
+        X_next = _rk4(plant.ode, X, tau, t, w, controller.dt / substeps, substeps, first_stage=Xdot)
+        Tk, Vk = plant.energy(X, w)
+        g = plant.constraint(X)
+        # Divergence: X_next non-finite or out of bound (a non-finite controller state reaches X through tau).
+        # Only the plant state is frozen: controller states may be large (fuzzy parameters), and after divergence
+        # nothing but the last good plant state is kept.
+        finite = ca.logic_and(ca.mmin(ca.fabs(X_next - X_next) == 0), ca.mmax(ca.fabs(X_next)) < bound)
+        ok = ca.logic_and(flag == 0, finite)
+        Z_next = ca.vertcat(ca.if_else(ok, X_next, X), *next_states, 1 - ok)
+        log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
+                         Z_next[Z_next.shape[0] - 1])
+        return Z_next, log
+
+    Z_next, log = finish(X, t, w, flag, taus, next_states, ctrl_logs)
     name = f"sim_{controller.name}_{plant.grasp}"
     step = ca.Function(name, [Z, t, w], [Z_next, log], ["Z", "t", "w"], ["Z_next", "log"], {"cse": True})
     build_s = _time.perf_counter() - start
     start = _time.perf_counter()
-    runner = compile_time_loop(step) if backend == "c" else None
+    runner, used = None, "casadi"
+    if backend == "c" and controller.split is not None and kernel != "casadi":
+        runner = build_split_loop(name, plant, controller, layout, finish, kernel=kernel)
+        used = kernel if runner is not None else "casadi"
+    elif backend == "c":
+        runner = compile_time_loop(step)
     if runner is None:  # the VM: mapaccum over the samples, one call
         backend = "vm"
         loop = step.mapaccum(f"{name}_loop", n_steps)
@@ -168,4 +186,4 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         runner = ca.Function(f"{name}_run", [Z0, t0, a], list(loop(Z0, times, ca.repmat(a, 1, n_steps))))
     compile_s = _time.perf_counter() - start
     return CompiledLoop(plant, controller, layout, n_steps, substeps, bound, step, backend, runner, build_s,
-                        compile_s)
+                        compile_s, kernel=used)

@@ -1,0 +1,180 @@
+/* In-place kernels for the fuzzy controllers' adapted parameters (coopsym.sim.split_loop).
+
+   A parameter block Theta (rows x cols, column-major, inside the loop state) with basis xi and coefficient c:
+       U = Theta^T xi,   Theta <- Theta + xi c^T          (the Euler step of (6.7), (7.11), (7.12))
+   plus the sums the laws log (||Theta||^2, and with Theta*: ||Theta - Theta*||^2, the trace
+   tr((Theta - Theta*)^T (Theta_next - Theta)) and ||Theta_next - Theta*||^2), added into acc[...].
+
+   Exact kernels keep CasADi's operation order (U_j summed over the rules from 0, sums in column-major order),
+   so a loop compiled with the project's -O2 reproduces the whole-law loop bit for bit. With COOPSYM_FAST the
+   reductions are vectorized (omp simd: needs -fopenmp-simd; the sums are then reassociated, so results differ
+   in the last bits). Never compile with -ffast-math: the loop's divergence test needs NaN to compare false.
+   Included after CasADi's generated code (casadi_real, casadi_int). */
+
+#ifdef COOPSYM_FAST
+#define COOPSYM_SIMD(clause) _Pragma(clause)
+#else
+#define COOPSYM_SIMD(clause)
+#endif
+
+typedef struct {
+  casadi_int offset, rows, cols, norm, star, err_sq, err_rate, err_sq_next;
+} coopsym_block;
+
+/* Dense: every rule. */
+static void coopsym_block_dense(const coopsym_block* b, casadi_real* z, const casadi_real* xi,
+                                const casadi_real* c, casadi_real* u, casadi_real* acc, int adapt) {
+  casadi_int j, k, L = b->rows;
+  for (j = 0; j < b->cols; ++j) {
+    casadi_real* th = z + b->offset + j * L;
+    casadi_real cj = c[j], uj = 0, nr = 0;
+    if (b->star >= 0) {
+      const casadi_real* st = z + b->star + j * L;
+      casadi_real sq = acc[b->err_sq], rt = acc[b->err_rate], sqn = 0;
+      if (b->norm >= 0) nr = acc[b->norm];
+      if (b->err_sq_next >= 0) sqn = acc[b->err_sq_next];
+      COOPSYM_SIMD("omp simd reduction(+:uj,nr,sq,rt,sqn)")
+      for (k = 0; k < L; ++k) {
+        casadi_real v = th[k], e = v - st[k], nx = adapt ? v + xi[k] * cj : v, en = nx - st[k];
+        uj += xi[k] * v;
+        nr += v * v;
+        sq += e * e;
+        rt += e * (nx - v);
+        sqn += en * en;
+        th[k] = nx;
+      }
+      acc[b->err_sq] = sq;
+      acc[b->err_rate] = rt;
+      if (b->norm >= 0) acc[b->norm] = nr;
+      if (b->err_sq_next >= 0) acc[b->err_sq_next] = sqn;
+    } else if (b->norm >= 0) {
+      nr = acc[b->norm];
+      if (adapt) {
+        COOPSYM_SIMD("omp simd reduction(+:uj,nr)")
+        for (k = 0; k < L; ++k) {
+          casadi_real v = th[k];
+          uj += xi[k] * v;
+          nr += v * v;
+          th[k] = v + xi[k] * cj;
+        }
+      } else {
+        COOPSYM_SIMD("omp simd reduction(+:uj,nr)")
+        for (k = 0; k < L; ++k) {
+          uj += xi[k] * th[k];
+          nr += th[k] * th[k];
+        }
+      }
+      acc[b->norm] = nr;
+    } else if (adapt) {
+      COOPSYM_SIMD("omp simd reduction(+:uj)")
+      for (k = 0; k < L; ++k) {
+        casadi_real v = th[k];
+        uj += xi[k] * v;
+        th[k] = v + xi[k] * cj;
+      }
+    } else {
+      COOPSYM_SIMD("omp simd reduction(+:uj)")
+      for (k = 0; k < L; ++k) uj += xi[k] * th[k];
+    }
+    u[j] = uj;
+  }
+}
+
+/* The block's sums alone (no step): ||Theta||^2 into run[norm], ||Theta - Theta*||^2 into run[err_sq]. */
+static void coopsym_block_sums(const coopsym_block* b, const casadi_real* z, casadi_real* run) {
+  casadi_int j, k, L = b->rows;
+  for (j = 0; j < b->cols; ++j) {
+    const casadi_real* th = z + b->offset + j * L;
+    if (b->norm >= 0) {
+      casadi_real nr = run[b->norm];
+      for (k = 0; k < L; ++k) nr += th[k] * th[k];
+      run[b->norm] = nr;
+    }
+    if (b->star >= 0) {
+      const casadi_real* st = z + b->star + j * L;
+      casadi_real sq = run[b->err_sq];
+      for (k = 0; k < L; ++k) sq += (th[k] - st[k]) * (th[k] - st[k]);
+      run[b->err_sq] = sq;
+    }
+  }
+}
+
+/* xi of (5.3) from the inputs' memberships mu (d x kappa, input 1 first): the Kronecker product (input 1
+   slowest) over the product of the per-input sums, in the order casadi.kron and basis() use. */
+static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* xi) {
+  casadi_int j, a, l, len = kappa;
+  casadi_real total = 1;
+  for (l = 0; l < kappa; ++l) xi[l] = mu[l];
+  for (j = 1; j < d; ++j) {
+    for (a = len - 1; a >= 0; --a) {  /* backwards: entry a is read before anything lands on it */
+      casadi_real wa = xi[a];
+      for (l = kappa - 1; l >= 0; --l) xi[a * kappa + l] = wa * mu[j * kappa + l];
+    }
+    len *= kappa;
+  }
+  for (j = 0; j < d; ++j) {
+    casadi_real s = 0;
+    for (l = 0; l < kappa; ++l) s += mu[j * kappa + l];
+    total *= s;
+  }
+  for (a = 0; a < len; ++a) xi[a] /= total;
+}
+
+/* Thresholded firing, sparse: the rules whose strength w_r = prod_j mu_j(l_j) is >= thr, found by walking the
+   rule tree input by input and dropping a subtree as soon as its partial product is below thr (every
+   membership is <= 1, so no rule under it can reach thr); the strengths are normalized by their sum. Returns
+   the count (0: none fires; the caller then uses the dense basis, as basis() does). */
+static casadi_int coopsym_sparse_rules(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real thr,
+                                       casadi_int* idx, casadi_real* xw) {
+  casadi_int l[16], base[16], j = 0, count = 0, r;
+  casadi_real p[16], total = 0;
+  l[0] = -1;
+  while (j >= 0) {
+    casadi_real q;
+    if (++l[j] >= kappa) { --j; continue; }
+    q = (j ? p[j - 1] : 1) * mu[j * kappa + l[j]];
+    if (q < thr) continue;
+    p[j] = q;
+    base[j] = (j ? base[j - 1] * kappa : 0) + l[j];
+    if (j == d - 1) {
+      idx[count] = base[j];
+      xw[count++] = q;
+      total += q;
+    } else {
+      l[++j] = -1;
+    }
+  }
+  for (r = 0; r < count; ++r) xw[r] /= total;
+  return count;
+}
+
+/* Sparse step over the rules idx (normalized strengths xw); the other rows of Theta keep their values.
+   Running sums: run[norm] and run[err_sq] move by the visited rows' change; acc[err_rate] gets the trace. */
+static void coopsym_block_sparse(const coopsym_block* b, casadi_real* z, const casadi_int* idx,
+                                 const casadi_real* xw, casadi_int count, const casadi_real* c, casadi_real* u,
+                                 casadi_real* acc, casadi_real* run, int adapt) {
+  casadi_int j, r, L = b->rows;
+  for (j = 0; j < b->cols; ++j) {
+    casadi_real* th = z + b->offset + j * L;
+    const casadi_real* st = b->star >= 0 ? z + b->star + j * L : 0;
+    casadi_real cj = adapt ? c[j] : 0, uj = 0, dn = 0, dsq = 0, rt = 0;
+    for (r = 0; r < count; ++r) {
+      casadi_int k = idx[r];
+      casadi_real v = th[k], nx = v + xw[r] * cj;
+      uj += xw[r] * v;
+      dn += nx * nx - v * v;
+      if (st) {
+        casadi_real e = v - st[k], en = nx - st[k];
+        dsq += en * en - e * e;
+        rt += e * (nx - v);
+      }
+      th[k] = nx;
+    }
+    if (b->norm >= 0) run[b->norm] += dn;
+    if (st) {
+      run[b->err_sq] += dsq;
+      acc[b->err_rate] += rt;
+    }
+    u[j] = uj;
+  }
+}

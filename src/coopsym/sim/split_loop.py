@@ -1,0 +1,277 @@
+"""The compiled loop of the fuzzy controllers, split around their adapted parameters Theta.
+
+The fuzzy controllers (AFC, HIC) adapt ~10^5 parameters per arm. In the whole-law loop
+(:func:`coopsym.codegen.time_loop_source`) CasADi's generated code copies Theta several times per sample (into its
+work vector, into the law's result, into the next state). Here Theta stays in place in the one loop state Z, and
+each sample runs
+
+1. ``pre`` (CasADi): per arm, the sliding reference, the bases xi (or their inputs' memberships), the Euler
+   coefficients c and whether the fuzzy part runs this sample (the HIC: one sample in afc_every);
+2. the C kernels of :file:`fuzzy_kernels.c` on every parameter block: U = Theta^T xi and Theta += xi c^T in
+   place, plus the sums the laws log;
+3. ``post`` (CasADi): the torques from U, the small controller states, the RK4 plant, the log.
+
+Modes (``kernel``):
+
+* ``"exact"``: CasADi computes xi and the kernels keep CasADi's operation order; compiled with the project's
+  flags, the run equals the whole-law loop's bit for bit (tests/test_fuzzy_kernels.py checks it against a
+  stored run of the loop before the split).
+* ``"fast"``: the kernel forms xi from the memberships itself and the reductions are vectorized, compiled with
+  ``-O3 -march=native -fopenmp-simd`` (never ``-ffast-math``); results agree with ``"exact"`` to rounding.
+  With a firing threshold the basis is *sparse*: only rules whose strength reaches it are visited and updated
+  (:c:func:`coopsym_sparse_rules`), the norms are kept as running sums.
+
+The C entry ``coopsym_split_loop_<name>(n, z0, t0, dt, w, z_final, logs, stats)`` has the whole-law loop's
+arguments plus ``stats`` = (rules visited, fuzzy-system evaluations).
+"""
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import DEFAULT_FLAGS, _library, _no_compiler_warning, find_compiler
+from ..control.base import DecentralizedController
+from ..errors import CompileError, ConfigError
+
+KERNELS = ("exact", "fast")
+FAST_FLAGS = ("-O3", "-march=native", "-fopenmp-simd", "-fPIC", "-shared")
+_KERNEL_SOURCE = Path(__file__).with_name("fuzzy_kernels.c")
+
+
+@dataclass(frozen=True)
+class SplitLoop:
+    """A compiled split loop: ``run(z0, n, t0, dt, w)`` -> (z_final, logs) as :class:`coopsym.codegen.TimeLoop`;
+    ``last_stats``: (rules visited, fuzzy-system evaluations) of the latest run."""
+
+    name: str
+    n_z: int
+    n_log: int
+    n_w: int
+    kernel: str
+    library: str
+    _lib: object = field(compare=False, repr=False)
+    _stats: np.ndarray = field(default_factory=lambda: np.zeros(2), compare=False, repr=False)
+
+    @property
+    def last_stats(self) -> tuple[float, float]:
+        return float(self._stats[0]), float(self._stats[1])
+
+    def run(self, z0: np.ndarray, n: int, t0: float, dt: float, w) -> tuple[np.ndarray, np.ndarray]:
+        z0 = np.ascontiguousarray(z0, dtype=float)
+        if z0.size != self.n_z:
+            raise ConfigError(f"{self.name}: initial state has {z0.size} entries, expected {self.n_z}")
+        w = np.ascontiguousarray(np.atleast_1d(np.asarray(w, dtype=float)).ravel())
+        if w.size != self.n_w:
+            raise ConfigError(f"{self.name}: run-time parameters have {w.size} entries, expected {self.n_w}")
+        z_final, logs = np.empty(self.n_z), np.empty((n, self.n_log))
+        entry = getattr(self._lib, f"coopsym_split_loop_{self.name}")
+        entry.restype = ctypes.c_int
+        entry.argtypes = [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_void_p,
+                          ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        flag = entry(n, z0.ctypes.data, t0, dt, w.ctypes.data, z_final.ctypes.data, logs.ctypes.data,
+                     self._stats.ctypes.data)
+        if flag:
+            raise CompileError(f"{self.name}: the compiled loop returned error flag {flag} (2: out of memory)")
+        return z_final, logs
+
+
+def build_split_loop(name: str, plant, controller: DecentralizedController, layout, finish, *, kernel: str = "exact",
+                     directory=None, compiler: str | None = None) -> SplitLoop | None:
+    """Compile the split loop of ``controller`` (every arm with a :class:`~coopsym.control.base.SplitLaw`) on
+    ``plant``; ``finish(X, t, w, flag, taus, next_states, ctrl_logs)`` -> (Z_next, log) is the engine's end of a
+    sample (plant step, divergence test, log), called here with the small states. None without a compiler."""
+    if kernel not in KERNELS:
+        raise ConfigError(f"kernel: expected one of {', '.join(KERNELS)}, got {kernel!r}")
+    cc = compiler or find_compiler()
+    if cc is None:
+        _no_compiler_warning(name)
+        return None
+    Lp = plant.layout
+    X, t = ca.MX.sym("X", Lp.size), ca.MX.sym("t")
+    w = ca.MX.sym("w", len(plant.parameter_nominal))
+    flag = ca.MX.sym("flag")
+    laws = controller.split
+    smalls = [ca.MX.sym(f"small{i + 1}", sum(size for _, size in law.small)) for i, law in enumerate(laws)]
+    Zs = ca.vertcat(X, *smalls, flag)
+    signals = [(X[Lp.q_slices[i]], X[Lp.qd_slices[i]]) for i in range(len(laws))]
+
+    pre_out, arms, n_p, n_ua = [], [], 0, 0
+    for i, law in enumerate(laws):
+        outs = (law.pre if kernel == "exact" else law.pre_memberships)(*signals[i], t, smalls[i])
+        sizes = [int(o.numel()) for o in outs]
+        arms.append({"p": n_p, "p_sizes": sizes, "ua": n_ua})
+        n_p += sum(sizes)
+        n_ua += sum(b.cols for b in law.blocks) + law.n_acc
+        pre_out += [ca.vec(o) for o in outs]
+    pre_step = ca.Function(f"{name}_pre", [Zs, t], [ca.vertcat(*pre_out)])
+
+    P, UA = ca.MX.sym("P", n_p), ca.MX.sym("UA", n_ua)
+    taus, nexts, logs = [], [], []
+    for i, (law, arm) in enumerate(zip(laws, arms)):
+        carry = P[arm["p"] + sum(arm["p_sizes"][:-1]) : arm["p"] + sum(arm["p_sizes"])]
+        off, us = arm["ua"], []
+        for b in law.blocks:
+            us.append(UA[off : off + b.cols])
+            off += b.cols
+        tau_i, small_next, log_i = law.post(*signals[i], t, smalls[i], carry, *us, UA[off : off + law.n_acc])
+        taus.append(tau_i)
+        nexts.append(small_next)
+        logs.append(log_i)
+    Z_next, log = finish(X, t, w, flag, taus, nexts, logs)
+    post_step = ca.Function(f"{name}_post", [Zs, t, w, P, UA], [Z_next, log], {"cse": True})
+
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double"})
+    gen.add(pre_step)
+    gen.add(post_step)
+    source = gen.dump() + _KERNEL_SOURCE.read_text() + _loop_source(name, controller, layout, arms, pre_step,
+                                                                       post_step, kernel)
+    flags = DEFAULT_FLAGS if kernel == "exact" else FAST_FLAGS
+    if kernel == "fast":
+        source = "#define COOPSYM_FAST 1\n" + source
+    library = _library(f"{name}_split", source, flags, directory, cc)
+    return SplitLoop(name, layout.n_z, layout.n_log, int(w.numel()), kernel, str(library), ctypes.CDLL(str(library)))
+
+
+def _c_blocks(law, state: int) -> str:
+    rows = [f"{{{state + b.offset}, {b.rows}, {b.cols}, {b.norm}, {state + b.star if b.star >= 0 else -1}, "
+            f"{b.err_sq}, {b.err_rate}, {b.err_sq_next}}}" for b in law.blocks]
+    return ", ".join(rows)
+
+
+def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
+    """The C of arm i's kernels for one sample (inside the time loop)."""
+    p, sizes, ua = arm["p"], arm["p_sizes"], arm["ua"]
+    n_bases = len(law.bases)
+    basis_at = [p + 1 + sum(sizes[1 : 1 + b]) for b in range(n_bases)]
+    coef_at = [p + 1 + sum(sizes[1 : 1 + n_bases + c]) for c in range(law.n_coefficients)]
+    u_at = [ua + sum(b.cols for b in law.blocks[:k]) for k in range(len(law.blocks))]
+    acc = ua + sum(b.cols for b in law.blocks)
+    sparse = kernel == "fast" and law.threshold is not None
+    running = sparse or any(b.err_sq_next >= 0 for b in law.blocks)
+    lines = [f"    /* arm {i + 1} */", f"    casadi_real* acc{i} = UA + {acc};"]
+    lines.append(f"    for (j = 0; j < {law.n_acc}; ++j) acc{i}[j] = 0;")
+    sums = sorted({b.norm for b in law.blocks if b.norm >= 0} | {b.err_sq for b in law.blocks if b.err_sq >= 0})
+    held = [f"      acc{i}[{a}] = run{i}[{a}];" for a in sums]
+    lines.append(f"    if (P[{p}] != 0) {{")
+    if sparse:
+        lines += [f"      acc{i}[{a}] = run{i}[{a}];" for a in sums]
+    for b in range(n_bases):
+        d, kappa = law.bases[b]
+        if kernel == "exact":
+            lines.append(f"      xi{i}_{b} = P + {basis_at[b]};")
+        elif sparse:
+            lines += [f"      cnt{i}_{b} = coopsym_sparse_rules({d}, {kappa}, P + {basis_at[b]}, {law.threshold!r}, "
+                      f"idx{i}_{b}, xw{i}_{b});",
+                      f"      if (cnt{i}_{b} == 0) {{",
+                      f"        coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xw{i}_{b});",
+                      f"        for (r = 0; r < {kappa ** d}; ++r) idx{i}_{b}[r] = r;",
+                      f"        cnt{i}_{b} = {kappa ** d};", "      }",
+                      f"      stats[0] += cnt{i}_{b}; stats[1] += 1;"]
+        else:
+            lines += [f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b});"]
+        if not sparse:
+            lines.append(f"      stats[0] += {kappa ** d}; stats[1] += 1;")
+    for k, blk in enumerate(law.blocks):
+        if sparse:
+            lines.append(f"      coopsym_block_sparse(&blocks{i}[{k}], z, idx{i}_{blk.basis}, xw{i}_{blk.basis}, "
+                         f"cnt{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, run{i}, "
+                         f"{int(law.adapt)});")
+        else:
+            lines.append(f"      coopsym_block_dense(&blocks{i}[{k}], z, xi{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, "
+                         f"UA + {u_at[k]}, acc{i}, {int(law.adapt)});")
+    for blk in law.blocks:
+        if blk.err_sq_next >= 0:
+            src = f"run{i}[{blk.err_sq}]" if sparse else f"acc{i}[{blk.err_sq_next}]"
+            lines.append(f"      {'acc' if sparse else 'run'}{i}[{blk.err_sq_next if sparse else blk.err_sq}] = {src};")
+    lines.append("    } else {")
+    lines.append(f"      for (j = {ua}; j < {acc}; ++j) UA[j] = 0;")
+    lines += held
+    lines.append("    }")
+    buffers[i] = {"running": running, "sparse": sparse}
+    return "\n".join(lines)
+
+
+def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
+    laws = controller.split
+    offs = np.cumsum([layout.n_x, *layout.state_sizes])
+    n_s = pre.nnz_in(0)
+    gather, scatter, at = [], [], layout.n_x
+    for i, law in enumerate(laws):
+        for off, size in law.small:
+            gather.append(f"    memcpy(zs + {at}, z + {offs[i] + off}, sizeof(casadi_real) * {size});")
+            scatter.append(f"    memcpy(z + {offs[i] + off}, zn + {at}, sizeof(casadi_real) * {size});")
+            at += size
+    decls, init, frees, buffers = [], [], [], {}
+    body = "\n".join(_arm_source(i, law, arm, kernel, buffers) for i, (law, arm) in enumerate(zip(laws, arms)))
+    tables = []
+    for i, law in enumerate(laws):
+        tables.append(f"static const coopsym_block blocks{i}[{len(law.blocks)}] = {{{_c_blocks(law, int(offs[i]))}}};")
+        decls.append(f"  casadi_real run{i}[{max(law.n_acc, 1)}] = {{0}};")
+        for b, (d, kappa) in enumerate(law.bases):
+            if kernel == "exact":
+                decls.append(f"  const casadi_real* xi{i}_{b} = 0;")
+            elif buffers[i]["sparse"]:
+                decls += [f"  casadi_int cnt{i}_{b} = 0;",
+                          f"  casadi_int* idx{i}_{b} = (casadi_int*) malloc(sizeof(casadi_int) * {kappa ** d});",
+                          f"  casadi_real* xw{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});"]
+                init.append(f"  if (!idx{i}_{b} || !xw{i}_{b}) flag = 2;")
+                frees += [f"free(idx{i}_{b});", f"free(xw{i}_{b});"]
+            else:
+                decls.append(f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});")
+                init.append(f"  if (!xi{i}_{b}) flag = 2;")
+                frees.append(f"free(xi{i}_{b});")
+        if buffers[i]["running"]:
+            init.append(f"  for (j = 0; !flag && j < {len(law.blocks)}; ++j) coopsym_block_sums(&blocks{i}[j], z, run{i});")
+    sz_arg = max(pre.sz_arg(), post.sz_arg(), 5)
+    sz_res = max(pre.sz_res(), post.sz_res(), 2)
+    sz_iw, sz_w = max(pre.sz_iw(), post.sz_iw(), 1), max(pre.sz_w(), post.sz_w(), 1)
+    n_z, n_log = layout.n_z, layout.n_log
+    return f"""
+#include <stdlib.h>
+#include <string.h>
+{chr(10).join(tables)}
+CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_real* z0, casadi_real t0,
+    casadi_real dt, const casadi_real* w_in, casadi_real* z_final, casadi_real* logs, casadi_real* stats) {{
+  const casadi_real* arg[{sz_arg}] = {{0}};
+  casadi_real* res[{sz_res}] = {{0}};
+  casadi_int* iw = (casadi_int*) malloc(sizeof(casadi_int) * {sz_iw});
+  casadi_real* w = (casadi_real*) malloc(sizeof(casadi_real) * {sz_w});
+  casadi_real* z = (casadi_real*) malloc(sizeof(casadi_real) * {n_z});
+  casadi_real* zs = (casadi_real*) malloc(sizeof(casadi_real) * {n_s});
+  casadi_real* zn = (casadi_real*) malloc(sizeof(casadi_real) * {n_s});
+  casadi_real* P = (casadi_real*) malloc(sizeof(casadi_real) * {max(pre.nnz_out(0), 1)});
+  casadi_real* UA = (casadi_real*) malloc(sizeof(casadi_real) * {max(post.nnz_in(4), 1)});
+  casadi_real t;
+  casadi_int k, j, r;
+  int flag = 0;
+{chr(10).join(decls)}
+  (void) r; (void) j;
+  if (!iw || !w || !z || !zs || !zn || !P || !UA) flag = 2;
+  if (!flag) memcpy(z, z0, sizeof(casadi_real) * {n_z});
+{chr(10).join(init)}
+  stats[0] = stats[1] = 0;
+  for (k = 0; k < n && !flag; ++k) {{
+    t = t0 + k * dt;
+    memcpy(zs, z, sizeof(casadi_real) * {layout.n_x});
+{chr(10).join(gather)}
+    zs[{n_s - 1}] = z[{n_z - 1}];
+    arg[0] = zs; arg[1] = &t; res[0] = P;
+    flag = {name}_pre(arg, res, iw, w, 0);
+    if (flag) break;
+{body}
+    arg[0] = zs; arg[1] = &t; arg[2] = w_in; arg[3] = P; arg[4] = UA;
+    res[0] = zn; res[1] = logs + k * {n_log};
+    flag = {name}_post(arg, res, iw, w, 0);
+    memcpy(z, zn, sizeof(casadi_real) * {layout.n_x});
+{chr(10).join(scatter)}
+    z[{n_z - 1}] = zn[{n_s - 1}];
+  }}
+  if (!flag) memcpy(z_final, z, sizeof(casadi_real) * {n_z});
+  free(iw); free(w); free(z); free(zs); free(zn); free(P); free(UA); {' '.join(frees)}
+  return flag;
+}}
+"""
