@@ -99,25 +99,45 @@ static void coopsym_block_sums(const coopsym_block* b, const casadi_real* z, cas
   }
 }
 
-/* xi of (5.3) from the inputs' memberships mu (d x kappa, input 1 first): the Kronecker product (input 1
-   slowest) over the product of the per-input sums, in the order casadi.kron and basis() use. */
-static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* xi) {
+/* xi of (5.3) from the inputs' memberships mu (d x kappa, input 1 first), for the fast mode: the Kronecker
+   product (input 1 slowest) formed as the outer product of the first inputs' product (``tmp``, kappa^(d-h)
+   entries) and the last h inputs' (``tmp`` after it, about 125 entries, so the inner loop vectorizes), with
+   1 / (product of the per-input sums) folded into input 1. Equal to basis() to rounding, not bit for bit. */
+static casadi_int coopsym_kron_into(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real first,
+                                    casadi_real* out) {
   casadi_int j, a, l, len = kappa;
-  casadi_real total = 1;
-  for (l = 0; l < kappa; ++l) xi[l] = mu[l];
+  for (l = 0; l < kappa; ++l) out[l] = first * mu[l];
   for (j = 1; j < d; ++j) {
-    for (a = len - 1; a >= 0; --a) {  /* backwards: entry a is read before anything lands on it */
-      casadi_real wa = xi[a];
-      for (l = kappa - 1; l >= 0; --l) xi[a * kappa + l] = wa * mu[j * kappa + l];
+    for (a = len - 1; a >= 0; --a) {  /* backwards: entry a is read before any of this stage lands on it */
+      casadi_real wa = out[a];
+      for (l = kappa - 1; l >= 0; --l) out[a * kappa + l] = wa * mu[j * kappa + l];
     }
     len *= kappa;
   }
+  return len;
+}
+
+static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* xi,
+                               casadi_real* tmp) {
+  casadi_int j, a, l, h = d - 1 < 3 ? d - 1 : 3, n_head, n_tail;  /* at least one input in the head */
+  casadi_real total = 1, *tail;
   for (j = 0; j < d; ++j) {
     casadi_real s = 0;
     for (l = 0; l < kappa; ++l) s += mu[j * kappa + l];
     total *= s;
   }
-  for (a = 0; a < len; ++a) xi[a] /= total;
+  if (h == 0) {
+    for (l = 0; l < kappa; ++l) xi[l] = mu[l] / total;
+    return;
+  }
+  n_head = coopsym_kron_into(d - h, kappa, mu, 1 / total, tmp);
+  tail = tmp + n_head;
+  n_tail = coopsym_kron_into(h, kappa, mu + (d - h) * kappa, 1, tail);
+  for (a = 0; a < n_head; ++a) {
+    casadi_real wa = tmp[a];
+    casadi_real* x = xi + a * n_tail;
+    for (l = 0; l < n_tail; ++l) x[l] = wa * tail[l];
+  }
 }
 
 /* Thresholded firing, sparse: the rules whose strength w_r = prod_j mu_j(l_j) is >= thr, found by walking the

@@ -167,12 +167,12 @@ def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
             lines += [f"      cnt{i}_{b} = coopsym_sparse_rules({d}, {kappa}, P + {basis_at[b]}, {law.threshold!r}, "
                       f"idx{i}_{b}, xw{i}_{b});",
                       f"      if (cnt{i}_{b} == 0) {{",
-                      f"        coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xw{i}_{b});",
+                      f"        coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xw{i}_{b}, kron_tmp);",
                       f"        for (r = 0; r < {kappa ** d}; ++r) idx{i}_{b}[r] = r;",
                       f"        cnt{i}_{b} = {kappa ** d};", "      }",
                       f"      stats[0] += cnt{i}_{b}; stats[1] += 1;"]
         else:
-            lines += [f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b});"]
+            lines += [f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b}, kron_tmp);"]
         if not sparse:
             lines.append(f"      stats[0] += {kappa ** d}; stats[1] += 1;")
     for k, blk in enumerate(law.blocks):
@@ -230,6 +230,7 @@ def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
     sz_res = max(pre.sz_res(), post.sz_res(), 2)
     sz_iw, sz_w = max(pre.sz_iw(), post.sz_iw(), 1), max(pre.sz_w(), post.sz_w(), 1)
     n_z, n_log = layout.n_z, layout.n_log
+    max_tmp = max(2 * kappa ** d for law in laws for d, kappa in law.bases)  # ample for head and tail
     return f"""
 #include <stdlib.h>
 #include <string.h>
@@ -245,12 +246,13 @@ CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_re
   casadi_real* zn = (casadi_real*) malloc(sizeof(casadi_real) * {n_s});
   casadi_real* P = (casadi_real*) malloc(sizeof(casadi_real) * {max(pre.nnz_out(0), 1)});
   casadi_real* UA = (casadi_real*) malloc(sizeof(casadi_real) * {max(post.nnz_in(4), 1)});
+  casadi_real* kron_tmp = (casadi_real*) malloc(sizeof(casadi_real) * {max_tmp});
   casadi_real t;
   casadi_int k, j, r;
   int flag = 0;
 {chr(10).join(decls)}
   (void) r; (void) j;
-  if (!iw || !w || !z || !zs || !zn || !P || !UA) flag = 2;
+  if (!iw || !w || !z || !zs || !zn || !P || !UA || !kron_tmp) flag = 2;
   if (!flag) memcpy(z, z0, sizeof(casadi_real) * {n_z});
 {chr(10).join(init)}
   stats[0] = stats[1] = 0;
@@ -271,7 +273,7 @@ CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_re
     z[{n_z - 1}] = zn[{n_s - 1}];
   }}
   if (!flag) memcpy(z_final, z, sizeof(casadi_real) * {n_z});
-  free(iw); free(w); free(z); free(zs); free(zn); free(P); free(UA); {' '.join(frees)}
+  free(iw); free(w); free(z); free(zs); free(zn); free(P); free(UA); free(kron_tmp); {' '.join(frees)}
   return flag;
 }}
 """
