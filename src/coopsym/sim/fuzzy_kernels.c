@@ -117,28 +117,66 @@ static casadi_int coopsym_kron_into(casadi_int d, casadi_int kappa, const casadi
   return len;
 }
 
-static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* xi,
-                               casadi_real* tmp) {
-  casadi_int j, a, l, h = d - 1 < 3 ? d - 1 : 3, n_head, n_tail;  /* at least one input in the head */
-  casadi_real total = 1, *tail;
+/* The two factors: ``head`` (first d - h inputs, 1 / total folded in) and ``tail`` (last h inputs), h = 3 or
+   fewer, at least one input in the head; returns the tail's length (the head's is kappa^d over it). */
+static casadi_int coopsym_kron_factors(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* head,
+                                       casadi_real* tail) {
+  casadi_int j, l, h = d - 1 < 3 ? d - 1 : 3;
+  casadi_real total = 1;
   for (j = 0; j < d; ++j) {
     casadi_real s = 0;
     for (l = 0; l < kappa; ++l) s += mu[j * kappa + l];
     total *= s;
   }
-  if (h == 0) {
-    for (l = 0; l < kappa; ++l) xi[l] = mu[l] / total;
-    return;
-  }
-  n_head = coopsym_kron_into(d - h, kappa, mu, 1 / total, tmp);
-  tail = tmp + n_head;
-  n_tail = coopsym_kron_into(h, kappa, mu + (d - h) * kappa, 1, tail);
+  coopsym_kron_into(d - h, kappa, mu, 1 / total, head);
+  tail[0] = 1;
+  return h ? coopsym_kron_into(h, kappa, mu + (d - h) * kappa, 1, tail) : 1;
+}
+
+static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* xi,
+                               casadi_real* tmp) {
+  casadi_int a, l, n_tail, n_head, L = 1;
+  for (a = 0; a < d; ++a) L *= kappa;
+  n_tail = coopsym_kron_factors(d, kappa, mu, tmp, tmp + L);
+  n_head = L / n_tail;
   for (a = 0; a < n_head; ++a) {
     casadi_real wa = tmp[a];
+    const casadi_real* tail = tmp + L;
     casadi_real* x = xi + a * n_tail;
     for (l = 0; l < n_tail; ++l) x[l] = wa * tail[l];
   }
 }
+
+#ifdef COOPSYM_FAST
+/* Fast, three outputs (the thesis's 3-joint arms), no Theta*: one pass over the block's rows, the three
+   columns together, xi_r formed on the fly as head[a] tail[l] (r = a n_tail + l). */
+static void coopsym_block_fused3(const coopsym_block* b, casadi_real* z, const casadi_real* head,
+                                 const casadi_real* tail, casadi_int n_tail, const casadi_real* c,
+                                 casadi_real* u, casadi_real* acc, int adapt) {
+  casadi_int a, l, L = b->rows, n_head = b->rows / n_tail;
+  casadi_real *t0 = z + b->offset, *t1 = t0 + L, *t2 = t1 + L;
+  casadi_real c0 = adapt ? c[0] : 0, c1 = adapt ? c[1] : 0, c2 = adapt ? c[2] : 0;
+  casadi_real u0 = 0, u1 = 0, u2 = 0, nr = 0;
+  for (a = 0; a < n_head; ++a) {
+    casadi_real ha = head[a], *p0 = t0 + a * n_tail, *p1 = t1 + a * n_tail, *p2 = t2 + a * n_tail;
+    _Pragma("omp simd reduction(+:u0,u1,u2,nr)")
+    for (l = 0; l < n_tail; ++l) {
+      casadi_real x = ha * tail[l], v0 = p0[l], v1 = p1[l], v2 = p2[l];
+      u0 += x * v0;
+      u1 += x * v1;
+      u2 += x * v2;
+      nr += v0 * v0 + v1 * v1 + v2 * v2;
+      p0[l] = v0 + x * c0;
+      p1[l] = v1 + x * c1;
+      p2[l] = v2 + x * c2;
+    }
+  }
+  u[0] = u0;
+  u[1] = u1;
+  u[2] = u2;
+  if (b->norm >= 0) acc[b->norm] += nr;
+}
+#endif
 
 /* Thresholded firing, sparse: the rules whose strength w_r = prod_j mu_j(l_j) is >= thr, found by walking the
    rule tree input by input and dropping a subtree as soon as its partial product is below thr (every

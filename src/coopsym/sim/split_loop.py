@@ -172,13 +172,20 @@ def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
                       f"        cnt{i}_{b} = {kappa ** d};", "      }",
                       f"      stats[0] += cnt{i}_{b}; stats[1] += 1;"]
         else:
-            lines += [f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b}, kron_tmp);"]
+            lines.append(f"      ntail{i}_{b} = coopsym_kron_factors({d}, {kappa}, P + {basis_at[b]}, head{i}_{b}, "
+                         f"tail{i}_{b});")
+            if not all(_fused(blk) for blk in law.blocks if blk.basis == b):
+                lines.append(f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b}, kron_tmp);")
         if not sparse:
             lines.append(f"      stats[0] += {kappa ** d}; stats[1] += 1;")
     for k, blk in enumerate(law.blocks):
         if sparse:
             lines.append(f"      coopsym_block_sparse(&blocks{i}[{k}], z, idx{i}_{blk.basis}, xw{i}_{blk.basis}, "
                          f"cnt{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, run{i}, "
+                         f"{int(law.adapt)});")
+        elif kernel == "fast" and _fused(blk):
+            lines.append(f"      coopsym_block_fused3(&blocks{i}[{k}], z, head{i}_{blk.basis}, tail{i}_{blk.basis}, "
+                         f"ntail{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, "
                          f"{int(law.adapt)});")
         else:
             lines.append(f"      coopsym_block_dense(&blocks{i}[{k}], z, xi{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, "
@@ -193,6 +200,11 @@ def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
     lines.append("    }")
     buffers[i] = {"running": running, "sparse": sparse}
     return "\n".join(lines)
+
+
+def _fused(block) -> bool:
+    """Whether the fast mode's one-pass kernel (three outputs, no Theta*) steps ``block``."""
+    return block.cols == 3 and block.star < 0
 
 
 def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
@@ -221,7 +233,9 @@ def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
                 init.append(f"  if (!idx{i}_{b} || !xw{i}_{b}) flag = 2;")
                 frees += [f"free(idx{i}_{b});", f"free(xw{i}_{b});"]
             else:
-                decls.append(f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});")
+                decls += [f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});",
+                          f"  casadi_real head{i}_{b}[{kappa ** (d - min(d - 1, 3))}], tail{i}_{b}[{kappa ** min(d - 1, 3)}];",
+                          f"  casadi_int ntail{i}_{b} = 1;"]
                 init.append(f"  if (!xi{i}_{b}) flag = 2;")
                 frees.append(f"free(xi{i}_{b});")
         if buffers[i]["running"]:
