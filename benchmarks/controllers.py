@@ -187,20 +187,22 @@ def main() -> int:
         cfg = ex.SimulationConfig(controller="afc", duration=T, afc=gains, fuzzy_kernel="fast")
         loop = ex.compiled_loop(cfg)
         walls, cpus, (Zf, logs) = timed_runs(loop, X0, reps)
-        visited, evaluations = loop.runner.last_stats
+        fired, evaluations, visited = loop.runner.last_stats
         res = ex.package(loop, cfg, Zf, logs, min(walls))
         err = res.summary["final_position_error"]
         x = res["x"]
         if thr == 0.0:
             base_err, ref_x = err, x
         row = {"threshold": thr, "wall_s": stat(walls), "cpu_s": stat(cpus),
-               "rules_visited_per_system_sample": visited / evaluations, "rules_per_system": 15625,
+               "rules_fired_per_system_sample": fired / evaluations,
+               "rows_visited_per_system_sample": visited / evaluations, "rules_per_system": 15625,
                "final_position_error": err, "final_force_error": res.summary["final_force_error"],
                "final_error_change": (err - base_err) / base_err,
                "max_payload_pose_difference_from_threshold_0": float(np.abs(x - ref_x).max())}
         rows.append(row)
-        log(f"threshold {thr:g}: wall {min(walls):.3f} s, {row['rules_visited_per_system_sample']:.0f} of 15625 rules "
-            f"per system and sample, final position error {err:.4g} ({row['final_error_change']:+.2%})")
+        log(f"threshold {thr:g}: wall {min(walls):.3f} s, CPU {min(cpus):.3f} s, {fired / evaluations:.0f} of 15625 rules "
+            f"fire per system and sample ({visited / evaluations:.0f} rows visited), final position error {err:.4g} "
+            f"({row['final_error_change']:+.2%})")
     out["thresholds"] = rows
     sparse = next(r for r in rows if r["threshold"] == 1e-3)
     out["afc_sparse_wall_s"] = sparse["wall_s"]["best"]

@@ -80,18 +80,18 @@ def test_sparse_firing_visits_few_rules_and_equals_the_dense_threshold():
     _, Z_dense, dense = run("afc_alpha1", "exact", **cfg)
     loop, Z_sparse, sparse = run("afc_alpha1", "fast", **cfg)
     assert relative_error(sparse, dense) < RTOL
-    visited, evaluations = loop.runner.last_stats
+    fired, evaluations, visited = loop.runner.last_stats
     assert evaluations == 3 * 2 * 500  # three systems, two arms, every sample
-    assert visited / evaluations < 0.5 * 15625
+    assert fired <= visited < 0.5 * 15625 * evaluations
     # the rows not visited kept their values: the final parameters agree with the dense run's
     np.testing.assert_allclose(Z_sparse, Z_dense, rtol=0, atol=RTOL * np.abs(Z_dense).max())
 
 
 def test_hic_held_samples_run_no_kernel():
     loop, _, logs = run("hic_alpha1", "fast", duration=0.2)
-    visited, evaluations = loop.runner.last_stats
+    fired, evaluations, visited = loop.runner.last_stats
     assert evaluations == 2 * 2 * 200 / 4  # two bases, two arms, one sample in afc_every = 4
-    assert visited == 2 * (125 + 15625) * 200 / 4
+    assert fired == visited == 2 * (125 + 15625) * 200 / 4
 
 
 def test_unknown_kernel_is_refused():

@@ -178,55 +178,87 @@ static void coopsym_block_fused3(const coopsym_block* b, casadi_real* z, const c
 }
 #endif
 
-/* Thresholded firing, sparse: the rules whose strength w_r = prod_j mu_j(l_j) is >= thr, found by walking the
-   rule tree input by input and dropping a subtree as soon as its partial product is below thr (every
-   membership is <= 1, so no rule under it can reach thr); the strengths are normalized by their sum. Returns
-   the count (0: none fires; the caller then uses the dense basis, as basis() does). */
-static casadi_int coopsym_sparse_rules(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real thr,
-                                       casadi_int* idx, casadi_real* xw) {
-  casadi_int l[16], base[16], j = 0, count = 0, r;
-  casadi_real p[16], total = 0;
-  l[0] = -1;
-  while (j >= 0) {
-    casadi_real q;
-    if (++l[j] >= kappa) { --j; continue; }
-    q = (j ? p[j - 1] : 1) * mu[j * kappa + l[j]];
-    if (q < thr) continue;
-    p[j] = q;
-    base[j] = (j ? base[j - 1] * kappa : 0) + l[j];
-    if (j == d - 1) {
-      idx[count] = base[j];
-      xw[count++] = q;
-      total += q;
-    } else {
-      l[++j] = -1;
+#ifdef COOPSYM_FAST
+#ifndef COOPSYM_SPARSE_TAIL
+#define COOPSYM_SPARSE_TAIL 2  /* inputs in a chunk: kappa^2 = 25 rows for the thesis's labels */
+#endif
+/* Thresholded firing, sparse: rule r = (a, l) (head product a, tail product l, r = a n_tail + l) fires when its
+   strength w_r = hw[a] tw[l] reaches thr. Every membership is <= 1, so a head product below thr fires no rule
+   of its chunk of n_tail rows: only the chunks with a rule that fires are visited (``heads``, their count
+   returned); in a chunk the rules that do not fire get xi_r = 0 and keep their parameters. Out: the tail's
+   length, 1 / (sum of the fired strengths) (the normalization of the thresholded basis), the number of rules
+   fired and the threshold in force: when none fires, every rule with thr = -1 (as basis() falls back to the
+   unthresholded basis). */
+static casadi_int coopsym_sparse_chunks(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* thr,
+                                        casadi_real* hw, casadi_real* tw, casadi_int* n_tail, casadi_int* heads,
+                                        casadi_real* scale, casadi_real* fired) {
+  casadi_int h = d - 1 < COOPSYM_SPARSE_TAIL ? d - 1 : COOPSYM_SPARSE_TAIL, n_head, a, l, n = 0;
+  casadi_real st = 0, count = 0, t = *thr;
+  n_head = coopsym_kron_into(d - h, kappa, mu, 1, hw);
+  tw[0] = 1;
+  *n_tail = h ? coopsym_kron_into(h, kappa, mu + (d - h) * kappa, 1, tw) : 1;
+  for (a = 0; a < n_head; ++a) {
+    casadi_real sa = 0, ca = 0, ha = hw[a];
+    if (ha < t) continue;
+    _Pragma("omp simd reduction(+:sa,ca)")
+    for (l = 0; l < *n_tail; ++l) {
+      casadi_real q = ha * tw[l];
+      sa += q >= t ? q : 0;
+      ca += q >= t ? 1 : 0;
+    }
+    if (ca > 0) {
+      heads[n++] = a;
+      st += sa;
+      count += ca;
     }
   }
-  for (r = 0; r < count; ++r) xw[r] /= total;
-  return count;
+  if (n == 0) {
+    *thr = -1;
+    for (a = 0; a < n_head; ++a) {
+      heads[n++] = a;
+      for (l = 0; l < *n_tail; ++l) st += hw[a] * tw[l];
+    }
+    count = (casadi_real) (n_head * *n_tail);
+  }
+  *scale = 1 / st;
+  *fired = count;
+  return n;
 }
 
-/* Sparse step over the rules idx (normalized strengths xw); the other rows of Theta keep their values.
-   Running sums: run[norm] and run[err_sq] move by the visited rows' change; acc[err_rate] gets the trace. */
-static void coopsym_block_sparse(const coopsym_block* b, casadi_real* z, const casadi_int* idx,
-                                 const casadi_real* xw, casadi_int count, const casadi_real* c, casadi_real* u,
-                                 casadi_real* acc, casadi_real* run, int adapt) {
-  casadi_int j, r, L = b->rows;
+/* Sparse step over the visited chunks. Running sums: run[norm] and run[err_sq] move by the visited rows'
+   change; acc[err_rate] gets the trace. */
+static void coopsym_block_chunks(const coopsym_block* b, casadi_real* z, const casadi_int* heads, casadi_int n_act,
+                                 const casadi_real* hw, const casadi_real* tw, casadi_int n_tail, casadi_real thr,
+                                 casadi_real scale, const casadi_real* c, casadi_real* u, casadi_real* acc,
+                                 casadi_real* run, int adapt) {
+  casadi_int j, i, l, L = b->rows;
   for (j = 0; j < b->cols; ++j) {
     casadi_real* th = z + b->offset + j * L;
     const casadi_real* st = b->star >= 0 ? z + b->star + j * L : 0;
     casadi_real cj = adapt ? c[j] : 0, uj = 0, dn = 0, dsq = 0, rt = 0;
-    for (r = 0; r < count; ++r) {
-      casadi_int k = idx[r];
-      casadi_real v = th[k], nx = v + xw[r] * cj;
-      uj += xw[r] * v;
-      dn += nx * nx - v * v;
+    for (i = 0; i < n_act; ++i) {
+      casadi_real ha = hw[heads[i]], *p = th + heads[i] * n_tail;
       if (st) {
-        casadi_real e = v - st[k], en = nx - st[k];
-        dsq += en * en - e * e;
-        rt += e * (nx - v);
+        const casadi_real* s = st + heads[i] * n_tail;
+        _Pragma("omp simd reduction(+:uj,dn,dsq,rt)")
+        for (l = 0; l < n_tail; ++l) {
+          casadi_real q = ha * tw[l], x = q >= thr ? q * scale : 0, v = p[l], nx = v + x * cj;
+          casadi_real e = v - s[l], en = nx - s[l];
+          uj += x * v;
+          dn += nx * nx - v * v;
+          dsq += en * en - e * e;
+          rt += e * (nx - v);
+          p[l] = nx;
+        }
+      } else {
+        _Pragma("omp simd reduction(+:uj,dn)")
+        for (l = 0; l < n_tail; ++l) {
+          casadi_real q = ha * tw[l], x = q >= thr ? q * scale : 0, v = p[l], nx = v + x * cj;
+          uj += x * v;
+          dn += nx * nx - v * v;
+          p[l] = nx;
+        }
       }
-      th[k] = nx;
     }
     if (b->norm >= 0) run[b->norm] += dn;
     if (st) {
@@ -236,3 +268,33 @@ static void coopsym_block_sparse(const coopsym_block* b, casadi_real* z, const c
     u[j] = uj;
   }
 }
+
+/* The same, three outputs and no Theta*: one pass over each visited chunk's rows, the three columns together. */
+static void coopsym_block_chunks3(const coopsym_block* b, casadi_real* z, const casadi_int* heads, casadi_int n_act,
+                                  const casadi_real* hw, const casadi_real* tw, casadi_int n_tail, casadi_real thr,
+                                  casadi_real scale, const casadi_real* c, casadi_real* u, casadi_real* run,
+                                  int adapt) {
+  casadi_int i, l, L = b->rows;
+  casadi_real c0 = adapt ? c[0] : 0, c1 = adapt ? c[1] : 0, c2 = adapt ? c[2] : 0;
+  casadi_real u0 = 0, u1 = 0, u2 = 0, dn = 0;
+  for (i = 0; i < n_act; ++i) {
+    casadi_real ha = hw[heads[i]], *p0 = z + b->offset + heads[i] * n_tail, *p1 = p0 + L, *p2 = p1 + L;
+    _Pragma("omp simd reduction(+:u0,u1,u2,dn)")
+    for (l = 0; l < n_tail; ++l) {
+      casadi_real q = ha * tw[l], x = q >= thr ? q * scale : 0, v0 = p0[l], v1 = p1[l], v2 = p2[l];
+      casadi_real n0 = v0 + x * c0, n1 = v1 + x * c1, n2 = v2 + x * c2;
+      u0 += x * v0;
+      u1 += x * v1;
+      u2 += x * v2;
+      dn += (n0 * n0 - v0 * v0) + (n1 * n1 - v1 * v1) + (n2 * n2 - v2 * v2);
+      p0[l] = n0;
+      p1[l] = n1;
+      p2[l] = n2;
+    }
+  }
+  u[0] = u0;
+  u[1] = u1;
+  u[2] = u2;
+  if (b->norm >= 0) run[b->norm] += dn;
+}
+#endif

@@ -18,11 +18,12 @@ Modes (``kernel``):
   stored run of the loop before the split).
 * ``"fast"``: the kernel forms xi from the memberships itself and the reductions are vectorized, compiled with
   ``-O3 -march=native -fopenmp-simd`` (never ``-ffast-math``); results agree with ``"exact"`` to rounding.
-  With a firing threshold the basis is *sparse*: only rules whose strength reaches it are visited and updated
-  (:c:func:`coopsym_sparse_rules`), the norms are kept as running sums.
+  With a firing threshold the basis is *sparse*: only the chunks of rules (one per product of the first inputs'
+  labels) where a rule's strength reaches it are visited, and only the rules that fire are updated
+  (``coopsym_sparse_chunks``); the norms are kept as running sums.
 
 The C entry ``coopsym_split_loop_<name>(n, z0, t0, dt, w, z_final, logs, stats)`` has the whole-law loop's
-arguments plus ``stats`` = (rules visited, fuzzy-system evaluations).
+arguments plus ``stats`` = (rules fired, fuzzy-system evaluations, parameter rows visited).
 """
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ _KERNEL_SOURCE = Path(__file__).with_name("fuzzy_kernels.c")
 @dataclass(frozen=True)
 class SplitLoop:
     """A compiled split loop: ``run(z0, n, t0, dt, w)`` -> (z_final, logs) as :class:`coopsym.codegen.TimeLoop`;
-    ``last_stats``: (rules visited, fuzzy-system evaluations) of the latest run."""
+    ``last_stats``: see :attr:`last_stats`."""
 
     name: str
     n_z: int
@@ -54,11 +55,12 @@ class SplitLoop:
     kernel: str
     library: str
     _lib: object = field(compare=False, repr=False)
-    _stats: np.ndarray = field(default_factory=lambda: np.zeros(2), compare=False, repr=False)
+    _stats: np.ndarray = field(default_factory=lambda: np.zeros(3), compare=False, repr=False)
 
     @property
-    def last_stats(self) -> tuple[float, float]:
-        return float(self._stats[0]), float(self._stats[1])
+    def last_stats(self) -> tuple[float, float, float]:
+        """(rules fired, fuzzy-system evaluations, rows visited) summed over the latest run."""
+        return float(self._stats[0]), float(self._stats[1]), float(self._stats[2])
 
     def run(self, z0: np.ndarray, n: int, t0: float, dt: float, w) -> tuple[np.ndarray, np.ndarray]:
         z0 = np.ascontiguousarray(z0, dtype=float)
@@ -164,24 +166,27 @@ def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
         if kernel == "exact":
             lines.append(f"      xi{i}_{b} = P + {basis_at[b]};")
         elif sparse:
-            lines += [f"      cnt{i}_{b} = coopsym_sparse_rules({d}, {kappa}, P + {basis_at[b]}, {law.threshold!r}, "
-                      f"idx{i}_{b}, xw{i}_{b});",
-                      f"      if (cnt{i}_{b} == 0) {{",
-                      f"        coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xw{i}_{b}, kron_tmp);",
-                      f"        for (r = 0; r < {kappa ** d}; ++r) idx{i}_{b}[r] = r;",
-                      f"        cnt{i}_{b} = {kappa ** d};", "      }",
-                      f"      stats[0] += cnt{i}_{b}; stats[1] += 1;"]
+            lines += [f"      thr{i}_{b} = {law.threshold!r};",
+                      f"      nact{i}_{b} = coopsym_sparse_chunks({d}, {kappa}, P + {basis_at[b]}, &thr{i}_{b}, "
+                      f"hw{i}_{b}, tw{i}_{b}, &ntail{i}_{b}, heads{i}_{b}, &scale{i}_{b}, &fired);",
+                      f"      stats[0] += fired; stats[1] += 1; stats[2] += nact{i}_{b} * ntail{i}_{b};"]
         else:
             lines.append(f"      ntail{i}_{b} = coopsym_kron_factors({d}, {kappa}, P + {basis_at[b]}, head{i}_{b}, "
                          f"tail{i}_{b});")
             if not all(_fused(blk) for blk in law.blocks if blk.basis == b):
                 lines.append(f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b}, kron_tmp);")
         if not sparse:
-            lines.append(f"      stats[0] += {kappa ** d}; stats[1] += 1;")
+            lines.append(f"      stats[0] += {kappa ** d}; stats[1] += 1; stats[2] += {kappa ** d};")
     for k, blk in enumerate(law.blocks):
-        if sparse:
-            lines.append(f"      coopsym_block_sparse(&blocks{i}[{k}], z, idx{i}_{blk.basis}, xw{i}_{blk.basis}, "
-                         f"cnt{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, run{i}, "
+        if sparse and _fused(blk):
+            lines.append(f"      coopsym_block_chunks3(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
+                         f"hw{i}_{blk.basis}, tw{i}_{blk.basis}, ntail{i}_{blk.basis}, thr{i}_{blk.basis}, "
+                         f"scale{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, run{i}, "
+                         f"{int(law.adapt)});")
+        elif sparse:
+            lines.append(f"      coopsym_block_chunks(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
+                         f"hw{i}_{blk.basis}, tw{i}_{blk.basis}, ntail{i}_{blk.basis}, thr{i}_{blk.basis}, "
+                         f"scale{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, run{i}, "
                          f"{int(law.adapt)});")
         elif kernel == "fast" and _fused(blk):
             lines.append(f"      coopsym_block_fused3(&blocks{i}[{k}], z, head{i}_{blk.basis}, tail{i}_{blk.basis}, "
@@ -227,11 +232,9 @@ def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
             if kernel == "exact":
                 decls.append(f"  const casadi_real* xi{i}_{b} = 0;")
             elif buffers[i]["sparse"]:
-                decls += [f"  casadi_int cnt{i}_{b} = 0;",
-                          f"  casadi_int* idx{i}_{b} = (casadi_int*) malloc(sizeof(casadi_int) * {kappa ** d});",
-                          f"  casadi_real* xw{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});"]
-                init.append(f"  if (!idx{i}_{b} || !xw{i}_{b}) flag = 2;")
-                frees += [f"free(idx{i}_{b});", f"free(xw{i}_{b});"]
+                n_head, n_tail = kappa ** (d - 1), kappa ** min(d - 1, 3)  # ample for any chunk size
+                decls += [f"  casadi_real thr{i}_{b} = 0, scale{i}_{b} = 0, hw{i}_{b}[{n_head}], tw{i}_{b}[{n_tail}];",
+                          f"  casadi_int nact{i}_{b} = 0, ntail{i}_{b} = 1, heads{i}_{b}[{n_head}];"]
             else:
                 decls += [f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});",
                           f"  casadi_real head{i}_{b}[{kappa ** (d - min(d - 1, 3))}], tail{i}_{b}[{kappa ** min(d - 1, 3)}];",
@@ -261,15 +264,15 @@ CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_re
   casadi_real* P = (casadi_real*) malloc(sizeof(casadi_real) * {max(pre.nnz_out(0), 1)});
   casadi_real* UA = (casadi_real*) malloc(sizeof(casadi_real) * {max(post.nnz_in(4), 1)});
   casadi_real* kron_tmp = (casadi_real*) malloc(sizeof(casadi_real) * {max_tmp});
-  casadi_real t;
+  casadi_real t, fired = 0;
   casadi_int k, j, r;
   int flag = 0;
 {chr(10).join(decls)}
-  (void) r; (void) j;
+  (void) r; (void) j; (void) fired;
   if (!iw || !w || !z || !zs || !zn || !P || !UA || !kron_tmp) flag = 2;
   if (!flag) memcpy(z, z0, sizeof(casadi_real) * {n_z});
 {chr(10).join(init)}
-  stats[0] = stats[1] = 0;
+  stats[0] = stats[1] = stats[2] = 0;
   for (k = 0; k < n && !flag; ++k) {{
     t = t0 + k * dt;
     memcpy(zs, z, sizeof(casadi_real) * {layout.n_x});
