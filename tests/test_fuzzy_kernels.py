@@ -57,19 +57,22 @@ def test_fast_mode_agrees_with_exact_to_1e_9_and_the_bitwise_check_sees_it_diffe
     assert logs.tobytes() != ref.tobytes()
 
 
-def test_a_perturbed_kernel_is_caught(tmp_path, monkeypatch):
-    """One Euler step rounded differently (c_j scaled by 1 + 2^-40) must fail the bitwise comparison."""
+@pytest.mark.parametrize("marked, perturbed, name", [
+    # one Euler step rounded differently: c_j scaled by 1 + 2^-40 (the HIC's three-column exact kernel)
+    ("t0[k] = v0 + x * c0;", "t0[k] = v0 + x * (c0 * (1 + 0x1p-40));", "hic_alpha1"),
+    # the basis normalized by a reciprocal instead of a division (differs in the last bit, AFC)
+    ("for (a = 0; a < len; ++a) xi[a] /= total;", "for (a = 0; a < len; ++a) xi[a] *= 1 / total;", "afc_monitor"),
+])
+def test_a_perturbed_kernel_is_caught(tmp_path, monkeypatch, marked, perturbed, name):
     source = split_loop._KERNEL_SOURCE.read_text()
-    marked = "th[k] = v + xi[k] * cj;"
     assert marked in source
     bad = tmp_path / "fuzzy_kernels.c"
-    bad.write_text(source.replace(marked, "th[k] = v + xi[k] * (cj * (1 + 0x1p-40));"))
+    bad.write_text(source.replace(marked, perturbed))
     monkeypatch.setattr(split_loop, "_KERNEL_SOURCE", bad)
     monkeypatch.setattr(ex, "_LOOPS", {})
-    loop, Zf, logs = run("hic_alpha1", "exact")
-    ref = REF["hic_alpha1_logs"]
-    assert logs.tobytes() != ref.tobytes()
-    assert R.digest(Zf) != str(REF["hic_alpha1_final_sha256"])
+    loop, Zf, logs = run(name, "exact")
+    assert logs.tobytes() != REF[f"{name}_logs"].tobytes()
+    assert R.digest(Zf) != str(REF[f"{name}_final_sha256"])
 
 
 def test_sparse_firing_visits_few_rules_and_equals_the_dense_threshold():

@@ -195,11 +195,11 @@ def afc_split_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gai
     base = 3 * L * n + n
     blocks = tuple(ParameterBlock(k * L * n, L, n, k, k, norm=k, **(
         dict(star=base + k * L * n, err_sq=3 + k, err_rate=6 + k) if monitor else {})) for k in range(3))
-    pre, pre_mu, post = split_functions(
+    pre, bases, mu, post = split_functions(
         f"afc_arm{dm.index + 1}", q, qd, t, qd_prev, active=ca.MX(1), inputs=inputs, partitions=[part] * 3,
         coefficients=coefs, carry=ca.vertcat(*carry_parts), post_outputs=[tau, qd, ca.vertcat(*log)],
         post_symbols=[carry, *us, acc], firing_threshold=gains.firing_threshold)
-    return SplitLaw(pre, pre_mu, post, ((3 * L * n, n),), blocks, ((2 * n, part.kappa),) * 3, int(acc.shape[0]),
+    return SplitLaw(pre, bases, mu, post, ((3 * L * n, n),), blocks, ((2 * n, part.kappa),) * 3, int(acc.shape[0]),
                     adapt, gains.firing_threshold)
 
 

@@ -96,20 +96,21 @@ class ParameterBlock:
 class SplitLaw:
     """One arm's law cut around its parameter blocks (same arithmetic as the whole law, in the same order).
 
-    ``pre``: (q, qd, t, small) -> (active, xi_0, ..., c_0, ..., carry) and ``pre_memberships``: the same with
-    each basis xi_b replaced by its inputs' label memberships (inputs x kappa, input 1 first), from which the
-    kernel forms xi_b itself (fast and sparse modes). ``active`` = 0 skips the blocks (U = 0, Theta held: the
-    HIC's held samples). ``post``: (q, qd, t, small, carry, U_0, ..., acc) -> (tau, small_next, log).
-    ``small``: the (offset, size) segments of the arm's state other than the blocks and Theta*, concatenated in
-    this order as the ``small`` input. ``bases``: (inputs, kappa) of each basis. ``threshold``: the firing
-    threshold of the rules (None: every rule)."""
+    ``pre``: (q, qd, t, small) -> (active, c_0, ..., carry); ``bases``: (q, qd, t, small) -> (xi_0, ...) and
+    ``memberships``: the same with each basis replaced by its inputs' label memberships (inputs x kappa, input 1
+    first), from which the kernel forms xi itself; the loop evaluates either only when ``active`` (else U = 0 and
+    Theta is held: the HIC's held samples). ``post``: (q, qd, t, small, carry, U_0, ..., acc) -> (tau,
+    small_next, log). ``small``: the (offset, size) segments of the arm's state other than the blocks and
+    Theta*, concatenated in this order as the ``small`` input. ``bases_shape``: (inputs, kappa) of each basis.
+    ``threshold``: the firing threshold of the rules (None: every rule)."""
 
     pre: ca.Function
-    pre_memberships: ca.Function
+    bases: ca.Function
+    memberships: ca.Function
     post: ca.Function
     small: tuple[tuple[int, int], ...]
     blocks: tuple[ParameterBlock, ...]
-    bases: tuple[tuple[int, int], ...]
+    bases_shape: tuple[tuple[int, int], ...]
     n_acc: int
     adapt: bool
     threshold: float | None = None
@@ -121,8 +122,8 @@ class SplitLaw:
 
 def split_functions(name: str, q, qd, t, small, *, active, inputs, partitions, coefficients, carry,
                     post_outputs, post_symbols, firing_threshold: float | None = None
-                    ) -> tuple[ca.Function, ca.Function, ca.Function]:
-    """(pre, pre_memberships, post) of a :class:`SplitLaw` from MX expressions: ``inputs[b]`` (the fuzzy
+                    ) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
+    """(pre, bases, memberships, post) of a :class:`SplitLaw` from MX expressions: ``inputs[b]`` (the fuzzy
     system's input vector, one Partition per entry of ``partitions``), ``post_outputs`` (tau, small_next, log)
     in ``post_symbols`` = (carry, U_0, ..., acc) besides (q, qd, t, small)."""
     from ..symbolic.fuzzy import basis, memberships
@@ -131,11 +132,12 @@ def split_functions(name: str, q, qd, t, small, *, active, inputs, partitions, c
     mus = [ca.densify(ca.vertcat(*[memberships(p, x[j]) for j in range(x.shape[0])])) for p, x in zip(partitions, inputs)]
     rest = [ca.densify(c) for c in coefficients] + [ca.densify(carry)]
     ins, names = [q, qd, t, small], ["q", "qd", "t", "small"]
-    pre = ca.Function(f"{name}_pre", ins, [active, *xis, *rest])
-    pre_mu = ca.Function(f"{name}_pre_mu", ins, [active, *mus, *rest])
+    pre = ca.Function(f"{name}_pre", ins, [active, *rest])
+    bases = ca.Function(f"{name}_bases", ins, xis)
+    mu = ca.Function(f"{name}_memberships", ins, mus)
     post = ca.Function(f"{name}_post", ins + list(post_symbols), [ca.densify(o) for o in post_outputs],
                        names + [f"in{k}" for k in range(len(post_symbols))], ["tau", "small_next", "log"])
-    return pre, pre_mu, post
+    return pre, bases, mu, post
 
 
 def zero_controller(dofs: tuple[int, ...], dt: float) -> DecentralizedController:

@@ -237,12 +237,12 @@ def hic_split_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gai
     blocks = tuple(ParameterBlock(offsets[b], L1 if b < n else L2, n, int(b == n), b, **(
         dict(star=offsets[b] + shift, err_sq=int(b == n), err_rate=2 + int(b == n), err_sq_next=4 + int(b == n))
         if monitor else {})) for b in range(n + 1))
-    pre, pre_mu, post = split_functions(
+    pre, bases, mu, post = split_functions(
         f"hic_arm{dm.index + 1}", q, qd, t, small, active=now, inputs=[q, ca.vertcat(q, qd)],
         partitions=[part, part], coefficients=[*c1, c2], carry=ca.vertcat(*cac, now),
         post_outputs=[tau, ca.vertcat(phi_next if adapt else phi, held_new), ca.vertcat(*log)],
         post_symbols=[carry, *us, acc])
-    return SplitLaw(pre, pre_mu, post, ((0, p), (p + n_theta, n_held)), blocks, ((n, part.kappa), (2 * n, part.kappa)),
+    return SplitLaw(pre, bases, mu, post, ((0, p), (p + n_theta, n_held)), blocks, ((n, part.kappa), (2 * n, part.kappa)),
                     int(acc.shape[0]), adapt)
 
 

@@ -80,6 +80,62 @@ static void coopsym_block_dense(const coopsym_block* b, casadi_real* z, const ca
   }
 }
 
+/* Exact, three blocks of one shape at once, each with its own ||Theta||^2 and no Theta*: the six sums are
+   independent chains, so interleaving them keeps each one's order (bit for bit, as coopsym_block_dense) and
+   hides the latency of the additions. */
+static void coopsym_blocks3_dense(const coopsym_block* const* b, casadi_real* z, const casadi_real* const* xi,
+                                  const casadi_real* const* c, casadi_real* const* u, casadi_real* acc, int adapt) {
+  casadi_int j, k, L = b[0]->rows;
+  const casadi_real *x0 = xi[0], *x1 = xi[1], *x2 = xi[2];
+  for (j = 0; j < b[0]->cols; ++j) {
+    casadi_real *t0 = z + b[0]->offset + j * L, *t1 = z + b[1]->offset + j * L, *t2 = z + b[2]->offset + j * L;
+    casadi_real c0 = c[0][j], c1 = c[1][j], c2 = c[2][j];
+    casadi_real u0 = 0, u1 = 0, u2 = 0, n0 = acc[b[0]->norm], n1 = acc[b[1]->norm], n2 = acc[b[2]->norm];
+    for (k = 0; k < L; ++k) {
+      casadi_real v0 = t0[k], v1 = t1[k], v2 = t2[k];
+      u0 += x0[k] * v0;
+      u1 += x1[k] * v1;
+      u2 += x2[k] * v2;
+      n0 += v0 * v0;
+      n1 += v1 * v1;
+      n2 += v2 * v2;
+      if (adapt) {
+        t0[k] = v0 + x0[k] * c0;
+        t1[k] = v1 + x1[k] * c1;
+        t2[k] = v2 + x2[k] * c2;
+      }
+    }
+    u[0][j] = u0;
+    u[1][j] = u1;
+    u[2][j] = u2;
+    acc[b[0]->norm] = n0;
+    acc[b[1]->norm] = n1;
+    acc[b[2]->norm] = n2;
+  }
+}
+
+/* Exact, three outputs, no sums: the three columns' U_j together (each still summed over the rules in order). */
+static void coopsym_block3_dense(const coopsym_block* b, casadi_real* z, const casadi_real* xi,
+                                 const casadi_real* c, casadi_real* u, int adapt) {
+  casadi_int k, L = b->rows;
+  casadi_real *t0 = z + b->offset, *t1 = t0 + L, *t2 = t1 + L, c0 = c[0], c1 = c[1], c2 = c[2];
+  casadi_real u0 = 0, u1 = 0, u2 = 0;
+  for (k = 0; k < L; ++k) {
+    casadi_real x = xi[k], v0 = t0[k], v1 = t1[k], v2 = t2[k];
+    u0 += x * v0;
+    u1 += x * v1;
+    u2 += x * v2;
+    if (adapt) {
+      t0[k] = v0 + x * c0;
+      t1[k] = v1 + x * c1;
+      t2[k] = v2 + x * c2;
+    }
+  }
+  u[0] = u0;
+  u[1] = u1;
+  u[2] = u2;
+}
+
 /* The block's sums alone (no step): ||Theta||^2 into run[norm], ||Theta - Theta*||^2 into run[err_sq]. */
 static void coopsym_block_sums(const coopsym_block* b, const casadi_real* z, casadi_real* run) {
   casadi_int j, k, L = b->rows;
@@ -115,6 +171,19 @@ static casadi_int coopsym_kron_into(casadi_int d, casadi_int kappa, const casadi
     len *= kappa;
   }
   return len;
+}
+
+/* xi of (5.3) exactly as basis() and casadi.kron form it: w_r = ((mu_1(l_1) mu_2(l_2)) ...) mu_d(l_d), left
+   to right, divided by the product of the per-input sums (each summed from 0 in label order). */
+static void coopsym_kron_exact(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* xi) {
+  casadi_int j, l, a, len = coopsym_kron_into(d, kappa, mu, 1, xi);
+  casadi_real total = 1;
+  for (j = 0; j < d; ++j) {
+    casadi_real s = 0;
+    for (l = 0; l < kappa; ++l) s += mu[j * kappa + l];
+    total *= s;
+  }
+  for (a = 0; a < len; ++a) xi[a] /= total;
 }
 
 /* The two factors: ``head`` (first d - h inputs, 1 / total folded in) and ``tail`` (last h inputs), h = 3 or

@@ -101,13 +101,20 @@ def build_split_loop(name: str, plant, controller: DecentralizedController, layo
     Zs = ca.vertcat(X, *smalls, flag)
     signals = [(X[Lp.q_slices[i]], X[Lp.qd_slices[i]]) for i in range(len(laws))]
 
-    pre_out, arms, n_p, n_ua = [], [], 0, 0
+    pre_out, arms, basis_steps, n_p, n_ua, n_xb = [], [], [], 0, 0, 0
     for i, law in enumerate(laws):
-        outs = (law.pre if kernel == "exact" else law.pre_memberships)(*signals[i], t, smalls[i])
+        outs = law.pre(*signals[i], t, smalls[i])
         sizes = [int(o.numel()) for o in outs]
-        arms.append({"p": n_p, "p_sizes": sizes, "ua": n_ua})
+        by_casadi = _casadi_bases(law, kernel)
+        bases = (law.bases if by_casadi else law.memberships)(*signals[i], t, smalls[i])
+        bases = [bases] if isinstance(bases, ca.MX) else list(bases)
+        xb_sizes = [int(o.numel()) for o in bases]
+        basis_steps.append(ca.Function(f"{name}_bases{i + 1}", [Zs, t], [ca.vertcat(*[ca.vec(o) for o in bases])]))
+        arms.append({"p": n_p, "p_sizes": sizes, "ua": n_ua, "xb": n_xb, "xb_sizes": xb_sizes,
+                     "casadi_bases": by_casadi})
         n_p += sum(sizes)
         n_ua += sum(b.cols for b in law.blocks) + law.n_acc
+        n_xb += sum(xb_sizes)
         pre_out += [ca.vec(o) for o in outs]
     pre_step = ca.Function(f"{name}_pre", [Zs, t], [ca.vertcat(*pre_out)])
 
@@ -127,10 +134,10 @@ def build_split_loop(name: str, plant, controller: DecentralizedController, layo
     post_step = ca.Function(f"{name}_post", [Zs, t, w, P, UA], [Z_next, log], {"cse": True})
 
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double"})
-    gen.add(pre_step)
-    gen.add(post_step)
+    for f in (pre_step, *basis_steps, post_step):
+        gen.add(f)
     source = gen.dump() + _KERNEL_SOURCE.read_text() + _loop_source(name, controller, layout, arms, pre_step,
-                                                                       post_step, kernel)
+                                                                       post_step, basis_steps, kernel)
     flags = DEFAULT_FLAGS if kernel == "exact" else FAST_FLAGS
     if kernel == "fast":
         source = "#define COOPSYM_FAST 1\n" + source
@@ -144,12 +151,17 @@ def _c_blocks(law, state: int) -> str:
     return ", ".join(rows)
 
 
-def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
+def _casadi_bases(law, kernel: str) -> bool:
+    """Whether CasADi forms the bases xi (exact mode with a firing threshold: the dense masked basis) or the
+    kernel does from the memberships (exactly as basis() does without a threshold, or the fast mode's way)."""
+    return kernel == "exact" and law.threshold is not None
+
+
+def _arm_source(name: str, i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
     """The C of arm i's kernels for one sample (inside the time loop)."""
-    p, sizes, ua = arm["p"], arm["p_sizes"], arm["ua"]
-    n_bases = len(law.bases)
-    basis_at = [p + 1 + sum(sizes[1 : 1 + b]) for b in range(n_bases)]
-    coef_at = [p + 1 + sum(sizes[1 : 1 + n_bases + c]) for c in range(law.n_coefficients)]
+    p, ua, xb = arm["p"], arm["ua"], arm["xb"]
+    basis_at = [xb + sum(arm["xb_sizes"][:b]) for b in range(len(law.bases_shape))]
+    coef_at = [p + 1 + sum(arm["p_sizes"][1 : 1 + c]) for c in range(law.n_coefficients)]
     u_at = [ua + sum(b.cols for b in law.blocks[:k]) for k in range(len(law.blocks))]
     acc = ua + sum(b.cols for b in law.blocks)
     sparse = kernel == "fast" and law.threshold is not None
@@ -158,27 +170,43 @@ def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
     lines.append(f"    for (j = 0; j < {law.n_acc}; ++j) acc{i}[j] = 0;")
     sums = sorted({b.norm for b in law.blocks if b.norm >= 0} | {b.err_sq for b in law.blocks if b.err_sq >= 0})
     held = [f"      acc{i}[{a}] = run{i}[{a}];" for a in sums]
-    lines.append(f"    if (P[{p}] != 0) {{")
+    lines += [f"    if (P[{p}] != 0) {{", f"      arg[0] = zs; arg[1] = &t; res[0] = XB + {xb};",
+              f"      flag = {name}_bases{i + 1}(arg, res, iw, w, 0);", "      if (flag) break;"]
     if sparse:
         lines += [f"      acc{i}[{a}] = run{i}[{a}];" for a in sums]
-    for b in range(n_bases):
-        d, kappa = law.bases[b]
-        if kernel == "exact":
-            lines.append(f"      xi{i}_{b} = P + {basis_at[b]};")
+    for b in range(len(law.bases_shape)):
+        d, kappa = law.bases_shape[b]
+        if arm["casadi_bases"]:
+            lines.append(f"      xi{i}_{b} = XB + {basis_at[b]};")
+        elif kernel == "exact":
+            lines += [f"      coopsym_kron_exact({d}, {kappa}, XB + {basis_at[b]}, xi{i}_{b});"]
         elif sparse:
             lines += [f"      thr{i}_{b} = {law.threshold!r};",
-                      f"      nact{i}_{b} = coopsym_sparse_chunks({d}, {kappa}, P + {basis_at[b]}, &thr{i}_{b}, "
+                      f"      nact{i}_{b} = coopsym_sparse_chunks({d}, {kappa}, XB + {basis_at[b]}, &thr{i}_{b}, "
                       f"hw{i}_{b}, tw{i}_{b}, &ntail{i}_{b}, heads{i}_{b}, &scale{i}_{b}, &fired);",
                       f"      stats[0] += fired; stats[1] += 1; stats[2] += nact{i}_{b} * ntail{i}_{b};"]
         else:
-            lines.append(f"      ntail{i}_{b} = coopsym_kron_factors({d}, {kappa}, P + {basis_at[b]}, head{i}_{b}, "
+            lines.append(f"      ntail{i}_{b} = coopsym_kron_factors({d}, {kappa}, XB + {basis_at[b]}, head{i}_{b}, "
                          f"tail{i}_{b});")
             if not all(_fused(blk) for blk in law.blocks if blk.basis == b):
-                lines.append(f"      coopsym_kron_basis({d}, {kappa}, P + {basis_at[b]}, xi{i}_{b}, kron_tmp);")
+                lines.append(f"      coopsym_kron_basis({d}, {kappa}, XB + {basis_at[b]}, xi{i}_{b}, kron_tmp);")
         if not sparse:
             lines.append(f"      stats[0] += {kappa ** d}; stats[1] += 1; stats[2] += {kappa ** d};")
-    for k, blk in enumerate(law.blocks):
-        if sparse and _fused(blk):
+    triple = kernel == "exact" and _interleaved(law.blocks)
+    if triple:
+        args = [f"&blocks{i}[{k}]" for k in range(3)], [f"xi{i}_{blk.basis}" for blk in law.blocks], \
+            [f"P + {coef_at[blk.coefficient]}" for blk in law.blocks], [f"UA + {u_at[k]}" for k in range(3)]
+        lines.append("      {")
+        for label, vals in zip(("blk", "xis", "cs", "us"), args):
+            kind = {"blk": "const coopsym_block*", "xis": "const casadi_real*", "cs": "const casadi_real*",
+                    "us": "casadi_real*"}[label]
+            lines.append(f"        {kind} {label}[3] = {{{', '.join(vals)}}};")
+        lines += [f"        coopsym_blocks3_dense(blk, z, xis, cs, us, acc{i}, {int(law.adapt)});", "      }"]
+    for k, blk in enumerate(() if triple else law.blocks):
+        if kernel == "exact" and blk.cols == 3 and blk.norm < 0 and blk.star < 0:
+            lines.append(f"      coopsym_block3_dense(&blocks{i}[{k}], z, xi{i}_{blk.basis}, "
+                         f"P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, {int(law.adapt)});")
+        elif sparse and _fused(blk):
             lines.append(f"      coopsym_block_chunks3(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
                          f"hw{i}_{blk.basis}, tw{i}_{blk.basis}, ntail{i}_{blk.basis}, thr{i}_{blk.basis}, "
                          f"scale{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, run{i}, "
@@ -207,12 +235,19 @@ def _arm_source(i: int, law, arm: dict, kernel: str, buffers: dict) -> str:
     return "\n".join(lines)
 
 
+def _interleaved(blocks) -> bool:
+    """Whether the exact mode steps ``blocks`` three at once: three of one shape, each with its own ||Theta||^2
+    and no Theta* (the AFC's three systems)."""
+    return (len(blocks) == 3 and len({(b.rows, b.cols) for b in blocks}) == 1 and all(b.star < 0 for b in blocks)
+            and len({b.norm for b in blocks}) == 3 and min(b.norm for b in blocks) >= 0)
+
+
 def _fused(block) -> bool:
     """Whether the fast mode's one-pass kernel (three outputs, no Theta*) steps ``block``."""
     return block.cols == 3 and block.star < 0
 
 
-def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
+def _loop_source(name, controller, layout, arms, pre, post, basis_steps, kernel) -> str:
     laws = controller.split
     offs = np.cumsum([layout.n_x, *layout.state_sizes])
     n_s = pre.nnz_in(0)
@@ -223,14 +258,18 @@ def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
             scatter.append(f"    memcpy(z + {offs[i] + off}, zn + {at}, sizeof(casadi_real) * {size});")
             at += size
     decls, init, frees, buffers = [], [], [], {}
-    body = "\n".join(_arm_source(i, law, arm, kernel, buffers) for i, (law, arm) in enumerate(zip(laws, arms)))
+    body = "\n".join(_arm_source(name, i, law, arm, kernel, buffers) for i, (law, arm) in enumerate(zip(laws, arms)))
     tables = []
     for i, law in enumerate(laws):
         tables.append(f"static const coopsym_block blocks{i}[{len(law.blocks)}] = {{{_c_blocks(law, int(offs[i]))}}};")
         decls.append(f"  casadi_real run{i}[{max(law.n_acc, 1)}] = {{0}};")
-        for b, (d, kappa) in enumerate(law.bases):
-            if kernel == "exact":
+        for b, (d, kappa) in enumerate(law.bases_shape):
+            if arms[i]["casadi_bases"]:
                 decls.append(f"  const casadi_real* xi{i}_{b} = 0;")
+            elif kernel == "exact":
+                decls.append(f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});")
+                init.append(f"  if (!xi{i}_{b}) flag = 2;")
+                frees.append(f"free(xi{i}_{b});")
             elif buffers[i]["sparse"]:
                 n_head, n_tail = kappa ** (d - 1), kappa ** min(d - 1, 3)  # ample for any chunk size
                 decls += [f"  casadi_real thr{i}_{b} = 0, scale{i}_{b} = 0, hw{i}_{b}[{n_head}], tw{i}_{b}[{n_tail}];",
@@ -243,11 +282,13 @@ def _loop_source(name, controller, layout, arms, pre, post, kernel) -> str:
                 frees.append(f"free(xi{i}_{b});")
         if buffers[i]["running"]:
             init.append(f"  for (j = 0; !flag && j < {len(law.blocks)}; ++j) coopsym_block_sums(&blocks{i}[j], z, run{i});")
-    sz_arg = max(pre.sz_arg(), post.sz_arg(), 5)
-    sz_res = max(pre.sz_res(), post.sz_res(), 2)
-    sz_iw, sz_w = max(pre.sz_iw(), post.sz_iw(), 1), max(pre.sz_w(), post.sz_w(), 1)
+    fns = (pre, post, *basis_steps)
+    sz_arg = max(*(f.sz_arg() for f in fns), 5)
+    sz_res = max(*(f.sz_res() for f in fns), 2)
+    sz_iw, sz_w = max(*(f.sz_iw() for f in fns), 1), max(*(f.sz_w() for f in fns), 1)
+    n_xb = max(sum(sum(a["xb_sizes"]) for a in arms), 1)
     n_z, n_log = layout.n_z, layout.n_log
-    max_tmp = max(2 * kappa ** d for law in laws for d, kappa in law.bases)  # ample for head and tail
+    max_tmp = max(2 * kappa ** d for law in laws for d, kappa in law.bases_shape)  # ample for head and tail
     return f"""
 #include <stdlib.h>
 #include <string.h>
@@ -263,13 +304,14 @@ CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_re
   casadi_real* zn = (casadi_real*) malloc(sizeof(casadi_real) * {n_s});
   casadi_real* P = (casadi_real*) malloc(sizeof(casadi_real) * {max(pre.nnz_out(0), 1)});
   casadi_real* UA = (casadi_real*) malloc(sizeof(casadi_real) * {max(post.nnz_in(4), 1)});
+  casadi_real* XB = (casadi_real*) malloc(sizeof(casadi_real) * {n_xb});
   casadi_real* kron_tmp = (casadi_real*) malloc(sizeof(casadi_real) * {max_tmp});
   casadi_real t, fired = 0;
   casadi_int k, j, r;
   int flag = 0;
 {chr(10).join(decls)}
   (void) r; (void) j; (void) fired;
-  if (!iw || !w || !z || !zs || !zn || !P || !UA || !kron_tmp) flag = 2;
+  if (!iw || !w || !z || !zs || !zn || !P || !UA || !XB || !kron_tmp) flag = 2;
   if (!flag) memcpy(z, z0, sizeof(casadi_real) * {n_z});
 {chr(10).join(init)}
   stats[0] = stats[1] = stats[2] = 0;
@@ -290,7 +332,7 @@ CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_re
     z[{n_z - 1}] = zn[{n_s - 1}];
   }}
   if (!flag) memcpy(z_final, z, sizeof(casadi_real) * {n_z});
-  free(iw); free(w); free(z); free(zs); free(zn); free(P); free(UA); free(kron_tmp); {' '.join(frees)}
+  free(iw); free(w); free(z); free(zs); free(zn); free(P); free(UA); free(XB); free(kron_tmp); {' '.join(frees)}
   return flag;
 }}
 """
