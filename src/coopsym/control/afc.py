@@ -1,6 +1,6 @@
 """The adaptive fuzzy controller (AFC) of Ch. 6, decentralized, with no model of the dynamics.
 
-For arm i, with the sliding reference (4.13)-(4.16) of :func:`coopsym.control.cac.sliding_reference`:
+For arm i, with the sliding reference (4.13)-(4.16) of :func:`coopsym.control.reference.sliding_reference`:
 
     tau = U^1(q, qd) + U^2(q, qdd) + U^3(q, qr_ddot) - K_s s - J^T (K_i x~ + f_d)                      (6.8)
     U^k = (Theta^k)^T xi^k,   Theta^k_dot = -(Gamma^k)^-1 xi^k s^T,   Theta^k(0) = 0                  (6.6), (6.7)
@@ -30,9 +30,9 @@ import numpy as np
 from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.fuzzy import basis, partition, thesis_partition
-from .base import DecentralizedController, ParameterBlock, SplitLaw, check_theorem_conditions, per_arm, split_functions
-from .cac import sliding_reference
-from .reference import ExponentialTrajectory
+from .base import (DecentralizedController, ParameterBlock, SplitLaw, check_theorem_conditions, per_arm, robust_term,
+                   split_functions)
+from .reference import ExponentialTrajectory, sliding_reference
 
 
 @dataclass(frozen=True)
@@ -132,7 +132,7 @@ def _afc_torque(gains: AFCGains, us, s, coupling) -> tuple[ca.MX, ca.MX]:
         U = U + u
     tau = U - ca.mtimes(ca.diag(ca.DM(list(gains.K_s))), s) - coupling                               # (6.8)
     if gains.robust:
-        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                         # (6.24)
+        tau = tau - robust_term(gains.robust, s)                                                      # (6.24)
     return tau, U
 
 

@@ -52,6 +52,11 @@ def check_theorem_conditions(gammas, K_s_list, eta=0.0) -> list[str]:
     return msgs
 
 
+def robust_term(W, s):
+    """W sgn(s), W = diag(``W``): what the robust terms (6.24) of the AFC and (7.35) of the HIC subtract."""
+    return ca.mtimes(ca.diag(ca.DM(list(W))), ca.sign(s))
+
+
 @dataclass(frozen=True)
 class DecentralizedController:
     """Per-arm control laws with their initial states, log layout, sample period and configuration."""

@@ -19,7 +19,7 @@ Choices, and the thesis's words they rest on:
 * **The internal-force term.** (4.5) carries ``- J^T f_i`` with f_i the internal force, which a law of
   (q_i, qd_i, t) cannot read; the thesis also says "none of the control laws discussed in Section 4.2.1 involves
   the internal forces". By default (``force_feedforward=True``) the law uses the desired internal force f_d_i of
-  :func:`~coopsym.control.cac.desired_internal_force` (10 N squeeze along the line joining the grasps, as for the
+  :func:`~coopsym.control.reference.desired_internal_force` (10 N squeeze along the line joining the grasps, as for the
   CAC), i.e. it commands the squeeze open-loop; ``force_feedforward=False`` drops the term (f_i^ = 0: the law
   involves no internal force at all). f_d_i is logged either way (the target the run is judged against).
 * **tau_d^ = 0**: the controller has no model of the disturbance (3.16)-(3.17) (the thesis's experiments with
@@ -53,8 +53,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from .base import DecentralizedController
-from .cac import desired_internal_force
-from .reference import ExponentialTrajectory
+from .reference import ExponentialTrajectory, desired_internal_force
 
 STAIRCASES = ("equal", "sampled")
 
@@ -108,8 +107,8 @@ def fl_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, c_value, *
     log = ca.vertcat(x_i - x_ref, x_i - x_d, x_ref, f_d)
     fn = ca.Function(f"fl_arm{dm.index + 1}", [q, qd, t, state], [tau, state, log], ["q", "qd", "t", "state"],
                      ["tau", "state_next", "log"])
-    signals = (("x_err_view", k0, "m, m, rad"), ("x_err_d_view", k0, "m, m, rad"), ("x_ref", k0, "m, m, rad"),
-               ("f_d", k0, "N, N, N m"))
+    pose, wrench = dm.payload.description.pose_units, dm.payload.description.wrench_units
+    signals = (("x_err_view", k0, pose), ("x_err_d_view", k0, pose), ("x_ref", k0, pose), ("f_d", k0, wrench))
     return fn, signals
 
 

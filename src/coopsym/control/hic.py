@@ -39,9 +39,10 @@ from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.fuzzy import basis, partition, thesis_partition
 from ..symbolic.regressor import regressor
 from .afc import fuzzy_term, law_coefficient, parameter_error_signals
-from .base import DecentralizedController, ParameterBlock, SplitLaw, check_theorem_conditions, per_arm, split_functions
-from .cac import CACGains, sliding_reference
-from .reference import ExponentialTrajectory
+from .base import (DecentralizedController, ParameterBlock, SplitLaw, check_theorem_conditions, per_arm, robust_term,
+                   split_functions)
+from .cac import CACGains, adaptation_step, adaptive_torque
+from .reference import ExponentialTrajectory, sliding_reference
 
 
 @dataclass(frozen=True)
@@ -81,8 +82,8 @@ def _cac_part(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: 
     x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
     Y, Y_known = regressor(dm, unknown).function()(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
     Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known
-    tau_c = ca.mtimes(Y, phi) + Y_known - ca.mtimes(ca.diag(ca.DM(list(cg.K_s))), s) - coupling         # (7.6)
-    phi_next = phi - dt * ca.mtimes(ca.diag(ca.DM([1.0 / g for g in cg.Gamma])), ca.mtimes(Y.T, s))    # (7.7)
+    tau_c = adaptive_torque(Y, Y_known, phi, cg.K_s, s, coupling)                                    # (7.6)
+    phi_next = adaptation_step(phi, Y, s, cg.Gamma, dt)                                               # (7.7)
     return x_err, s, qr_ddot, f_d, tau_c, phi_next
 
 
@@ -200,7 +201,7 @@ def _held_and_torque(gains: HICGains, now, parts, held, tau_c, s, monitor: bool)
     tau_f_new = held_new[:n] + held_new[n:] if monitor else held_new
     tau = tau_c + tau_f_new                                                                            # (7.14)
     if gains.robust:
-        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
+        tau = tau - robust_term(gains.robust, s)                                                       # (7.35)
     return held_new, tau
 
 
@@ -278,14 +279,13 @@ def _hic_law_per_joint(dm: DecentralizedModel, trajectory: ExponentialTrajectory
                         [ca.vertcat(*tau_f), th1_out, th2_out])
     hold = ca.Function(f"hic_hold_arm{dm.index + 1}", [fq, fqd, fs, fqr, fth1, fth2],
                        [ca.MX.zeros(n), ca.vec(fth1), ca.vec(fth2)])
-    k = ca.floor(t / dt + 0.5)
-    now = ca.fmod(k, gains.afc_every) == 0
+    now = _fuzzy_sample(gains, t, dt)
     branch = ca.Function.conditional(f"hic_switch_arm{dm.index + 1}", [hold], fuzzy)
     outs = branch(now, q, qd, s, qr_ddot, theta1, theta2)
     tau_f_new = ca.if_else(now, outs[0], tau_f_held)
     tau = tau_c + tau_f_new                                                                            # (7.14)
     if gains.robust:
-        tau = tau - ca.mtimes(ca.diag(ca.DM(list(gains.robust))), ca.sign(s))                          # (7.35)
+        tau = tau - robust_term(gains.robust, s)                                                       # (7.35)
     state_next = ca.vertcat(phi_next if adapt else phi, outs[1], outs[2], tau_f_new)
     log = ca.vertcat(x_err, s, phi, f_d, tau_f_new)
     fn = ca.Function(f"hic_arm{dm.index + 1}", [q, qd, t, state], [tau, state_next, log],
