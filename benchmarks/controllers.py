@@ -157,6 +157,7 @@ def main() -> int:
     out["afc_wall_s"] = out["modes"]["afc_fast"]["wall_s"]["best"]
     out["hic_wall_s"] = out["modes"]["hic_fast"]["wall_s"]["best"]
     out["cac_real_time_factor"] = T / out["modes"]["cac_casadi"]["wall_s"]["best"]
+    out["cac_real_time_factor_cpu"] = T / out["modes"]["cac_casadi"]["cpu_s"]["best"]
     cu = out["controller_cpu_us"]
     out["afc_over_hic_cpu"] = cu["afc_fast"] / cu["hic_fast"]
     out["afc_over_hic_cpu_by_mode"] = {m: cu[f"afc_{m}"] / cu[f"hic_{m}"] for m in ("casadi", "exact", "fast")}

@@ -59,7 +59,7 @@ def test_fast_mode_agrees_with_exact_to_1e_9_and_the_bitwise_check_sees_it_diffe
 
 @pytest.mark.parametrize("marked, perturbed, name", [
     # one Euler step rounded differently: c_j scaled by 1 + 2^-40 (the HIC's three-column exact kernel)
-    ("t0[k] = v0 + x * c0;", "t0[k] = v0 + x * (c0 * (1 + 0x1p-40));", "hic_alpha1"),
+    ("p0[l] = v0 + x * c0;", "p0[l] = v0 + x * (c0 * (1 + 0x1p-40));", "hic_alpha1"),
     # the basis normalized by a reciprocal instead of a division (differs in the last bit, AFC)
     ("for (a = 0; a < len; ++a) xi[a] /= total;", "for (a = 0; a < len; ++a) xi[a] *= 1 / total;", "afc_monitor"),
 ])

@@ -114,28 +114,6 @@ static void coopsym_blocks3_dense(const coopsym_block* const* b, casadi_real* z,
   }
 }
 
-/* Exact, three outputs, no sums: the three columns' U_j together (each still summed over the rules in order). */
-static void coopsym_block3_dense(const coopsym_block* b, casadi_real* z, const casadi_real* xi,
-                                 const casadi_real* c, casadi_real* u, int adapt) {
-  casadi_int k, L = b->rows;
-  casadi_real *t0 = z + b->offset, *t1 = t0 + L, *t2 = t1 + L, c0 = c[0], c1 = c[1], c2 = c[2];
-  casadi_real u0 = 0, u1 = 0, u2 = 0;
-  for (k = 0; k < L; ++k) {
-    casadi_real x = xi[k], v0 = t0[k], v1 = t1[k], v2 = t2[k];
-    u0 += x * v0;
-    u1 += x * v1;
-    u2 += x * v2;
-    if (adapt) {
-      t0[k] = v0 + x * c0;
-      t1[k] = v1 + x * c1;
-      t2[k] = v2 + x * c2;
-    }
-  }
-  u[0] = u0;
-  u[1] = u1;
-  u[2] = u2;
-}
-
 /* The block's sums alone (no step): ||Theta||^2 into run[norm], ||Theta - Theta*||^2 into run[err_sq]. */
 static void coopsym_block_sums(const coopsym_block* b, const casadi_real* z, casadi_real* run) {
   casadi_int j, k, L = b->rows;
@@ -216,19 +194,22 @@ static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real
   }
 }
 
-#ifdef COOPSYM_FAST
-/* Fast, three outputs (the thesis's 3-joint arms), no Theta*: one pass over the block's rows, the three
-   columns together, xi_r formed on the fly as head[a] tail[l] (r = a n_tail + l). */
-static void coopsym_block_fused3(const coopsym_block* b, casadi_real* z, const casadi_real* head,
-                                 const casadi_real* tail, casadi_int n_tail, const casadi_real* c,
-                                 casadi_real* u, casadi_real* acc, int adapt) {
+/* Three outputs (the thesis's 3-joint arms), no Theta*: one pass over the block's rows, the three columns
+   together, xi_r = head[a] tail[l] (r = a n_tail + l). The fast mode passes the Kronecker factors (xi formed on
+   the fly, vectorized); the exact mode passes xi itself as the head with tail = {1} (xi_r * 1 is xi_r), and
+   uses it only for blocks without ||Theta||^2: the three U_j are still each summed over the rules in order. */
+static const casadi_real coopsym_one[1] = {1};
+
+static void coopsym_block_rows3(const coopsym_block* b, casadi_real* z, const casadi_real* head,
+                                const casadi_real* tail, casadi_int n_tail, const casadi_real* c,
+                                casadi_real* u, casadi_real* acc, int adapt) {
   casadi_int a, l, L = b->rows, n_head = b->rows / n_tail;
   casadi_real *t0 = z + b->offset, *t1 = t0 + L, *t2 = t1 + L;
   casadi_real c0 = adapt ? c[0] : 0, c1 = adapt ? c[1] : 0, c2 = adapt ? c[2] : 0;
   casadi_real u0 = 0, u1 = 0, u2 = 0, nr = 0;
   for (a = 0; a < n_head; ++a) {
     casadi_real ha = head[a], *p0 = t0 + a * n_tail, *p1 = t1 + a * n_tail, *p2 = t2 + a * n_tail;
-    _Pragma("omp simd reduction(+:u0,u1,u2,nr)")
+    COOPSYM_SIMD("omp simd reduction(+:u0,u1,u2,nr)")
     for (l = 0; l < n_tail; ++l) {
       casadi_real x = ha * tail[l], v0 = p0[l], v1 = p1[l], v2 = p2[l];
       u0 += x * v0;
@@ -245,7 +226,6 @@ static void coopsym_block_fused3(const coopsym_block* b, casadi_real* z, const c
   u[2] = u2;
   if (b->norm >= 0) acc[b->norm] += nr;
 }
-#endif
 
 #ifdef COOPSYM_FAST
 #ifndef COOPSYM_SPARSE_TAIL

@@ -204,8 +204,8 @@ def _arm_source(name: str, i: int, law, arm: dict, kernel: str, buffers: dict) -
         lines += [f"        coopsym_blocks3_dense(blk, z, xis, cs, us, acc{i}, {int(law.adapt)});", "      }"]
     for k, blk in enumerate(() if triple else law.blocks):
         if kernel == "exact" and blk.cols == 3 and blk.norm < 0 and blk.star < 0:
-            lines.append(f"      coopsym_block3_dense(&blocks{i}[{k}], z, xi{i}_{blk.basis}, "
-                         f"P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, {int(law.adapt)});")
+            lines.append(f"      coopsym_block_rows3(&blocks{i}[{k}], z, xi{i}_{blk.basis}, coopsym_one, 1, "
+                         f"P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, {int(law.adapt)});")
         elif sparse and _fused(blk):
             lines.append(f"      coopsym_block_chunks3(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
                          f"hw{i}_{blk.basis}, tw{i}_{blk.basis}, ntail{i}_{blk.basis}, thr{i}_{blk.basis}, "
@@ -217,7 +217,7 @@ def _arm_source(name: str, i: int, law, arm: dict, kernel: str, buffers: dict) -
                          f"scale{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, run{i}, "
                          f"{int(law.adapt)});")
         elif kernel == "fast" and _fused(blk):
-            lines.append(f"      coopsym_block_fused3(&blocks{i}[{k}], z, head{i}_{blk.basis}, tail{i}_{blk.basis}, "
+            lines.append(f"      coopsym_block_rows3(&blocks{i}[{k}], z, head{i}_{blk.basis}, tail{i}_{blk.basis}, "
                          f"ntail{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, "
                          f"{int(law.adapt)});")
         else:
