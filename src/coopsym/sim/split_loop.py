@@ -28,6 +28,8 @@ arguments plus ``stats`` = (rules fired, fuzzy-system evaluations, parameter row
 from __future__ import annotations
 
 import ctypes
+import hashlib
+import platform
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -139,10 +141,21 @@ def build_split_loop(name: str, plant, controller: DecentralizedController, layo
     source = gen.dump() + _KERNEL_SOURCE.read_text() + _loop_source(name, controller, layout, arms, pre_step,
                                                                        post_step, basis_steps, kernel)
     flags = DEFAULT_FLAGS if kernel == "exact" else FAST_FLAGS
-    if kernel == "fast":
-        source = "#define COOPSYM_FAST 1\n" + source
+    if kernel == "fast":  # -march=native: the CPU goes into the source, so the cache key tells CPUs apart
+        source = f"/* built for: {_cpu_identity().replace('*/', '')} */\n#define COOPSYM_FAST 1\n" + source
     library = _library(f"{name}_split", source, flags, directory, cc)
     return SplitLoop(name, layout.n_z, layout.n_log, int(w.numel()), kernel, str(library), ctypes.CDLL(str(library)))
+
+
+def _cpu_identity() -> str:
+    """The CPU's model name and feature flags (Linux), else what the platform module says."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+        fields = [line.split(":", 1)[1].strip() for line in info.splitlines()
+                  if line.startswith(("model name", "flags"))][:2]
+        return hashlib.sha256(" | ".join(fields).encode()).hexdigest()[:16] + " " + (fields[0] if fields else "")
+    except OSError:
+        return platform.machine() + " " + platform.processor()
 
 
 def _c_blocks(law, state: int) -> str:
