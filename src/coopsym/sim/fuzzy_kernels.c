@@ -196,8 +196,8 @@ static void coopsym_kron_basis(casadi_int d, casadi_int kappa, const casadi_real
 
 /* Three outputs (the thesis's 3-joint arms), no Theta*: one pass over the block's rows, the three columns
    together, xi_r = head[a] tail[l] (r = a n_tail + l). The fast mode passes the Kronecker factors (xi formed on
-   the fly, vectorized); the exact mode passes xi itself as the head with tail = {1} (xi_r * 1 is xi_r), and
-   uses it only for blocks without ||Theta||^2: the three U_j are still each summed over the rules in order. */
+   the fly, vectorized); the exact mode passes head = {1} and xi itself as the tail (1 * xi_r is xi_r), and uses
+   it only for blocks without ||Theta||^2: the three U_j are still each summed over the rules in order. */
 static const casadi_real coopsym_one[1] = {1};
 
 static void coopsym_block_rows3(const coopsym_block* b, casadi_real* z, const casadi_real* head,

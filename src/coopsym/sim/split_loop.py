@@ -217,7 +217,7 @@ def _arm_source(name: str, i: int, law, arm: dict, kernel: str, buffers: dict) -
         lines += [f"        coopsym_blocks3_dense(blk, z, xis, cs, us, acc{i}, {int(law.adapt)});", "      }"]
     for k, blk in enumerate(() if triple else law.blocks):
         if kernel == "exact" and blk.cols == 3 and blk.norm < 0 and blk.star < 0:
-            lines.append(f"      coopsym_block_rows3(&blocks{i}[{k}], z, xi{i}_{blk.basis}, coopsym_one, 1, "
+            lines.append(f"      coopsym_block_rows3(&blocks{i}[{k}], z, coopsym_one, xi{i}_{blk.basis}, {blk.rows}, "
                          f"P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, {int(law.adapt)});")
         elif sparse and _fused(blk):
             lines.append(f"      coopsym_block_chunks3(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
