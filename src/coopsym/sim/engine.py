@@ -76,6 +76,7 @@ class CompiledLoop:
     compile_s: float
     model_file: str | None = None  # the cooperative-system file the loop was built from (None: the thesis)
     kernel: str = "casadi"  # how the fuzzy parameters are stepped: "exact", "fast" or "casadi" (the whole law)
+    io_step: ca.Function | None = None  # (X, S, t, w, d) -> (Z_next, log): a sample with a torque disturbance d
 
     @property
     def dt(self) -> float:
@@ -143,12 +144,12 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     states = [Z[offs[i] : offs[i + 1]] for i in range(len(sizes))]
     flag = Z[layout.n_z - 1]
 
-    taus, next_states, ctrl_logs = [], [], []
-    for i, law in enumerate(controller.laws):
-        tau_i, st_next, log_i = law(X[L.q_slices[i]], X[L.qd_slices[i]], t, states[i])
-        taus.append(tau_i)
-        next_states.append(st_next)
-        ctrl_logs.append(log_i)
+    def laws(X, states, t):
+        """Every arm's law on its own signals: the torques, the next controller states and the logs."""
+        out = [law(X[L.q_slices[i]], X[L.qd_slices[i]], t, states[i]) for i, law in enumerate(controller.laws)]
+        return [o[0] for o in out], [o[1] for o in out], [o[2] for o in out]
+
+    taus, next_states, ctrl_logs = laws(X, states, t)
 
     def finish(X, t, w, flag, taus, next_states, ctrl_logs):
         """The end of a sample from the laws' outputs: the plant over the sample, divergence, the log."""
@@ -170,6 +171,15 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     Z_next, log = finish(X, t, w, flag, taus, next_states, ctrl_logs)
     name = f"sim_{controller.name}_{plant.grasp}"
     step = ca.Function(name, [Z, t, w], [Z_next, log], ["Z", "t", "w"], ["Z_next", "log"], {"cse": True})
+    # The same sample with the plant state, the controller states and a joint-torque disturbance d apart (d adds
+    # to every arm's torque, as tau_d does in (3.4)): what linearization differentiates (coopsym.linear).
+    Xs, S, d = ca.MX.sym("X", L.size), ca.MX.sym("S", sum(sizes)), ca.MX.sym("d", sum(L.dofs))
+    S_parts = [S[offs[i] - L.size: offs[i + 1] - L.size] for i in range(len(sizes))]
+    taus_d, next_d, logs_d = laws(Xs, S_parts, t)
+    taus_d = [tau_i + d[L.tau_slices[i]] for i, tau_i in enumerate(taus_d)]
+    Z_next_d, log_d = finish(Xs, t, w, 0, taus_d, next_d, logs_d)
+    io_step = ca.Function(f"{name}_io", [Xs, S, t, w, d], [Z_next_d, log_d], ["X", "S", "t", "w", "d"],
+                          ["Z_next", "log"])
     build_s = _time.perf_counter() - start
     start = _time.perf_counter()
     runner, used = None, "casadi"
@@ -186,4 +196,4 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         runner = ca.Function(f"{name}_run", [Z0, t0, a], list(loop(Z0, times, ca.repmat(a, 1, n_steps))))
     compile_s = _time.perf_counter() - start
     return CompiledLoop(plant, controller, layout, n_steps, substeps, bound, step, backend, runner, build_s,
-                        compile_s, kernel=used)
+                        compile_s, kernel=used, io_step=io_step)
