@@ -104,6 +104,16 @@ class PayloadDescription:
         return "m, m, m, rad, rad, rad" if self.kind == "spatial" else "m, m, rad"
 
     @property
+    def pose_components(self) -> tuple[str, ...]:
+        """Names of the pose coordinates, in order (the components of x, x_d, x_err)."""
+        return ("x", "y", "z", "roll", "pitch", "yaw") if self.kind == "spatial" else ("x", "y", "psi")
+
+    @property
+    def wrench_components(self) -> tuple[str, ...]:
+        """Names of the generalized forces on the pose coordinates, in order (components of F_ce, f, f_err)."""
+        return ("fx", "fy", "fz", "m_roll", "m_pitch", "m_yaw") if self.kind == "spatial" else ("fx", "fy", "m_psi")
+
+    @property
     def wrench_units(self) -> str:
         """Units of generalized forces on the pose coordinates (spatial: force, then T^T times a moment)."""
         return "N, N, N, N m, N m, N m" if self.kind == "spatial" else "N, N, N m"
