@@ -1,0 +1,93 @@
+"""The closed loop's linearization: exact Jacobians of the sample map (checked against finite differences of the
+nonlinear map), the modes it classifies, and its step response against a small-amplitude nonlinear run."""
+import casadi as ca
+import control
+import numpy as np
+import pytest
+
+from coopsym.errors import ConfigError
+from coopsym.experiments import SimulationConfig, compiled_loop, initial_state
+from coopsym.linear.statespace import linearize_loop
+
+
+@pytest.fixture(scope="module")
+def operating_point():
+    config = SimulationConfig(controller="cac", duration=30.0)
+    loop = compiled_loop(config)
+    w = loop.plant.parameter_vector(0.0)
+    Z, _ = loop.run(initial_state(loop, config.start), w)
+    n_x = loop.layout.n_x
+    return loop, Z[:n_x], Z[n_x:-1], 30.0, w
+
+
+def test_io_step_is_the_loop_step_without_disturbance(operating_point):
+    loop, X, S, t, w = operating_point
+    Z = np.concatenate([X, S, [0.0]])
+    a, la = loop.step(Z, t, w)
+    b, lb = loop.io_step(X, S, t, w, np.zeros(6))
+    assert np.array_equal(np.asarray(a), np.asarray(b)) and np.array_equal(np.asarray(la), np.asarray(lb))
+
+
+def test_jacobians_match_finite_differences_of_the_nonlinear_sample(operating_point):
+    loop, X, S, t, w = operating_point
+    lin = linearize_loop(loop, X, S, t, w, hold_adaptation=False)
+    x0 = np.concatenate([X, S])
+    n_x = X.size
+
+    def f(x, d):
+        return np.asarray(loop.io_step(x[:n_x], x[n_x:], t, w, d)[0]).ravel()[:x0.size]
+
+    h = 1e-6
+    A_fd = np.column_stack([(f(x0 + h * e, np.zeros(6)) - f(x0 - h * e, np.zeros(6))) / (2 * h)
+                            for e in np.eye(x0.size)])
+    B_fd = np.column_stack([(f(x0, h * e) - f(x0, -h * e)) / (2 * h) for e in np.eye(6)])
+    assert np.abs(lin.A - A_fd).max() < 1e-6 * np.abs(lin.A).max()
+    assert np.abs(lin.B - B_fd).max() < 1e-6 * np.abs(lin.B).max()
+    assert np.abs(lin.B).max() > 0  # the disturbance does reach the state
+
+
+def test_modes_poles_and_names(operating_point):
+    loop, X, S, t, w = operating_point
+    held = linearize_loop(loop, X, S, t, w)
+    running = linearize_loop(loop, X, S, t, w, hold_adaptation=False)
+    kinds = [m.kind for m in held.modes()]
+    assert kinds.count("physical") == 6 and kinds.count("constraint") == 12 and "adaptation" not in kinds
+    # adaptation adds one mode per arm's phi_hat, at s = 0, and leaves the physical ones where they were
+    assert [m.kind for m in running.modes()].count("adaptation") == 2
+    assert np.allclose(np.sort_complex(held.poles("physical")), np.sort_complex(running.poles("physical")),
+                       atol=1e-6)
+    # the Baumgarte modes sit at -baumgarte
+    assert np.allclose(held.poles("constraint").real, -loop.plant.baumgarte, rtol=1e-3)
+    assert held.dominant().s.real < 0 and all(m.s.real < 0 for m in held.modes())
+    sys = held.to_statespace()
+    assert isinstance(sys, control.StateSpace) and sys.dt == pytest.approx(1e-3)
+    assert (sys.ninputs, sys.noutputs, sys.nstates) == (6, 9, 18)
+    assert sys.input_labels[0] == "d1_q1" and sys.output_labels[:3] == ["x_err_x", "x_err_y", "x_err_psi"]
+    assert np.allclose(np.sort_complex(np.log(control.poles(sys)) / sys.dt), np.sort_complex(held.poles()))
+
+
+def test_step_response_matches_a_small_amplitude_nonlinear_run(operating_point):
+    loop, X, S, t, w = operating_point
+    lin = linearize_loop(loop, X, S, t, w, hold_adaptation=False)
+    n_x, N, eps, joint = X.size, 2000, 1e-3, 1
+    Xs, Ss, ts, ds = ca.MX.sym("X", n_x), ca.MX.sym("S", S.size), ca.MX.sym("t"), ca.MX.sym("d", 6)
+    Z_next, log = loop.io_step(Xs, Ss, ts, ca.DM(w), ds)
+    sample = ca.Function("sample", [ca.vertcat(Xs, Ss), ts, ds], [Z_next[:n_x + S.size], log])
+    run = sample.mapaccum("run", N)  # N samples in one call
+    times = (t + loop.dt * np.arange(N)).reshape(1, -1)
+    u = np.zeros(6)
+    u[joint] = eps
+    x = loop.plant.layout.x_slice
+    sl = loop.layout.log_slices()["X"]
+    base, pert = (np.asarray(run(np.concatenate([X, S]), times, np.tile(d.reshape(-1, 1), (1, N)))[1])[sl][x]
+                  for d in (np.zeros(6), u))
+    nonlinear = (pert - base) / eps
+    linear = control.forced_response(lin.to_statespace(), T=np.arange(N) * loop.dt,
+                                     U=np.tile(np.eye(6)[joint].reshape(-1, 1), (1, N))).outputs[:3]
+    assert np.abs(nonlinear - linear).max() < 0.02 * np.abs(linear).max()  # measured 0.6 %
+
+
+def test_an_operating_point_of_the_wrong_size_is_refused(operating_point):
+    loop, X, S, t, w = operating_point
+    with pytest.raises(ConfigError, match="operating point"):
+        linearize_loop(loop, X[:-1], S, t, w)
