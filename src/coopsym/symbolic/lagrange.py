@@ -28,12 +28,13 @@ import numpy as np
 
 from ..errors import ModelError
 from . import kinematics as kin
-from .bodies import ArmDescription, Link
+from .bodies import ArmDescription
+from .chain import BARYCENTRIC_SUFFIXES, chain_pass, link_is_planar
 from .parameters import ParameterBuilder, ParameterSet
+from .rnea import RecursiveChain, solve_spd
 
 INERTIAL_PARAMETERIZATIONS = ("physical", "barycentric")
-# Pinocchio's order of the ten barycentric parameters of a body: m, m*c, inertia about the frame origin.
-BARYCENTRIC_SUFFIXES = ("m", "mcx", "mcy", "mcz", "Ioxx", "Ioxy", "Ioyy", "Ioxz", "Ioyz", "Iozz")
+__all__ = ["ArmModel", "BARYCENTRIC_SUFFIXES", "LinkKinematics", "derive_arm"]
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,8 @@ class ArmModel:
     kinetic_energy, potential_energy : SX (1, 1)
     M : SX (n, n);  M_dot : SX (n, n);  C : SX (n, n);  G : SX (n, 1)
     F_v : SX (n, n) viscous friction matrix;  coulomb : SX (n, 1) = F_c sgn(qd)
+    method : 'lagrange' or 'recursive', the route M, C, G and the torques were built by
+    recursive : the chain of :mod:`coopsym.symbolic.rnea` (recursive route only)
     """
 
     description: ArmDescription
@@ -94,6 +97,8 @@ class ArmModel:
     F_v: ca.SX
     coulomb: ca.SX
     energy_terms: tuple = field(default=(), compare=False, repr=False)
+    method: str = "lagrange"
+    recursive: RecursiveChain | None = field(default=None, compare=False, repr=False)
     _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     @property
@@ -102,7 +107,7 @@ class ArmModel:
         + omega_l^T I_o omega_l / 2, plus the rotors' J w^2 / 2 (built on first use: only checks need it)."""
         if "kinetic" not in self._cache:
             qd = self.qd
-            kinetic = ca.SX(0)
+            kinetic = ca.SX(0) if self.recursive is None else self.recursive.kinetic_energy(qd)
             for Jo, Jw, RJw, a, m, inertia_o in self.energy_terms[0]:
                 v_o, omega_l = ca.mtimes(Jo, qd), ca.mtimes(RJw, qd)
                 kinetic += (0.5 * m * ca.dot(v_o, v_o) + ca.dot(v_o, ca.cross(ca.mtimes(Jw, qd), a))
@@ -131,13 +136,33 @@ class ArmModel:
         return ()
 
     def reference_torque(self, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
-        """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1)."""
+        """M qr_ddot + C(q, qd) qr_dot + G + F_v qr_dot + F_c sgn(qd), SX (n, 1) (recursive route: by RNEA's
+        velocity split, :meth:`RecursiveChain.split_velocity_torque`)."""
+        if self.recursive is not None:
+            rigid = self.recursive.split_velocity_torque(self.qd, qr_dot, qr_ddot, gravity=True)
+            return rigid + self._rotor_torque(qr_ddot) + self.friction(qr_dot)
         return ca.mtimes(self.M, qr_ddot) + ca.mtimes(self.C, qr_dot) + self.G + self.friction(qr_dot)
 
     def inverse_dynamics(self, qdd: ca.SX | None = None) -> ca.SX:
-        """tau = M qdd + C qd + G + friction, SX (n, 1)."""
+        """tau = M qdd + C qd + G + friction, SX (n, 1) (recursive route: by RNEA)."""
         a = self.qdd if qdd is None else qdd
+        if self.recursive is not None:
+            return self.recursive.rnea(self.qd, a, gravity=True) + self._rotor_torque(a) + self.friction()
         return ca.mtimes(self.M, a) + ca.mtimes(self.C, self.qd) + self.G + self.friction()
+
+    def forward_dynamics(self, tau: ca.SX) -> ca.SX:
+        """qdd = M^-1 (tau - C qd - G - friction), SX (n, 1), by an LDL^T of M written out."""
+        if self.recursive is not None:
+            bias = self.recursive.rnea(self.qd, None, gravity=True) + self.friction()
+        else:
+            bias = ca.mtimes(self.C, self.qd) + self.G + self.friction()
+        return solve_spd(self.M, tau - bias)
+
+    def _rotor_torque(self, acc: ca.SX) -> ca.SX:
+        out = ca.SX.zeros(self.dof, 1)
+        for i, inertia, ratio in self.energy_terms[1] if self.energy_terms else ():
+            out[i] += inertia * ratio**2 * acc[i]
+        return out
 
     def nominal(self, *exprs: ca.SX, keep: tuple[str, ...] = ()) -> ca.SX | list[ca.SX]:
         """The expressions with every parameter replaced by its nominal value, except those named in ``keep``
@@ -154,7 +179,7 @@ class ArmModel:
         Names: ``fk`` (q -> T_ee, pose), ``jacobian`` (q -> J, J_analytic), ``jacobian_dot`` (q, qd -> J_dot,
         J_analytic_dot), ``mass_matrix`` (q -> M), ``mass_matrix_dot`` (q, qd -> M_dot), ``coriolis``
         (q, qd -> C), ``gravity`` (q -> G), ``friction`` (qd, v -> friction), ``inverse_dynamics``
-        (q, qd, qdd -> tau), ``energy`` (q, qd -> T, V), ``kinetic_hessian`` (q, qd -> d^2 T / d qd^2),
+        (q, qd, qdd -> tau), ``forward_dynamics`` (q, qd, tau -> qdd), ``energy`` (q, qd -> T, V), ``kinetic_hessian`` (q, qd -> d^2 T / d qd^2),
         ``link_frames`` (q -> one 4x4 per link).
         """
         key = (name, with_params)
@@ -165,7 +190,13 @@ class ArmModel:
         v = ca.SX.sym("v", self.dof)
 
         def tau():
+            if self.recursive is not None:
+                return self.inverse_dynamics() if with_params else self.nominal(self.inverse_dynamics())
             return ca.mtimes(e["M"], qdd) + ca.mtimes(e["C"], qd) + e["G"] + ca.mtimes(e["F_v"], qd) + e["coulomb"]
+
+        def forward():
+            expr = self.forward_dynamics(v)
+            return expr if with_params else self.nominal(expr)
 
         specs = {  # built on request only: name -> (inputs, input names, outputs, output names)
             "fk": lambda: ([q], ["q"], [e["ee_frame"], e["pose"]], ["T_ee", "pose"]),
@@ -178,6 +209,7 @@ class ArmModel:
             "gravity": lambda: ([q], ["q"], [e["G"]], ["G"]),
             "friction": lambda: ([qd, v], ["qd", "v"], [ca.mtimes(e["F_v"], v) + e["coulomb"]], ["friction"]),
             "inverse_dynamics": lambda: ([q, qd, qdd], ["q", "qd", "qdd"], [tau()], ["tau"]),
+            "forward_dynamics": lambda: ([q, qd, v], ["q", "qd", "tau"], [forward()], ["qdd"]),
             "energy": lambda: ([q, qd], ["q", "qd"], [e["kinetic_energy"], e["potential_energy"]], ["T", "V"]),
             "kinetic_hessian": lambda: ([q, qd], ["q", "qd"],
                                         [ca.jacobian(ca.jacobian(e["kinetic_energy"], qd).T, qd)], ["M"]),
@@ -229,63 +261,24 @@ class _Expressions(dict):
 
 
 # ------------------------------------------------------------------------------------------------ derivation
-def _link_is_planar(desc: ArmDescription, upto: int) -> bool:
-    """True when every rotation up to link ``upto`` is about the world z axis (so omega = (0, 0, w_z))."""
-    if desc.base.rpy[0] != 0.0 or desc.base.rpy[1] != 0.0:
-        return False
-    for link in desc.links[: upto + 1]:
-        j = link.joint
-        if j.origin.rpy[0] != 0.0 or j.origin.rpy[1] != 0.0:
-            return False
-        if j.type == "revolute":
-            a = np.asarray(j.axis, float)
-            if abs(a[0]) > 0 or abs(a[1]) > 0:
-                return False
-    return True
+METHODS = ("auto", "recursive", "lagrange")
+# "auto" picks the Lagrangian route up to this many coordinates and the recursive one above: measured in
+# benchmarks/scaling.py (dof_scaling, "crossover"), the recursive functions have fewer instructions from here on.
+LAGRANGE_UP_TO_DOF = 3
 
 
-def _origin(prefix: str, origin, builder: ParameterBuilder, zeros_symbolic: bool, R: ca.SX,
-            p: ca.SX) -> tuple[ca.SX, ca.SX]:
-    """(R, p) composed with the fixed transform ``origin`` (translation, then rotation)."""
-    xyz = builder.vec3(f"{prefix}.origin_", origin.xyz, zeros_symbolic=zeros_symbolic)
-    p = p + ca.mtimes(R, xyz)
-    if any(origin.rpy):
-        R = ca.mtimes(R, ca.SX(kin._clean(kin.rpy_matrix(origin.rpy))))
-    return R, p
-
-
-def _barycentric(link: Link, builder: ParameterBuilder, inertial: str,
-                 zeros_symbolic: bool) -> tuple[ca.SX, ca.SX, ca.SX]:
-    """(m, m*c (3x1), inertia about the link-frame origin (3x3)) as SX, in the chosen parameterization."""
-    if inertial == "barycentric":
-        c = np.asarray(link.com, float)
-        m = float(link.mass)
-        i_o = link.inertia.about_com(m, c) + m * (c @ c * np.eye(3) - np.outer(c, c))
-        vals = [m, *(m * c), i_o[0, 0], i_o[0, 1], i_o[1, 1], i_o[0, 2], i_o[1, 2], i_o[2, 2]]
-        s = [builder.add(f"{link.name}.{suffix}", v) for suffix, v in zip(BARYCENTRIC_SUFFIXES, vals)]
-        mc = ca.vertcat(s[1], s[2], s[3])
-        inertia_o = ca.vertcat(ca.horzcat(s[4], s[5], s[7]), ca.horzcat(s[5], s[6], s[8]),
-                               ca.horzcat(s[7], s[8], s[9]))
-        return s[0], mc, inertia_o
-    m = builder.add(f"{link.name}.mass", link.mass)
-    c = builder.vec3(f"{link.name}.com_", link.com, zeros_symbolic=zeros_symbolic)
-    inertia = link.inertia
-    if inertia.planar:
-        izz = builder.add(f"{link.name}.izz", inertia.izz)
-        tensor = ca.SX.zeros(3, 3)
-        tensor[2, 2] = izz
-    else:
-        e = {n: builder.add(f"{link.name}.{n}", getattr(inertia, n)) for n in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
-        tensor = ca.vertcat(ca.horzcat(e["ixx"], e["ixy"], e["ixz"]), ca.horzcat(e["ixy"], e["iyy"], e["iyz"]),
-                            ca.horzcat(e["ixz"], e["iyz"], e["izz"]))
-    if inertia.about == "com":  # parallel-axis theorem to the link-frame origin
-        tensor = tensor + m * (ca.dot(c, c) * ca.SX.eye(3) - ca.mtimes(c, c.T))
-    return m, m * c, tensor
+def resolve_method(method: str, dof: int) -> str:
+    """The route ``derive_arm(..., method=...)`` takes for an arm of ``dof`` coordinates."""
+    if method not in METHODS:
+        raise ModelError(f"method must be one of {', '.join(METHODS)}, got {method!r}", context="derivation options")
+    if method == "auto":
+        return "lagrange" if dof <= LAGRANGE_UP_TO_DOF else "recursive"
+    return method
 
 
 def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoothing: float = 0.0,
-               geometry: str = "nonzero") -> ArmModel:
-    """Derive kinematics and Lagrangian dynamics of ``desc`` (see the module docstring for the form).
+               geometry: str = "nonzero", method: str = "auto") -> ArmModel:
+    """Derive kinematics and dynamics of ``desc`` (see the module docstring for the form).
 
     Parameters
     ----------
@@ -300,12 +293,18 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     geometry : {'nonzero', 'all'}
         Which joint-origin offsets and centre-of-mass coordinates become named symbols: only the non-zero ones
         (default; zeros stay constants, which keeps the expressions small), or all of them.
+    method : {'auto', 'recursive', 'lagrange'}
+        How M, C, G (and the regressor's torque, inverse and forward dynamics) are built: from the Lagrangian
+        (this module's docstring) or by the recursive algorithms of :mod:`coopsym.symbolic.rnea` (RNEA, CRBA, C
+        from RNEA's velocity split). Both give the same functions to round-off; 'auto' takes the Lagrangian route
+        for arms of at most ``LAGRANGE_UP_TO_DOF`` coordinates (the thesis's arm) and the recursive one above.
     """
     if inertial not in INERTIAL_PARAMETERIZATIONS:
         raise ModelError(f"inertial must be one of {', '.join(INERTIAL_PARAMETERIZATIONS)}, got {inertial!r}",
                          context="derivation options")
     if geometry not in ("nonzero", "all"):
         raise ModelError(f"geometry must be 'nonzero' or 'all', got {geometry!r}", context="derivation options")
+    route = resolve_method(method, desc.dof)
     zeros_symbolic = geometry == "all"
     if not (np.isfinite(coulomb_smoothing) and coulomb_smoothing >= 0):
         raise ModelError(f"coulomb_smoothing must be a finite number >= 0, got {coulomb_smoothing}",
@@ -314,7 +313,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         f"links[{k}] ({link.name!r}).inertia: planar (izz only) but the link rotates about a non-z axis; "
         f"give the full tensor"
         for k, link in enumerate(desc.links)
-        if link.inertia.planar and not _link_is_planar(desc, k)
+        if link.inertia.planar and not link_is_planar(desc, k)
     ]
     if problems:
         raise ModelError(problems, context=f"arm description {desc.name!r}")
@@ -325,30 +324,10 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     qdd = ca.SX.sym("qdd", n)
     builder = ParameterBuilder()
     theta = ca.mtimes(ca.SX(desc.joint_map_matrix()), q)
-
-    # The chain as (R, p) pairs: R_k = R_{k-1} R_origin R_joint(theta), p_k = p_{k-1} + R_{k-1} xyz (+ prismatic).
-    R, p = _origin("base", desc.base, builder, zeros_symbolic, ca.SX.eye(3), ca.SX.zeros(3, 1))
-    omega_jac = ca.SX.zeros(3, n)  # world angular velocity = omega_jac @ qd
-    T_map = desc.joint_map_matrix()
-    links: list[LinkKinematics] = []
-    inertials = []
-    k_mov = 0
-    for k, link in enumerate(desc.links):
-        j = link.joint
-        R, p = _origin(j.name, j.origin, builder, zeros_symbolic, R, p)
-        if j.movable:
-            axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
-            world_axis = ca.mtimes(R, ca.SX(axis))
-            if j.type == "revolute":
-                omega_jac = omega_jac + ca.mtimes(world_axis, ca.SX(T_map[k_mov : k_mov + 1, :]))
-                R = ca.mtimes(R, kin.axis_rotation(axis, theta[k_mov]))
-            else:
-                p = p + world_axis * theta[k_mov]
-            k_mov += 1
-        links.append(LinkKinematics(link.name, kin.transform(R, p), omega_jac, _link_is_planar(desc, k)))
-        inertials.append((R, p, *_barycentric(link, builder, inertial, zeros_symbolic)))
-
-    R_ee, p_ee = _origin("tool", desc.tool, builder, zeros_symbolic, R, p)
+    chain = chain_pass(desc, q, builder, inertial=inertial, zeros_symbolic=zeros_symbolic)
+    links = [LinkKinematics(name, kin.transform(R, p), omega_jac, link_is_planar(desc, k))
+             for k, (name, R, p, omega_jac) in enumerate(chain.world)]
+    R_ee, p_ee = chain.R_ee, chain.p_ee
     ee_frame = kin.transform(R_ee, p_ee)
     for coord in desc.coordinates:
         builder.add(f"{coord.name}.viscous", coord.viscous)
@@ -357,33 +336,40 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     gravity = ca.SX(np.asarray(desc.gravity, float))
     params = builder.build()
 
-    # Kinetic energy of link k in barycentric form, with v_o = Jo qd and omega = Jw qd (world):
-    #   T_k = m |v_o|^2 / 2 + v_o . (omega x R mc) + omega^T R I_o R^T omega / 2, hence
-    #   M_k = m Jo^T Jo - (Jo^T S(R mc) Jw + its transpose) + Jw^T R I_o R^T Jw.
-    M = ca.SX.zeros(n, n)
     potential = ca.SX(0)
-    link_energy, rotor_energy = [], []
-    # One Jacobian of every link origin (and the end effector) at once: one pass over the shared graph.
-    origins_jac = ca.jacobian(ca.vertcat(*[ine[1] for ine in inertials], p_ee), q)
-    for k, (lk, (R_k, p_k, m, mc, inertia_o)) in enumerate(zip(links, inertials)):
-        Jo = origins_jac[3 * k : 3 * k + 3, :]
-        Jw = lk.angular_jacobian
-        a = ca.mtimes(R_k, mc)
-        cross = ca.mtimes(Jo.T, ca.mtimes(kin.skew(a), Jw))
-        RJw = ca.mtimes(R_k.T, Jw)
-        M += m * ca.mtimes(Jo.T, Jo) - cross - cross.T + ca.mtimes(RJw.T, ca.mtimes(inertia_o, RJw))
-        link_energy.append((Jo, Jw, RJw, a, m, inertia_o))
-        potential -= ca.dot(gravity, m * p_k + a)
+    for (_, R_k, p_k, _), (m, mc, _) in zip(chain.world, chain.bodies):
+        potential -= ca.dot(gravity, m * p_k + ca.mtimes(R_k, mc))
     coord_index = {c.name: i for i, c in enumerate(desc.coordinates)}
-    for rotor, inertia in zip(desc.rotors, rotor_syms):
-        i = coord_index[rotor.coordinate]
-        M[i, i] += inertia * rotor.ratio**2
-        rotor_energy.append((i, inertia, rotor.ratio))
-
-    M_dot = kin.time_derivative(M, q, qd)
-    dMqd = ca.jacobian(ca.mtimes(M, qd), q)
-    C = 0.5 * (M_dot + dMqd - dMqd.T)
-    G = ca.jacobian(potential, q).T
+    rotor_energy = tuple((coord_index[rotor.coordinate], inertia, rotor.ratio)
+                         for rotor, inertia in zip(desc.rotors, rotor_syms))
+    link_energy = []
+    if route == "lagrange":
+        # Kinetic energy of link k in barycentric form, with v_o = Jo qd and omega = Jw qd (world):
+        #   T_k = m |v_o|^2 / 2 + v_o . (omega x R mc) + omega^T R I_o R^T omega / 2, hence
+        #   M_k = m Jo^T Jo - (Jo^T S(R mc) Jw + its transpose) + Jw^T R I_o R^T Jw.
+        M = ca.SX.zeros(n, n)
+        # One Jacobian of every link origin (and the end effector) at once: one pass over the shared graph.
+        origins_jac = ca.jacobian(ca.vertcat(*[w[2] for w in chain.world], p_ee), q)
+        for k, (lk, (_, R_k, _, _), (m, mc, inertia_o)) in enumerate(zip(links, chain.world, chain.bodies)):
+            Jo = origins_jac[3 * k : 3 * k + 3, :]
+            Jw = lk.angular_jacobian
+            a = ca.mtimes(R_k, mc)
+            cross = ca.mtimes(Jo.T, ca.mtimes(kin.skew(a), Jw))
+            RJw = ca.mtimes(R_k.T, Jw)
+            M += m * ca.mtimes(Jo.T, Jo) - cross - cross.T + ca.mtimes(RJw.T, ca.mtimes(inertia_o, RJw))
+            link_energy.append((Jo, Jw, RJw, a, m, inertia_o))
+        M = _with_rotors(M, rotor_energy)
+        M_dot = kin.time_derivative(M, q, qd)
+        dMqd = ca.jacobian(ca.mtimes(M, qd), q)
+        C = 0.5 * (M_dot + dMqd - dMqd.T)
+        G = ca.jacobian(potential, q).T
+        J_position = origins_jac[-3:, :]
+    else:
+        M = _with_rotors(chain.recursive.crba(), rotor_energy)
+        M_dot = kin.time_derivative(M, q, qd)
+        C = chain.recursive.coriolis(qd)
+        G = chain.recursive.rnea(None, None, gravity=True)
+        J_position = ca.jacobian(p_ee, q)
 
     viscous = ca.vertcat(*[params.symbol(f"{c.name}.viscous") for c in desc.coordinates])
     coulomb_coef = ca.vertcat(*[params.symbol(f"{c.name}.coulomb") for c in desc.coordinates])
@@ -391,8 +377,8 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     F_v = ca.diag(viscous)
     coulomb = coulomb_coef * sgn
 
-    J = ca.vertcat(origins_jac[-3:, :], links[-1].angular_jacobian)
-    if all(lk.planar for lk in links) and _link_is_planar(desc, len(desc.links) - 1) and desc.tool.rpy[0] == 0 and desc.tool.rpy[1] == 0:
+    J = ca.vertcat(J_position, links[-1].angular_jacobian)
+    if all(lk.planar for lk in links) and link_is_planar(desc, len(desc.links) - 1) and desc.tool.rpy[0] == 0 and desc.tool.rpy[1] == 0:
         # Planar: psi accumulates exactly (no atan2 wrapping): psi = yaw offsets + sum of signed joint angles.
         psi = ca.SX(desc.base.rpy[2] + desc.tool.rpy[2])
         k_mov = 0
@@ -431,5 +417,14 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         G=G,
         F_v=F_v,
         coulomb=coulomb,
-        energy_terms=(tuple(link_energy), tuple(rotor_energy)),
+        energy_terms=(tuple(link_energy), rotor_energy),
+        method=route,
+        recursive=chain.recursive if route == "recursive" else None,
     )
+
+
+def _with_rotors(M: ca.SX, rotors) -> ca.SX:
+    """M plus each rotor's inertia * ratio^2 on its coordinate's diagonal entry."""
+    for i, inertia, ratio in rotors:
+        M[i, i] += inertia * ratio**2
+    return M

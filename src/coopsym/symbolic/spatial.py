@@ -1,0 +1,89 @@
+"""Spatial (6-D) algebra for the recursive algorithms, as small CasADi SX helpers.
+
+Featherstone's notation (Rigid Body Dynamics Algorithms, 2008, ch. 2), with every spatial vector kept as a pair
+of 3x1 SX columns in the coordinates of one link frame:
+
+* a motion vector ``(w, v)``: angular velocity and the linear velocity of the frame's origin;
+* a force vector ``(n, f)``: moment about the frame's origin and force;
+* a rigid body's spatial inertia about the frame's origin by its ten barycentric parameters ``(m, h, I_o)``:
+  mass, first moment ``h = m c`` and the rotational inertia about the origin (3x3, symmetric).
+
+No 6x6 matrix is ever formed: transforms are a rotation ``E`` (parent -> child, so a child vector in parent
+coordinates is ``E x``) and the child origin ``r`` in parent coordinates, and each helper writes out only the
+3x3 blocks that are not structurally zero (eq. 2.24-2.27 of the book, in its block form). Constant axes are
+numeric, so SX folds products with their zero entries away.
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+Motion = tuple[ca.SX, ca.SX]
+Force = tuple[ca.SX, ca.SX]
+
+
+def cross(a: ca.SX, b: ca.SX) -> ca.SX:
+    """a x b of two 3x1 SX columns, written out (ca.cross's generic path costs more instructions)."""
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def rotate_in(E: ca.SX, x: ca.SX) -> ca.SX:
+    """E^T x: a parent-coordinate 3-vector in the child's coordinates."""
+    return ca.mtimes(E.T, x)
+
+
+def motion_to_child(E: ca.SX, r: ca.SX, m: Motion) -> Motion:
+    """X m: a motion vector at the parent origin, expressed at the child origin in child coordinates (2.24)."""
+    w, v = m
+    return rotate_in(E, w), rotate_in(E, v + cross(w, r))
+
+
+def force_to_parent(E: ca.SX, r: ca.SX, f: Force) -> Force:
+    """X^* f: a force at the child origin (child coordinates) at the parent origin in parent coordinates (2.25)."""
+    n, lin = f
+    lin_p = ca.mtimes(E, lin)
+    return ca.mtimes(E, n) + cross(r, lin_p), lin_p
+
+
+def cross_motion(a: Motion, b: Motion) -> Motion:
+    """a x b, the spatial cross product of two motion vectors (2.31): (wa x wb, wa x vb + va x wb)."""
+    wa, va = a
+    wb, vb = b
+    return cross(wa, wb), cross(wa, vb) + cross(va, wb)
+
+
+def cross_force(a: Motion, f: Force) -> Force:
+    """a x* f, the spatial cross product of a motion and a force (2.32): (wa x n + va x f, wa x f)."""
+    wa, va = a
+    n, lin = f
+    return cross(wa, n) + cross(va, lin), cross(wa, lin)
+
+
+def inertia_times(m: ca.SX, h: ca.SX, I_o: ca.SX, a: Motion) -> Force:
+    """I a for the body (m, h, I_o) about the frame origin (2.63): (I_o w + h x v, m v - h x w)."""
+    w, v = a
+    return ca.mtimes(I_o, w) + cross(h, v), m * v - cross(h, w)
+
+
+def add(a: tuple[ca.SX, ca.SX], b: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    return a[0] + b[0], a[1] + b[1]
+
+
+def scale(a: tuple[ca.SX, ca.SX], s) -> tuple[ca.SX, ca.SX]:
+    return a[0] * s, a[1] * s
+
+
+def inertia_to_parent(E: ca.SX, r: ca.SX, body: tuple[ca.SX, ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """X^T I X: the body (m, h, I_o) about the child origin, as (m, h, I_o) about the parent origin in parent
+    coordinates (2.66): rotate, then h_p = h + m r and I_p = I - m [r]x^2 - ([r]x [h]x + [h]x [r]x)."""
+    m, h, I_o = body
+    h_rot = ca.mtimes(E, h)
+    I_rot = ca.mtimes(E, ca.mtimes(I_o, E.T))
+    Sr, Sh = ca.skew(r), ca.skew(h_rot)
+    shift = -m * ca.mtimes(Sr, Sr) - ca.mtimes(Sr, Sh) - ca.mtimes(Sh, Sr)
+    return m, h_rot + m * r, I_rot + shift
+
+
+def kinetic_energy(m: ca.SX, h: ca.SX, I_o: ca.SX, a: Motion) -> ca.SX:
+    """v^T I v / 2 = m |v|^2 / 2 + v . (w x h) + w^T I_o w / 2 (the body's kinetic energy at velocity a)."""
+    w, v = a
+    return 0.5 * m * ca.dot(v, v) + ca.dot(v, cross(w, h)) + 0.5 * ca.dot(w, ca.mtimes(I_o, w))
