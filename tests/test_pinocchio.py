@@ -13,7 +13,7 @@ Covered:
   gravity on): M, C (Christoffel; Pinocchio's matches it), G, inverse dynamics, Mdot - 2C skew, every link
   frame, T_ee, J, Jdot, pose and analytic Jacobian (rpy), T and V, the barycentric regressor (also with
   qr_dot != qd, and per link against Pinocchio's columns), both inertial parameterizations, and every
-  parameter symbol wired where its name says (``with_params=True``);
+  parameter symbol wired where its name says (``with_params=True``); each by both routes (``method=``);
 * random planar chains (coopsym's planar branch: izz-only inertias, pose (x, y, psi) unwrapped);
 * the thesis arm (absolute q1, q2 through ``JOINT_MAP``) against a Pinocchio chain in relative angles, the
   transmission column and the friction on their own, ``PARAMETER_NAMES`` wired to Table 3.2, and its physical
@@ -45,6 +45,7 @@ from coopsym.symbolic.regressor import regressor  # noqa: E402
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 RTOL = 1e-9
+METHODS = ("lagrange", "recursive")  # derive_arm's two routes, each against Pinocchio
 SEEDS = tuple(range(7))
 STATES_PER_CHAIN = 3
 JOINT_MAP_SEEDS = (1, 5, 6)
@@ -235,12 +236,12 @@ class Pin:
 CHAINS: dict[int, tuple] = {}
 
 
-def chain_and_functions(seed: int):
-    if seed not in CHAINS:
+def chain_and_functions(seed: int, method: str = "auto"):
+    if (seed, method) not in CHAINS:
         chain = random_chain(seed)
-        model = derive_arm(chain.desc, inertial="barycentric")
-        CHAINS[seed] = (chain, model, Coop(model))
-    return CHAINS[seed]
+        model = derive_arm(chain.desc, inertial="barycentric", method=method)
+        CHAINS[seed, method] = (chain, model, Coop(model))
+    return CHAINS[seed, method]
 
 
 def barycentric_names(desc: ArmDescription) -> list[str]:
@@ -317,9 +318,11 @@ def compare_state(coop: Coop, chain: Chain, ref: Pin, q, qd, qdd, w: str) -> Non
     assert_close(coop.energy(q, qd), ref.energy, f"energy {w}")
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("seed", SEEDS)
-def test_random_chain_matches_pinocchio(seed):
-    chain, model, coop = chain_and_functions(seed)
+def test_random_chain_matches_pinocchio(seed, method):
+    chain, model, coop = chain_and_functions(seed, method)
+    assert model.method == method
     n = chain.model.nv
     assert model.dof == n == len(chain.types)
     assert model.pose_kind == "spatial"
@@ -397,14 +400,15 @@ def planar_chain(seed: int) -> Chain:
     return Chain(desc, model, ee, np.eye(n), link_frames, types, bodies, axes, np.zeros(n))
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("seed", (0, 1))
-def test_planar_chain_matches_pinocchio(seed):
+def test_planar_chain_matches_pinocchio(seed, method):
     chain = planar_chain(seed)
     n = chain.model.nv
-    physical = derive_arm(chain.desc)
+    physical = derive_arm(chain.desc, method=method)
     assert physical.pose_kind == "planar" and all(lk.planar for lk in physical.links)
     coop = Coop(physical)
-    barycentric = derive_arm(chain.desc, inertial="barycentric")
+    barycentric = derive_arm(chain.desc, inertial="barycentric", method=method)
     names = barycentric_names(chain.desc)
     reg_fn = numeric(regressor(barycentric, names).function(), backend="vm")
     desc = chain.desc
@@ -490,12 +494,13 @@ def test_every_parameter_is_wired_like_pinocchio(seed):
         assert mismatch(fns["mass_matrix"](q, model.params.nominal), ref.M) > 1e3
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("seed", (2, 5))
-def test_physical_parameterization_matches_pinocchio(seed):
+def test_physical_parameterization_matches_pinocchio(seed, method):
     """The physical parameterization ({link}.mass, .com_x.., .ixx.. about the CoM or the joint, as described) at
     its nominal values and at new values of every inertial parameter, against Pinocchio."""
     chain = random_chain(seed)
-    model = derive_arm(chain.desc)
+    model = derive_arm(chain.desc, method=method)
     assert model.inertial == "physical"
     fns = {name: numeric(model.function(name, with_params=True), backend="vm")
            for name in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics")}
@@ -571,8 +576,9 @@ def thesis_states(rng: np.random.Generator, count: int = 4):
         yield rng.uniform(-np.pi, np.pi, 3), rng.normal(size=3), rng.normal(size=3)
 
 
+@pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("index, gravity", [(1, (0.0, 0.0, 0.0)), (2, (0.0, 0.0, 0.0)), (1, (0.0, -9.81, 0.0))])
-def test_thesis_arm_without_column_matches_pinocchio(index, gravity):
+def test_thesis_arm_without_column_matches_pinocchio(index, gravity, method):
     """The thesis arm (absolute q1, q2) against Pinocchio's relative chain, through theta = T q.
 
     The third case turns gravity into the plane of motion (a vertical arm), so G is not identically zero.
@@ -580,7 +586,7 @@ def test_thesis_arm_without_column_matches_pinocchio(index, gravity):
     desc = bare_thesis(index, gravity=gravity)
     assert desc.rotors == () and all(c.viscous == c.coulomb == 0.0 for c in desc.coordinates)
     assert np.array_equal(desc.joint_map_matrix(), T_MAP)
-    model = derive_arm(desc)
+    model = derive_arm(desc, method=method)
     coop = Coop(model)
     pmodel, ee = thesis_pinocchio(index, gravity)
     rng = np.random.default_rng(20 + index)
@@ -608,9 +614,10 @@ def test_thesis_arm_without_column_matches_pinocchio(index, gravity):
         assert np.abs(coop.gravity(q)).max() == 0.0
 
 
-def test_thesis_column_and_friction_on_their_own():
+@pytest.mark.parametrize("method", METHODS)
+def test_thesis_column_and_friction_on_their_own(method):
     """The full thesis arm minus the Pinocchio chain: I_col at M[1, 1] only, and the friction on each coordinate."""
-    full = Coop(derive_arm(thesis_arm(1)))
+    full = Coop(derive_arm(thesis_arm(1), method=method))
     pmodel, ee = thesis_pinocchio(1)
     vv, vs = ARM["VV"], ARM["VS"]
     rng = np.random.default_rng(7)
@@ -680,8 +687,9 @@ def thesis_parameter_jacobian() -> np.ndarray:
     return D
 
 
-def test_thesis_physical_regressor_matches_pinocchio():
-    model = derive_arm(thesis_arm(1))
+@pytest.mark.parametrize("method", METHODS)
+def test_thesis_physical_regressor_matches_pinocchio(method):
+    model = derive_arm(thesis_arm(1), method=method)
     reg = regressor(model, THESIS_PHYSICAL)
     fn = numeric(reg.function(), backend="vm")
     D = thesis_parameter_jacobian()

@@ -107,7 +107,7 @@ def fixed_link_map(pin, placement) -> np.ndarray:
 
 
 def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_scale=np.pi,
-                            pin_path: str | None = None) -> dict[str, float]:
+                            pin_path: str | None = None, method: str = "auto") -> dict[str, float]:
     """Every comparison of the module docstring at STATES random states; returns the largest residual of each.
     (``pin_path``: another file for Pinocchio, to show that a difference is caught.)"""
     lock = dict(lock or {})
@@ -115,9 +115,10 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
     desc = imp.description
     pin, pmodel = pinocchio_reference(pin_path or path, lock)
     assert pmodel.nv == desc.dof, f"Pinocchio has {pmodel.nv} velocities, coopsym {desc.dof} coordinates"
-    model = derive_arm(desc, inertial="barycentric")
+    model = derive_arm(desc, inertial="barycentric", method=method)
     fns = {n: numeric(model.function(n), backend="vm")
-           for n in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics", "fk", "jacobian", "jacobian_dot")}
+           for n in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics", "forward_dynamics", "fk", "jacobian",
+                     "jacobian_dot")}
     names = [f"{link.name}.{s}" for link in desc.links for s in BARYCENTRIC_SUFFIXES]
     reg = numeric(regressor(model, names).function(), backend="vm")
     pi = model.params.nominal[model.params.indices(names)]
@@ -181,6 +182,7 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
         check(fns["coriolis"](q, qd), C, "C")
         check(fns["gravity"](q), G, "G")
         check(fns["inverse_dynamics"](q, qd, qdd), tau + friction, "tau")
+        check(fns["forward_dynamics"](q, qd, tau + friction), qdd, "fd")  # Pinocchio's torque back to qdd
         check(fns["fk"](q)[0], T_tip, "T_tip")
         check(fns["jacobian"](q)[0], J, "J")
         check(fns["jacobian_dot"](q, qd)[0], J_dot, "J_dot")
@@ -194,19 +196,21 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
     return worst
 
 
-def test_ur5_matches_pinocchio():
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
+def test_ur5_matches_pinocchio(method):
     path = robot_file(UR5)
     imp = import_urdf(path)
     assert imp.description.dof == 6
     assert imp.chain[0] == "world" and imp.tip_link == "ee_link"
     assert imp.welded == {"base": "base_link", "tool0": "wrist_3_link"}
     assert "base_link" in imp.dropped  # fixed to the world: its 4 kg cannot move
-    worst = compare_with_pinocchio(path)
+    worst = compare_with_pinocchio(path, method=method)
     assert max(worst.values()) < 1e-12, worst
 
 
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
 @pytest.mark.parametrize("tip", ("panda_link8", "panda_hand"))
-def test_panda_matches_pinocchio(tip):
+def test_panda_matches_pinocchio(tip, method):
     """The arm's 7 joints; the fingers (a branch, one of them a mimic joint) are locked at zero and welded to the
     hand, as in Pinocchio's reduced model."""
     path = robot_file(PANDA)
@@ -215,7 +219,7 @@ def test_panda_matches_pinocchio(tip):
     assert set(imp.locked) == set(PANDA_FINGERS)
     assert {"panda_leftfinger", "panda_rightfinger"} <= set(imp.welded)
     assert [c.viscous for c in imp.description.coordinates] == [0.003] * 7  # <dynamics damping>
-    worst = compare_with_pinocchio(path, tip_link=tip, lock={j: 0.0 for j in PANDA_FINGERS}, seed=1)
+    worst = compare_with_pinocchio(path, tip_link=tip, lock={j: 0.0 for j in PANDA_FINGERS}, seed=1, method=method)
     assert max(worst.values()) < 1e-12, worst
 
 

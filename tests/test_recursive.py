@@ -1,0 +1,170 @@
+"""The recursive route (RNEA, CRBA, C from RNEA's velocity split, LDL^T forward dynamics) against the Lagrangian
+route, quantity by quantity, to 1e-12 relative, and the property checks on either.
+
+Pinocchio checks both routes on every robot the tests use (tests/test_pinocchio.py and tests/test_urdf.py are
+parametrized by ``method``); here the two routes are compared with each other on the same chains (random spatial
+chains with welded links, joint maps and rotors; planar chains; the thesis arm; UR5 and Panda), at the nominal
+parameters and, through ``with_params=True``, at perturbed ones. A perturbed model shows that the comparison can
+fail. Forward dynamics is checked as the inverse of Pinocchio's RNEA and of our own.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coopsym.checks import arm_checks
+from coopsym.codegen import numeric
+from coopsym.errors import ModelError
+from coopsym.models.thesis import thesis_arm
+from coopsym.symbolic.lagrange import BARYCENTRIC_SUFFIXES, LAGRANGE_UP_TO_DOF, derive_arm, resolve_method
+from coopsym.symbolic.regressor import regressor
+
+RTOL = 1e-12
+FUNCTIONS = {  # name -> which of (q, qd, qdd) it takes
+    "mass_matrix": 1, "coriolis": 2, "gravity": 1, "inverse_dynamics": 3, "forward_dynamics": 3,
+    "mass_matrix_dot": 2, "energy": 2, "jacobian": 1, "jacobian_dot": 2, "fk": 1,
+}
+
+
+def assert_close(actual, reference, what: str, rtol: float = RTOL) -> float:
+    actual, reference = np.asarray(actual, float), np.asarray(reference, float)
+    assert actual.shape == reference.shape, f"{what}: shape {actual.shape} != {reference.shape}"
+    res = float(np.max(np.abs(actual - reference))) if actual.size else 0.0
+    tol = rtol * max(1.0, float(np.max(np.abs(reference))) if reference.size else 1.0)
+    assert res <= tol, f"{what}: residual {res:.3e} > tolerance {tol:.3e}"
+    return res
+
+
+def _descriptions():
+    pin_tests = pytest.importorskip("test_pinocchio")
+    out = {f"chain{s}": (lambda s=s: pin_tests.random_chain(s).desc) for s in range(7)}
+    out.update({f"planar{s}": (lambda s=s: pin_tests.planar_chain(s).desc) for s in (0, 1)})
+    out["thesis"] = lambda: thesis_arm(1)
+    return out
+
+
+def _urdf(name: str):
+    urdf_tests = pytest.importorskip("test_urdf")
+    from coopsym.models.urdf import load_urdf
+
+    if name == "ur5":
+        return load_urdf(urdf_tests.robot_file(urdf_tests.UR5))
+    return load_urdf(urdf_tests.robot_file(urdf_tests.PANDA), tip_link="panda_link8")
+
+
+CASES = [f"chain{s}" for s in range(7)] + ["planar0", "planar1", "thesis", "ur5", "panda"]
+
+
+def description(case: str):
+    return _urdf(case) if case in ("ur5", "panda") else _descriptions()[case]()
+
+
+def compare_routes(desc, *, inertial: str, seed: int, with_params: bool, perturb=None) -> dict[str, float]:
+    """Largest relative residual per quantity between the two routes at 3 random states (and, with
+    ``with_params``, random parameter values near the nominal ones). ``perturb`` changes the Lagrangian
+    route's description (to show the comparison fails)."""
+    lag = derive_arm(perturb(desc) if perturb else desc, inertial=inertial, method="lagrange")
+    rec = derive_arm(desc, inertial=inertial, method="recursive")
+    assert (lag.method, rec.method) == ("lagrange", "recursive")
+    assert lag.params.names == rec.params.names
+    rng = np.random.default_rng(seed)
+    n = desc.dof
+    p = lag.params.nominal * (1.0 + 0.1 * rng.standard_normal(lag.params.nominal.size))
+    worst: dict[str, float] = {}
+    fns = {name: [numeric(m.function(name, with_params=with_params), backend="vm") for m in (lag, rec)]
+           for name in FUNCTIONS}
+    names = [f"{link.name}.{s}" for link in desc.links for s in BARYCENTRIC_SUFFIXES] if inertial == "barycentric" \
+        else [nm for nm in lag.params.names if nm.endswith((".mass", ".izz", ".inertia", ".viscous"))]
+    regs = [numeric(regressor(m, names).function(), backend="vm") for m in (lag, rec)]
+    for _ in range(3):
+        state = [rng.uniform(-np.pi, np.pi, n), rng.normal(size=n), rng.normal(size=n)]
+        for name, count in FUNCTIONS.items():
+            args = state[:count] + ([p] if with_params else [])
+            a, b = (f(*args) for f in fns[name])
+            for k, (x, y) in enumerate(zip(*(v if isinstance(v, tuple) else (v,) for v in (b, a)))):
+                key = f"{name}[{k}]"
+                worst[key] = max(worst.get(key, 0.0), _relative(x, y))
+        qr_dot, qr_ddot = rng.normal(size=n), rng.normal(size=n)
+        (Y_l, K_l), (Y_r, K_r) = (r(state[0], state[1], qr_dot, qr_ddot) for r in regs)
+        worst["Y"] = max(worst.get("Y", 0.0), _relative(Y_r, Y_l), _relative(K_r, K_l))
+    return worst
+
+
+def _relative(actual, reference) -> float:
+    actual, reference = np.asarray(actual, float), np.asarray(reference, float)
+    return float(np.max(np.abs(actual - reference))) / max(1.0, float(np.max(np.abs(reference))))
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_routes_agree_at_nominal_parameters(case):
+    desc = description(case)
+    worst = compare_routes(desc, inertial="barycentric", seed=CASES.index(case), with_params=False)
+    assert len(worst) == 15 and max(worst.values()) <= RTOL, worst
+
+
+@pytest.mark.parametrize("case", ["chain2", "chain4", "chain5", "thesis"])
+def test_routes_agree_at_other_parameter_values(case):
+    """Physical parameterization (CoMs, inertias about the CoM or the joint, geometry symbols), parameters moved
+    10 % off nominal: every symbol is wired the same way on both routes."""
+    desc = description(case)
+    worst = compare_routes(desc, inertial="physical", seed=7, with_params=True)
+    assert max(worst.values()) <= RTOL, worst
+
+
+def test_the_comparison_catches_a_different_model():
+    import dataclasses
+
+    desc = description("chain3")
+
+    def heavier(d):
+        links = list(d.links)
+        links[2] = dataclasses.replace(links[2], mass=links[2].mass * 1.001)
+        return dataclasses.replace(d, links=tuple(links))
+
+    worst = compare_routes(desc, inertial="barycentric", seed=3, with_params=False, perturb=heavier)
+    # (Y itself does not depend on the barycentric values it multiplies, so it is not expected to differ)
+    for key in ("mass_matrix[0]", "gravity[0]", "inverse_dynamics[0]", "forward_dynamics[0]", "energy[0]"):
+        assert worst[key] > 1e3 * RTOL, (key, worst[key])
+
+
+@pytest.mark.parametrize("case", ["chain1", "chain4", "chain6"])
+def test_forward_dynamics_inverts_pinocchio(case):
+    """FD(q, qd, tau_pin(q, qd, qdd)) = qdd with Pinocchio's RNEA (joint maps and rotors included)."""
+    pin_tests = pytest.importorskip("test_pinocchio")
+    chain = pin_tests.random_chain(int(case[-1]))
+    model = derive_arm(chain.desc, method="recursive")
+    fd = numeric(model.function("forward_dynamics"), backend="vm")
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        q, qd, qdd = pin_tests.random_state(chain, rng)
+        ref = pin_tests.Pin(chain.model, chain.ee_frame, q, qd, qdd, chain.T)
+        tau = ref.tau  # Pinocchio's rnea counts the armature (the rotors) itself
+        assert_close(fd(q, qd, tau), qdd, f"fd {case}", rtol=1e-10)
+        assert _relative(fd(q, qd, 1.01 * tau), qdd) > 1e-6  # a wrong torque is not mapped back to qdd
+
+
+@pytest.mark.parametrize("case", ["chain0", "chain4", "thesis", "ur5"])
+def test_property_checks_pass_on_the_recursive_route(case):
+    """Skew symmetry of Mdot - 2C, M symmetric PD and the Hessian of T, Mdot by finite differences, Y phi = tau,
+    Jacobians: the same checks as the Lagrangian route's (tests/test_checks.py), on the recursive model."""
+    model = derive_arm(description(case), method="recursive")
+    report = arm_checks(model, samples=5)
+    assert report.all_passed, report.table()
+
+
+def test_property_checks_catch_a_broken_recursive_coriolis():
+    import dataclasses
+
+    import casadi as ca
+
+    model = derive_arm(description("chain0"), method="recursive")
+    broken = dataclasses.replace(model, C=model.C + ca.SX(np.diag([1.0, 0.0, 0.0, 0.0])))
+    assert not arm_checks(broken, samples=5)["arm.skew"].passed
+
+
+def test_method_choice():
+    assert resolve_method("auto", LAGRANGE_UP_TO_DOF) == "lagrange"
+    assert resolve_method("auto", LAGRANGE_UP_TO_DOF + 1) == "recursive"
+    assert derive_arm(thesis_arm(1)).method == ("lagrange" if LAGRANGE_UP_TO_DOF >= 3 else "recursive")
+    with pytest.raises(ModelError, match="method must be one of auto, recursive, lagrange, got 'newton'"):
+        derive_arm(thesis_arm(1), method="newton")
