@@ -67,3 +67,30 @@ def test_input_errors_name_the_input(thesis_model):
     with pytest.raises(TypeError, match="missing input"):
         f(np.zeros(3))
     assert f(q=np.zeros(3), qd=np.zeros(3)).shape == (3, 3)
+
+
+def test_flags_choose_the_library_and_parallel_builds_agree(tmp_path, monkeypatch):
+    """Other flags build another library (the flags are in the cache key); $COOPSYM_CFLAGS replaces the default
+    optimization flags; compile_functions' parallel builds give the same numbers as one at a time."""
+    import casadi as ca
+    import numpy as np
+
+    from coopsym.codegen import DEFAULT_FLAGS, compile_flags, compile_function, compile_functions, default_flags
+
+    x = ca.SX.sym("x", 3)
+    fns = [ca.Function(f"flagged{k}", [x], [ca.sin(x) * (k + 1)], ["x"], ["y"]) for k in range(3)]
+    o2 = compile_function(fns[0], directory=tmp_path)
+    o3 = compile_function(fns[0], directory=tmp_path, flags=compile_flags("-O3", native=True))
+    assert o2.library != o3.library
+    assert compile_flags("-O3", native=True) == ("-O3", "-march=native", "-fPIC", "-shared")
+    assert default_flags() == DEFAULT_FLAGS
+    monkeypatch.setenv("COOPSYM_CFLAGS", "-O1")
+    assert default_flags() == ("-O1", "-fPIC", "-shared")
+    o1 = compile_function(fns[0], directory=tmp_path)
+    assert o1.library not in (o2.library, o3.library)
+    many = compile_functions(fns, directory=tmp_path, jobs=3)
+    pts = np.random.default_rng(0).normal(size=(5, 3))
+    for k, f in enumerate(many):
+        assert f.backend == "c"
+        np.testing.assert_allclose(f.batch(pts), np.sin(pts) * (k + 1), rtol=1e-15)
+    np.testing.assert_allclose(o3.batch(pts), o1.batch(pts), rtol=1e-14)

@@ -12,6 +12,11 @@
   (``coopsym_batch_<name>``), called through ``ctypes`` on the numpy buffers themselves: no conversion to
   CasADi matrices, and one library serves every batch size. Outputs are densified for this, so a sample's
   output is a plain column-major block.
+* Compiler flags: ``-O2`` by default (portable: no ``-march=native``, so a cache shared between machines stays
+  valid); :func:`compile_flags` builds others (``compile_flags("-O3", native=True)``) and ``$COOPSYM_CFLAGS``
+  (e.g. ``"-O3 -march=native"``) replaces the optimization flags of every compilation that takes the default.
+  The flags are part of the cache key. :func:`compile_functions` generates several functions' sources, then runs
+  the compiler on them in parallel (one process per function, ``jobs`` at a time).
 
 Output shapes of a numpy call are fixed by the Function's declarations, never by the data: an (r, 1) output
 comes back as a 1-D array (r,), a (1, 1) output as a float, anything else as a 2-D array — except outputs whose
@@ -27,6 +32,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +42,7 @@ import numpy as np
 from .errors import CompileError, ConfigError
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared")
+_LINK_FLAGS = ("-fPIC", "-shared")
 MATRIX_OUTPUTS = frozenset({"M", "M_dot", "C", "J", "J_dot", "J_analytic", "J_analytic_dot", "T_ee", "Y", "F_v"})
 
 
@@ -47,6 +54,18 @@ def cache_dir() -> Path:
     """Where compiled libraries are kept: ``$COOPSYM_CACHE`` or ``~/.cache/coopsym``."""
     root = os.environ.get("COOPSYM_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "coopsym")
     return Path(root)
+
+
+def compile_flags(level: str = "-O2", *, native: bool = False, extra: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Flags for :func:`compile_function`: an optimization level (``-O1``, ``-O2``, ``-O3``, ...), with
+    ``native`` ``-march=native`` (fastest on this CPU, not portable), plus the shared-library flags."""
+    return (level, *(("-march=native",) if native else ()), *extra, *_LINK_FLAGS)
+
+
+def default_flags() -> tuple[str, ...]:
+    """``$COOPSYM_CFLAGS`` (split on spaces) plus the shared-library flags when set, else :data:`DEFAULT_FLAGS`."""
+    env = os.environ.get("COOPSYM_CFLAGS", "").split()
+    return (*env, *_LINK_FLAGS) if env else DEFAULT_FLAGS
 
 
 def find_compiler() -> str | None:
@@ -284,23 +303,41 @@ def _no_compiler_warning(name: str) -> None:
     )
 
 
-def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None,
                      directory: str | os.PathLike | None = None, compiler: str | None = None) -> NumericFunction:
     """Compile ``fn`` to a shared library (cached), or fall back to the VM with a warning if no compiler exists.
+    ``flags``: None for :func:`default_flags`.
 
     Raises
     ------
     CompileError
         when the compiler is present but fails; the message carries its output.
     """
+    return compile_functions([fn], flags=flags, directory=directory, compiler=compiler, jobs=1)[0]
+
+
+def compile_functions(fns, *, flags: tuple[str, ...] | None = None, directory: str | os.PathLike | None = None,
+                      compiler: str | None = None, jobs: int | None = None) -> list[NumericFunction]:
+    """:func:`compile_function` for each of ``fns``, the compilers running ``jobs`` at a time (default: the
+    number of CPUs). Sources are generated one after the other (CasADi is not asked to work in parallel)."""
+    fns = list(fns)
     cc = compiler or find_compiler()
     if cc is None:
-        _no_compiler_warning(fn.name())
-        return NumericFunction(fn, fn, "vm")
-    dense = densified(fn)
-    library = _library(fn.name(), batch_source(dense), flags, directory, cc)
-    compiled = ca.external(fn.name(), str(library))
-    return NumericFunction(compiled, dense, "c", str(library), _CompiledLoop(str(library), dense))
+        for fn in fns:
+            _no_compiler_warning(fn.name())
+        return [NumericFunction(fn, fn, "vm") for fn in fns]
+    flags = default_flags() if flags is None else tuple(flags)
+    dense = [densified(fn) for fn in fns]
+    sources = [batch_source(d) for d in dense]
+    jobs = max(1, min(len(fns), jobs or os.cpu_count() or 1))
+    build = lambda k: _library(fns[k].name(), sources[k], flags, directory, cc)  # noqa: E731
+    if jobs == 1:
+        libraries = [build(k) for k in range(len(fns))]
+    else:
+        with ThreadPoolExecutor(jobs) as pool:  # the threads wait on compiler processes
+            libraries = list(pool.map(build, range(len(fns))))
+    return [NumericFunction(ca.external(fn.name(), str(lib)), d, "c", str(lib), _CompiledLoop(str(lib), d))
+            for fn, d, lib in zip(fns, dense, libraries)]
 
 
 def time_loop_source(step: ca.Function) -> str:
@@ -372,13 +409,15 @@ class TimeLoop:
         return z_final, logs
 
 
-def compile_time_loop(step: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+def compile_time_loop(step: ca.Function, *, flags: tuple[str, ...] | None = None,
                       directory: str | os.PathLike | None = None, compiler: str | None = None) -> TimeLoop | None:
-    """Compile a time loop over ``step``; None (with a warning) when no compiler exists."""
+    """Compile a time loop over ``step``; None (with a warning) when no compiler exists (``flags``: None for
+    :func:`default_flags`)."""
     cc = compiler or find_compiler()
     if cc is None:
         _no_compiler_warning(step.name())
         return None
+    flags = default_flags() if flags is None else tuple(flags)
     dense = densified(step)
     library = _library(f"{step.name()}_loop", time_loop_source(dense), flags, directory, cc)
     return TimeLoop(dense, str(library), ctypes.CDLL(str(library)))
