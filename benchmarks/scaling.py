@@ -1,165 +1,361 @@
-"""Scaling: derivation and compiled evaluation against Pinocchio on UR5 and Panda, derivation time against the
-number of joints (2..7), and simulation time against the number of arms (2..4).
+"""Scaling: derivation, instruction counts, compile time and compiled evaluation of the recursive and the
+Lagrangian routes against Pinocchio and adam-robotics, growth with the number of joints, and the two-UR5 loop.
 
-    .venv/bin/python benchmarks/scaling.py
+    .venv/bin/python benchmarks/scaling.py [--json] [--quick]
 
-Prints ONE JSON object (progress on stderr). Per-evaluation costs are measured in one batched compiled call of
-10,000 states (coopsym) and in a Python loop over the same states (Pinocchio's crba, computeCoriolisMatrix and
-computeJointTorqueRegressor), as in benchmarks/derive.py.
+Prints ONE JSON object on stdout with --json (a short summary otherwise; progress on stderr). Per robot (the
+thesis arm, UR5, Panda, Kinova j2s6s200 from example-robot-data) and per quantity Q in M, C, h (= C qd + G),
+tau, Y (barycentric, qr = qd), fd (forward dynamics): ``instructions`` (SX instructions of our function, both
+routes), ``compile_s`` (cold), ``<Q>_eval_us`` (per state, one batched compiled call over N states), the same
+for Pinocchio (``pin_<Q>_eval_us``: crba, computeCoriolisMatrix, nonLinearEffects, rnea,
+computeJointTorqueRegressor, aba, called in a Python loop over the states, so each call carries the binding's
+overhead, measured as ``pin_call_overhead_us``) and adam-robotics (``adam_<Q>_eval_us`` for M, h, G, compiled
+the same way as ours, fixed base: base pose identity, base velocity zero), and ``<Q>_ratio_pin_over_ours`` /
+``<Q>_ratio_adam_over_ours`` (their time over ours, same run). Times are medians of 3 repetitions with
+``<key>_range`` [min, max]. Top level: ``two_ur5_compile_s`` (the cooperative CAC loop of two UR5s, cache
+cleared), ``instruction_growth_exponent`` (the largest fitted exponent p of instructions ~ n^p over random
+2-12-joint chains, recursive route; per quantity in ``instruction_growth_exponents``), ``eval_growth_exponent``,
+``crossover`` (the routes compared on 2-7 joints) and ``flags`` (-O1/-O2/-O3 and -march=native: compile against
+run time on the Panda). ``--quick`` (< 60 s): fewer states, 2 repetitions, fewer chain sizes, same keys.
 """
 from __future__ import annotations
 
+import argparse
 import glob
 import json
 import math
 import os
 import statistics
 import sys
+import tempfile
 import time
 
+import casadi as ca
 import numpy as np
 
-N_STATES = 10_000
+QUANTITIES = ("M", "C", "h", "tau", "Y", "fd")
+CFG = {"states": 10_000, "repeats": 3, "dofs": tuple(range(2, 13)), "eval_dofs": (2, 3, 4, 6, 8, 10, 12),
+       "lagrange_dofs": tuple(range(2, 8))}
+QUICK = {"states": 1000, "repeats": 2, "dofs": (2, 3, 4, 6, 8, 12), "eval_dofs": (2, 4, 8, 12),
+         "lagrange_dofs": (2, 3, 4, 5)}
 
 
 def log(*a):
     print(*a, file=sys.stderr, flush=True)
 
 
-def urdf_path(name: str) -> str | None:
+def robots_dir() -> str:
     hits = glob.glob(os.path.join(sys.prefix, "lib", "python*", "site-packages", "cmeel.prefix", "share",
-                                  "example-robot-data", "robots", "*", "urdf", name))
-    return hits[0] if hits else None
+                                  "example-robot-data", "robots"))
+    return hits[0] if hits else ""
 
 
-def timed(fn, repeats=5):
-    runs = []
+def timed(fn, repeats):
+    """(median, [min, max]) of ``repeats`` wall-clock runs of fn, and fn's last result."""
+    runs, out = [], None
     for _ in range(repeats):
         t = time.perf_counter()
         out = fn()
         runs.append(time.perf_counter() - t)
-    return statistics.median(runs), out
+    return statistics.median(runs), [min(runs), max(runs)], out
 
 
-def robots(out: dict) -> None:
+def put(row: dict, key: str, seconds_range, scale: float = 1.0) -> None:
+    median, rng, _ = seconds_range
+    row[key] = median * scale
+    row[f"{key}_range"] = [rng[0] * scale, rng[1] * scale]
+
+
+def functions(model, reg) -> dict:
+    """Our named functions per quantity (nominal parameters)."""
+    q, qd = model.q, model.qd
+    h = model.nominal(model.bias_torque())
+    return {"M": model.function("mass_matrix"), "C": model.function("coriolis"),
+            "h": ca.Function(f"{model.name}_bias", [q, qd], [h], ["q", "qd"], ["h"]),
+            "tau": model.function("inverse_dynamics"), "Y": reg.function(), "fd": model.function("forward_dynamics")}
+
+
+def inputs(Q, V, A, quantity):
+    return {"M": (Q,), "C": (Q, V), "h": (Q, V), "tau": (Q, V, A), "Y": (Q, V, V, A), "fd": (Q, V, A)}[quantity]
+
+
+def derive(desc, method, cfg):
+    from coopsym.symbolic.lagrange import BARYCENTRIC_SUFFIXES, derive_arm
+    from coopsym.symbolic.regressor import regressor
+
+    names = [f"{link.name}.{s}" for link in desc.links for s in BARYCENTRIC_SUFFIXES]
+
+    def run():
+        model = derive_arm(desc, inertial="barycentric", method=method)
+        return model, regressor(model, names)
+
+    return timed(run, cfg["repeats"])
+
+
+def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
+    from coopsym.codegen import compile_functions
+
+    n = desc.dof
+    row: dict = {"dof": n}
+    t_rec = derive(desc, "recursive", cfg)
+    t_lag = derive(desc, "lagrange", cfg)
+    put(row, "derive_s", t_rec)
+    put(row, "derive_lagrange_s", t_lag)
+    ours = functions(*t_rec[2])
+    lag = functions(*t_lag[2])
+    row["instructions"] = {k: f.n_instructions() for k, f in ours.items()}
+    row["instructions_lagrange"] = {k: f.n_instructions() for k, f in lag.items()}
+    with tempfile.TemporaryDirectory() as cold:
+        t = time.perf_counter()
+        compiled = dict(zip(ours, compile_functions(list(ours.values()), directory=cold)))
+        row["compile_s"] = time.perf_counter() - t  # all six, cold, 2 compilers in parallel
+    rng = np.random.default_rng(0)
+    N = cfg["states"]
+    Q, V, A = rng.uniform(-math.pi, math.pi, (N, n)), rng.normal(size=(N, n)), rng.normal(size=(N, n))
+    for k, f in compiled.items():
+        f.batch(*inputs(Q, V, A, k))  # warm
+        put(row, f"{k}_eval_us", timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"]), 1e6 / N)
+    if label == "thesis":  # no URDF: the two routes compared with each other instead
+        with tempfile.TemporaryDirectory() as cold:
+            comp_lag = dict(zip(lag, compile_functions(list(lag.values()), directory=cold)))
+        for k, f in comp_lag.items():
+            put(row, f"lagrange_{k}_eval_us", timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"]), 1e6 / N)
+        return row
+    pinocchio(row, urdf, joint_names, Q, V, A, cfg)
+    adam(row, urdf, joint_names, Q, V, cfg)
+    return row
+
+
+def pinocchio(row, urdf, joint_names, Q, V, A, cfg) -> None:
     import pinocchio as pin
 
-    from coopsym.codegen import compile_function
-    from coopsym.models.urdf import load_urdf
-    from coopsym.symbolic.lagrange import derive_arm
-    from coopsym.symbolic.regressor import linear_parameter_names, regressor
+    pm = pin.buildModelFromUrdf(urdf)
+    lock = [j for j in range(1, pm.njoints) if pm.names[j] not in joint_names]
+    if lock:
+        pm = pin.buildReducedModel(pm, lock, pin.neutral(pm))
+    perm = [pm.joints[pm.getJointId(nm)].idx_v for nm in joint_names]
+    if pm.nv != len(joint_names) or perm != list(range(pm.nv)) or pm.nq != pm.nv:
+        row["pinocchio"] = "joint order or continuous joints differ: not compared"
+        return
+    pd = pm.createData()
+    N = Q.shape[0]
+    calls = {"M": lambda k: pin.crba(pm, pd, Q[k]), "C": lambda k: pin.computeCoriolisMatrix(pm, pd, Q[k], V[k]),
+             "h": lambda k: pin.nonLinearEffects(pm, pd, Q[k], V[k]), "tau": lambda k: pin.rnea(pm, pd, Q[k], V[k], A[k]),
+             "Y": lambda k: pin.computeJointTorqueRegressor(pm, pd, Q[k], V[k], A[k]),
+             "fd": lambda k: pin.aba(pm, pd, Q[k], V[k], A[k]), "overhead": lambda k: pd.M}
+    for key, call in calls.items():
+        def loop(call=call):
+            for k in range(N):
+                call(k)
+        name = "pin_call_overhead_us" if key == "overhead" else f"pin_{key}_eval_us"
+        put(row, name, timed(loop, cfg["repeats"]), 1e6 / N)
+        if key != "overhead":
+            row[f"{key}_ratio_pin_over_ours"] = row[name] / row[f"{key}_eval_us"]
 
-    for label, file, tip in (("ur5", "ur5_robot.urdf", None), ("panda", "panda.urdf", "panda_link8")):
-        path = urdf_path(file)
-        if path is None:
+
+def adam(row, urdf, joint_names, Q, V, cfg) -> None:
+    try:
+        from adam.casadi import KinDynComputations
+    except ImportError as exc:
+        row["adam"] = f"adam-robotics not importable: {exc}"
+        return
+    from coopsym.codegen import compile_functions
+
+    n = len(joint_names)
+    s, sd = ca.SX.sym("s", n), ca.SX.sym("sd", n)
+    H, vb = ca.SX.eye(4), ca.SX.zeros(6)
+    try:
+        kd = KinDynComputations(urdf, list(joint_names), gravity=np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0]))
+        fns = {"M": ca.Function("adam_M", [s], [kd.mass_matrix_fun()(H, s)[6:, 6:]], ["q"], ["M"]),
+               "h": ca.Function("adam_h", [s, sd], [kd.bias_force_fun()(H, s, vb, sd)[6:]], ["q", "qd"], ["h"]),
+               "G": ca.Function("adam_G", [s], [kd.gravity_term_fun()(H, s)[6:]], ["q"], ["G"])}
+    except Exception as exc:  # adam's own failure on this URDF (e.g. the Panda's mimic finger), reported as such
+        row["adam"] = f"adam-robotics failed on this URDF: {type(exc).__name__}: {str(exc)[:200]}"
+        return
+    row["adam_instructions"] = {k: f.n_instructions() for k, f in fns.items()}
+    with tempfile.TemporaryDirectory() as cold:
+        t = time.perf_counter()
+        compiled = dict(zip(fns, compile_functions(list(fns.values()), directory=cold)))
+        row["adam_compile_s"] = time.perf_counter() - t
+    N = Q.shape[0]
+    for key, f in compiled.items():
+        args = (Q,) if key in ("M", "G") else (Q, V)
+        put(row, f"adam_{key}_eval_us", timed(lambda: f.batch(*args), cfg["repeats"]), 1e6 / N)
+    for key in ("M", "h"):
+        row[f"{key}_ratio_adam_over_ours"] = row[f"adam_{key}_eval_us"] / row[f"{key}_eval_us"]
+    row["tau_ratio_adam_h_over_ours"] = row["adam_h_eval_us"] / row["tau_eval_us"]  # adam has no tau(q, qd, qdd)
+
+
+def robots(out: dict, cfg) -> None:
+    from coopsym.models.thesis import thesis_arm
+    from coopsym.models.urdf import import_urdf
+
+    root = robots_dir()
+    out["thesis"] = robot_row("thesis", thesis_arm(1), None, None, cfg)
+    log(f"thesis: {out['thesis']}")
+    for label, rel, tip in (("ur5", "ur_description/urdf/ur5_robot.urdf", None),
+                            ("panda", "panda_description/urdf/panda.urdf", "panda_link8"),
+                            ("kinova", "kinova_description/robots/kinova.urdf", "j2s6s200_link_6")):
+        path = os.path.join(root, rel)
+        if not os.path.isfile(path):
             out[label] = "example-robot-data not found"
             continue
-        desc = load_urdf(path, tip_link=tip) if tip else load_urdf(path)
-        derive_s, model = timed(lambda: derive_arm(desc, inertial="barycentric"))
-        names = [n for n in linear_parameter_names(model) if not n.endswith(("viscous", "coulomb", "inertia"))]
-        reg_s, reg = timed(lambda: regressor(model, names), repeats=3)
-        n = model.dof
-        rng = np.random.default_rng(0)
-        Q, V, A = (rng.uniform(-math.pi, math.pi, (N_STATES, n)), rng.normal(size=(N_STATES, n)),
-                   rng.normal(size=(N_STATES, n)))
-        row = {"dof": n, "derive_s": derive_s, "regressor_s": reg_s}
-        fM = compile_function(model.function("mass_matrix"))
-        fC = compile_function(model.function("coriolis"))
-        fY = compile_function(reg.function())
-        fM.batch(Q), fC.batch(Q, V), fY.batch(Q, V, V, A)  # warm
-        row["M_eval_us"] = timed(lambda: fM.batch(Q))[0] / N_STATES * 1e6
-        row["C_eval_us"] = timed(lambda: fC.batch(Q, V))[0] / N_STATES * 1e6
-        row["Y_eval_us"] = timed(lambda: fY.batch(Q, V, V, A))[0] / N_STATES * 1e6
-        pm = pin.buildModelFromUrdf(path)
-        if label == "panda":
-            lock = [pm.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2") if pm.existJointName(j)]
-            pm = pin.buildReducedModel(pm, lock, pin.neutral(pm))
-        pd = pm.createData()
-        if pm.nq != n:
-            row["pinocchio"] = f"pinocchio model has nq = {pm.nq}, ours {n}: not compared"
-        else:
-            def loop(f):
-                def run():
-                    for k in range(N_STATES):
-                        f(k)
-                return run
-            row["pin_M_eval_us"] = timed(loop(lambda k: pin.crba(pm, pd, Q[k])), 3)[0] / N_STATES * 1e6
-            row["pin_C_eval_us"] = timed(loop(lambda k: pin.computeCoriolisMatrix(pm, pd, Q[k], V[k])), 3)[0] \
-                / N_STATES * 1e6
-            row["pin_Y_eval_us"] = timed(loop(lambda k: pin.computeJointTorqueRegressor(pm, pd, Q[k], V[k], A[k])),
-                                         3)[0] / N_STATES * 1e6
-            for key in ("M", "C", "Y"):
-                row[f"{key}_ratio_pin_over_ours"] = row[f"pin_{key}_eval_us"] / row[f"{key}_eval_us"]
-        out[label] = row
-        log(f"{label}: {row}")
+        imp = import_urdf(path, tip_link=tip)
+        urdf_joint = {ident: name for name, ident in imp.joint_names.items()}
+        joint_names = [urdf_joint[c.name] for c in imp.description.coordinates]
+        out[label] = robot_row(label, imp.description, path, joint_names, cfg)
+        log(f"{label}: {out[label]}")
 
 
-def dof_scaling(out: dict) -> None:
+def random_chain(n: int, rng):
     from coopsym.symbolic.bodies import ArmDescription, Inertia, Joint, Link, Origin
-    from coopsym.symbolic.lagrange import derive_arm
 
-    rng = np.random.default_rng(1)
-    rows = []
-    for n in range(2, 8):
-        links = tuple(
-            Link(f"l{k}", Joint(f"j{k}", "revolute", tuple(rng.normal(size=3)),
-                                Origin(tuple(rng.uniform(-0.3, 0.3, 3)), tuple(rng.uniform(-1, 1, 3)))),
-                 mass=1.0, com=tuple(rng.uniform(-0.1, 0.1, 3)), inertia=Inertia(0.02, 0.02, 0.02))
-            for k in range(n))
-        desc = ArmDescription(f"chain{n}", links)
-        t, model = timed(lambda: derive_arm(desc), repeats=3)
-        rows.append({"dof": n, "derive_s": t, "M_instructions": model.function("mass_matrix").n_instructions(),
-                     "C_instructions": model.function("coriolis").n_instructions()})
-        log(f"dof {n}: {rows[-1]}")
+    links = tuple(
+        Link(f"l{k}", Joint(f"j{k}", "revolute", tuple(rng.normal(size=3)),
+                            Origin(tuple(rng.uniform(-0.3, 0.3, 3)), tuple(rng.uniform(-1, 1, 3)))),
+             mass=1.0, com=tuple(rng.uniform(-0.1, 0.1, 3)), inertia=Inertia(0.02, 0.02, 0.02))
+        for k in range(n))
+    return ArmDescription(f"chain{n}", links)
+
+
+def fit_exponent(ns, values) -> float:
+    return float(np.polyfit(np.log(ns), np.log(values), 1)[0])
+
+
+def dof_scaling(out: dict, cfg) -> None:
+    """Random chains (random axes and origins, so nothing folds): instructions of the recursive route over
+    ``dofs``, compiled evaluation over ``eval_dofs``; both routes over ``lagrange_dofs`` for the crossover."""
+    from coopsym.codegen import compile_functions
+
+    rows, cross = [], []
+    for n in sorted(set(cfg["dofs"]) | set(cfg["lagrange_dofs"])):
+        desc = random_chain(n, np.random.default_rng(n))
+        row = {"dof": n}
+        routes = ("recursive", "lagrange") if n in cfg["lagrange_dofs"] else ("recursive",)
+        for method in routes:
+            t = derive(desc, method, {"repeats": 1})
+            fns = functions(*t[2])
+            tag = "" if method == "recursive" else "lagrange_"
+            row[f"{tag}derive_s"] = t[0]
+            row[f"{tag}instructions"] = {k: f.n_instructions() for k, f in fns.items()}
+            if n in cfg["eval_dofs"] or method == "lagrange":
+                keep = ("M", "C", "tau") if method == "lagrange" else QUANTITIES
+                with tempfile.TemporaryDirectory() as cold:
+                    c0 = time.perf_counter()
+                    comp = dict(zip(keep, compile_functions([fns[k] for k in keep], directory=cold)))
+                    row[f"{tag}compile_s"] = time.perf_counter() - c0
+                N = cfg["states"]
+                rng = np.random.default_rng(0)
+                Q, V, A = rng.uniform(-3, 3, (N, n)), rng.normal(size=(N, n)), rng.normal(size=(N, n))
+                row[f"{tag}eval_us"] = {k: timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"])[0] * 1e6 / N
+                                        for k, f in comp.items()}
+        if "lagrange_eval_us" in row and "eval_us" in row:
+            cross.append({"dof": n, **{f"{k}_lagrange_over_recursive": row["lagrange_eval_us"][k] / row["eval_us"][k]
+                                       for k in ("M", "C", "tau")}})
+        rows.append(row)
+        log(f"dof {n}: {row}")
     out["dof_scaling"] = rows
+    ns = [r["dof"] for r in rows if r["dof"] in cfg["dofs"]]
+    exps = {k: fit_exponent(ns, [r["instructions"][k] for r in rows if r["dof"] in cfg["dofs"]]) for k in QUANTITIES}
+    out["instruction_growth_exponents"] = exps
+    out["instruction_growth_exponent"] = max(exps.values())
+    ev = [r for r in rows if "eval_us" in r and r["dof"] in cfg["eval_dofs"]]
+    ev_exps = {k: fit_exponent([r["dof"] for r in ev], [r["eval_us"][k] for r in ev]) for k in QUANTITIES}
+    out["eval_growth_exponents"] = ev_exps
+    out["eval_growth_exponent"] = max(ev_exps.values())
+    out["crossover"] = cross
 
 
-def arm_scaling(out: dict) -> None:
-    import dataclasses
+def two_ur5_compile(out: dict) -> None:
+    """The cooperative CAC loop of two UR5s (src/coopsym/models/data/two_ur5.toml), compiled with an empty cache."""
+    old = os.environ.get("COOPSYM_CACHE")
+    with tempfile.TemporaryDirectory() as cold:
+        os.environ["COOPSYM_CACHE"] = cold
+        try:
+            sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "analysis"))
+            import two_ur5 as tu
 
-    from coopsym import experiments as ex
-    from coopsym.control.cac import cac_controller
-    from coopsym.models import thesis as th
-    from coopsym.sim.engine import build_loop
-    from coopsym.symbolic.closed_chain import build_plant
-    from coopsym.symbolic.cooperative import CooperativeDescription, derive_cooperative
-    from coopsym.symbolic.payload import Grasp
+            from coopsym.control.cac import cac_controller
+            from coopsym.models.system_file import load_system
+            from coopsym.sim.engine import build_loop
+            from coopsym.symbolic.closed_chain import build_plant
+            from coopsym.symbolic.cooperative import derive_cooperative
 
-    rows = []
-    centre = th.INITIAL_PAYLOAD_POSE[:2]
-    for m in (2, 3, 4):
-        angles = [math.radians(160 - 360 * k / m) for k in range(m)]
-        arms, grasps = [], []
-        for k, a in enumerate(angles):
-            world = a + th.INITIAL_PAYLOAD_POSE[2]
-            base = centre + 0.55 * np.array([math.cos(world), math.sin(world)])
-            arms.append(dataclasses.replace(th.thesis_arm(1, name=f"arm{k + 1}"),
-                                            base=th.Origin((float(base[0]), float(base[1]), 0.0))))
-            grasps.append(Grasp(0.12 * math.cos(a), 0.12 * math.sin(a), a + math.pi))
-        desc = CooperativeDescription(tuple(arms), tuple(grasps), th.thesis_payload())
-        t0 = time.perf_counter()
-        model = derive_cooperative(desc)
-        plant = build_plant(model)
-        ctrl = cac_controller(model, ex.THESIS_TRAJECTORY, ex.THESIS_CAC_GAINS, 1e-3)
-        derive_s = time.perf_counter() - t0
-        loop = build_loop(plant, ctrl, 30000)
-        qs = ex.ik_for_grasps(model, th.INITIAL_PAYLOAD_POSE, [np.array([1.0, -1.0, 0.5])] * m)
-        X0 = ex.grasped_state(plant, th.INITIAL_PAYLOAD_POSE, np.zeros(3), qs)
-        wall, (Zf, logs) = timed(lambda: loop.run(X0, 0.0), repeats=3)
-        res = ex.package(loop, ex.SimulationConfig(), Zf, logs, wall)
-        rows.append({"arms": m, "derive_s": derive_s, "compile_s": loop.compile_s, "sim_30s_wall_s": wall,
-                     "final_position_error": res.summary["final_position_error"],
-                     "diverged": res.diverged is not None})
-        log(f"arms {m}: {rows[-1]}")
-    out["arm_scaling"] = rows
+            t0 = time.perf_counter()
+            model = derive_cooperative(load_system(tu.SYSTEM))
+            plant = build_plant(model)
+            ctrl = cac_controller(model, tu.TRAJECTORY, tu.CAC_GAINS, 1e-3)
+            out["two_ur5_derive_s"] = time.perf_counter() - t0
+            loop = build_loop(plant, ctrl, 1000)
+            out["two_ur5_compile_s"] = loop.compile_s
+            out["two_ur5_step_instructions"] = loop.step.n_instructions()
+            out["two_ur5_arm_method"] = model.arms[0].arm.method
+        finally:
+            if old is None:
+                os.environ.pop("COOPSYM_CACHE", None)
+            else:
+                os.environ["COOPSYM_CACHE"] = old
+    log(f"two_ur5: compile {out['two_ur5_compile_s']:.1f} s")
 
 
-def main() -> int:
-    out: dict = {"benchmark": "scaling", "n_states": N_STATES}
-    robots(out)
-    dof_scaling(out)
-    arm_scaling(out)
-    print(json.dumps(out))
+def flag_study(out: dict, cfg, quick: bool) -> None:
+    """Compile time against run time of the Panda's C and Y at -O1, -O2, -O3 (and -O3 -march=native)."""
+    from coopsym.codegen import compile_flags, compile_functions
+    from coopsym.models.urdf import load_urdf
+
+    path = os.path.join(robots_dir(), "panda_description/urdf/panda.urdf")
+    if not os.path.isfile(path):
+        out["flags"] = "example-robot-data not found"
+        return
+    model, reg = derive(load_urdf(path, tip_link="panda_link8"), "recursive", {"repeats": 1})[2]
+    fns = functions(model, reg)
+    keep = ("C", "Y") if quick else ("M", "C", "tau", "Y", "fd")
+    N = cfg["states"]
+    rng = np.random.default_rng(0)
+    Q, V, A = rng.uniform(-3, 3, (N, 7)), rng.normal(size=(N, 7)), rng.normal(size=(N, 7))
+    rows = {}
+    levels = (("-O1", False), ("-O2", False), ("-O3", False), ("-O3", True))
+    for level, native in levels[:3] if quick else levels:
+        name = level + (" -march=native" if native else "")
+        row = {}
+        with tempfile.TemporaryDirectory() as cold:
+            for k in keep:  # one at a time: compile time per function, not shared cores
+                t = time.perf_counter()
+                f = compile_functions([fns[k]], flags=compile_flags(level, native=native), directory=cold, jobs=1)[0]
+                row[f"{k}_compile_s"] = time.perf_counter() - t
+                row[f"{k}_eval_us"] = timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"])[0] * 1e6 / N
+        rows[name] = row
+        log(f"flags {name}: {row}")
+    out["flags"] = rows
+
+
+def summary(out: dict) -> str:
+    lines = []
+    for label in ("ur5", "panda", "kinova"):
+        r = out.get(label)
+        if isinstance(r, dict):
+            ratios = ", ".join(f"{q} {r.get(f'{q}_ratio_pin_over_ours', float('nan')):.2f}x" for q in QUANTITIES)
+            lines.append(f"{label}: Pinocchio time / ours: {ratios}")
+    lines.append(f"two_ur5_compile_s: {out.get('two_ur5_compile_s')}")
+    lines.append(f"instruction_growth_exponent: {out.get('instruction_growth_exponent'):.2f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print the JSON object on stdout")
+    ap.add_argument("--quick", action="store_true", help="fewer states, repetitions and chain sizes (< 60 s)")
+    args = ap.parse_args(argv)
+    cfg = QUICK if args.quick else CFG
+    t0 = time.perf_counter()
+    out: dict = {"benchmark": "scaling", "quick": args.quick, "n_states": cfg["states"], "repeats": cfg["repeats"],
+                 "cflags": " ".join(__import__("coopsym.codegen", fromlist=["x"]).default_flags())}
+    two_ur5_compile(out)
+    robots(out, cfg)
+    dof_scaling(out, cfg)
+    flag_study(out, cfg, args.quick)
+    out["wall_s"] = time.perf_counter() - t0
+    print(json.dumps(out) if args.json else summary(out))
     return 0
 
 

@@ -150,13 +150,15 @@ class ArmModel:
             return self.recursive.rnea(self.qd, a, gravity=True) + self._rotor_torque(a) + self.friction()
         return ca.mtimes(self.M, a) + ca.mtimes(self.C, self.qd) + self.G + self.friction()
 
+    def bias_torque(self) -> ca.SX:
+        """h = C qd + G, SX (n, 1), without friction (recursive route: RNEA at zero acceleration)."""
+        if self.recursive is not None:
+            return self.recursive.rnea(self.qd, None, gravity=True)
+        return ca.mtimes(self.C, self.qd) + self.G
+
     def forward_dynamics(self, tau: ca.SX) -> ca.SX:
         """qdd = M^-1 (tau - C qd - G - friction), SX (n, 1), by an LDL^T of M written out."""
-        if self.recursive is not None:
-            bias = self.recursive.rnea(self.qd, None, gravity=True) + self.friction()
-        else:
-            bias = ca.mtimes(self.C, self.qd) + self.G + self.friction()
-        return solve_spd(self.M, tau - bias)
+        return solve_spd(self.M, tau - self.bias_torque() - self.friction())
 
     def _rotor_torque(self, acc: ca.SX) -> ca.SX:
         out = ca.SX.zeros(self.dof, 1)
