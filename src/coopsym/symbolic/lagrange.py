@@ -140,14 +140,14 @@ class ArmModel:
         velocity split, :meth:`RecursiveChain.split_velocity_torque`)."""
         if self.recursive is not None:
             rigid = self.recursive.split_velocity_torque(self.qd, qr_dot, qr_ddot, gravity=True)
-            return rigid + self._rotor_torque(qr_ddot) + self.friction(qr_dot)
+            return rigid + self.rotor_torque(qr_ddot) + self.friction(qr_dot)
         return ca.mtimes(self.M, qr_ddot) + ca.mtimes(self.C, qr_dot) + self.G + self.friction(qr_dot)
 
     def inverse_dynamics(self, qdd: ca.SX | None = None) -> ca.SX:
         """tau = M qdd + C qd + G + friction, SX (n, 1) (recursive route: by RNEA)."""
         a = self.qdd if qdd is None else qdd
         if self.recursive is not None:
-            return self.recursive.rnea(self.qd, a, gravity=True) + self._rotor_torque(a) + self.friction()
+            return self.recursive.rnea(self.qd, a, gravity=True) + self.rotor_torque(a) + self.friction()
         return ca.mtimes(self.M, a) + ca.mtimes(self.C, self.qd) + self.G + self.friction()
 
     def bias_torque(self) -> ca.SX:
@@ -160,7 +160,8 @@ class ArmModel:
         """qdd = M^-1 (tau - C qd - G - friction), SX (n, 1), by an LDL^T of M written out."""
         return solve_spd(self.M, tau - self.bias_torque() - self.friction())
 
-    def _rotor_torque(self, acc: ca.SX) -> ca.SX:
+    def rotor_torque(self, acc: ca.SX) -> ca.SX:
+        """The rotors' inertia * ratio^2 * acc on their coordinates, SX (n, 1)."""
         out = ca.SX.zeros(self.dof, 1)
         for i, inertia, ratio in self.energy_terms[1] if self.energy_terms else ():
             out[i] += inertia * ratio**2 * acc[i]

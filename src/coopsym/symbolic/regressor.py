@@ -97,6 +97,8 @@ def regressor(model, names, *, samples: int = 6, seed: int = 0) -> Regressor:
     extra = tuple(model.extra_inputs)
     qr_dot = ca.SX.sym("qr_dot", n)
     qr_ddot = ca.SX.sym("qr_ddot", n)
+    if _recursive_applies(model, names):
+        return _recursive_regressor(model, names, idx, qr_dot, qr_ddot)
     phi = ca.vertcat(*[model.params.symbols[k] for k in idx]) if idx else ca.SX(0, 1)
     tau = model.nominal(model.reference_torque(qr_dot, qr_ddot), keep=names)
     Y = ca.jacobian(tau, phi)
@@ -131,6 +133,35 @@ def regressor(model, names, *, samples: int = 6, seed: int = 0) -> Regressor:
         Y = ca.substitute(Y, phi, ca.SX(phi_nominal))
     Y_known = ca.substitute(tau, phi, ca.SX.zeros(len(names)))
     return Regressor(model.name, names, phi, phi_nominal, model.q, model.qd, qr_dot, qr_ddot, Y, Y_known, extra)
+
+
+def _recursive_applies(model, names) -> bool:
+    """The recursive regressor serves a lone arm of the recursive route in barycentric parameters, for names
+    among the barycentric, friction and rotor parameters (all linear by construction)."""
+    return (isinstance(model, ArmModel) and model.recursive is not None and model.inertial == "barycentric"
+            and all(nm.rsplit(".", 1)[-1] in _LINEAR_SUFFIXES for nm in names))
+
+
+def _recursive_regressor(model: ArmModel, names, idx, qr_dot: ca.SX, qr_ddot: ca.SX) -> Regressor:
+    """Y from :meth:`RecursiveChain.regressor` for the rigid bodies' columns; the friction and rotor columns
+    (a few entries each) by differentiating their small torque; Y_known the unselected columns times their
+    nominal values."""
+    body_names = [f"{link.name}.{s}" for link in model.description.links for s in BARYCENTRIC_SUFFIXES]
+    body_col = {nm: k for k, nm in enumerate(body_names)}
+    Y_body = model.nominal(model.recursive.regressor(model.qd, qr_dot, qr_ddot))  # geometry at its nominal
+    others = [nm for nm in names if nm not in body_col]
+    phi_o = ca.vertcat(*[model.params.symbol(nm) for nm in others]) if others else ca.SX(0, 1)
+    rest = model.nominal(model.rotor_torque(qr_ddot) + model.friction(qr_dot), keep=others)
+    Y_rest = ca.jacobian(rest, phi_o)
+    columns = {nm: Y_body[:, body_col[nm]] for nm in names if nm in body_col}
+    columns.update({nm: Y_rest[:, k] for k, nm in enumerate(others)})
+    Y = ca.horzcat(*[columns[nm] for nm in names]) if names else ca.SX(model.dof, 0)
+    unselected = [k for k, nm in enumerate(body_names) if nm not in set(names)]
+    pi = model.params.nominal[model.params.indices([body_names[k] for k in unselected])]
+    Y_known = ca.mtimes(Y_body[:, unselected], ca.SX(pi)) + ca.substitute(rest, phi_o, ca.SX.zeros(len(others)))
+    phi = ca.vertcat(*[model.params.symbols[k] for k in idx]) if idx else ca.SX(0, 1)
+    return Regressor(model.name, names, phi, model.params.nominal[idx], model.q, model.qd, qr_dot, qr_ddot, Y,
+                     Y_known, ())
 
 
 @dataclass(frozen=True)

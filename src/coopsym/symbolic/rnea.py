@@ -83,14 +83,14 @@ class RecursiveChain:
         part = f[0] if link.joint == "revolute" else f[1]
         return ca.dot(ca.SX(link.axis), part)
 
-    def rnea(self, qd: ca.SX | None, qdd: ca.SX | None, *, gravity: bool) -> ca.SX:
-        """tau (n, 1) = M qdd + h(q, qd) (+ G with ``gravity``), by RNEA; None for a zero qd or qdd."""
+    def _forward(self, qd: ca.SX | None, qdd: ca.SX | None, *, gravity: bool) -> list[tuple[sp.Motion, sp.Motion]]:
+        """RNEA's outward pass: per link (velocity, acceleration), link coordinates; None for a zero qd or qdd."""
         thd = None if qd is None else self._to_theta(qd)
         thdd = None if qdd is None else self._to_theta(qdd)
         zero = ca.SX.zeros(3, 1)
         vel: sp.Motion = (zero, zero)
         acc: sp.Motion = (zero, -self.gravity_base if gravity else zero)
-        forces = []
+        out = []
         for link in self.links:
             vel = sp.motion_to_child(link.E, link.r, vel)
             acc = sp.motion_to_child(link.E, link.r, acc)
@@ -101,9 +101,16 @@ class RecursiveChain:
                     acc = sp.add(acc, sp.cross_motion(vel, s_rate))
                 if thdd is not None:
                     acc = sp.add(acc, self._subspace(link, thdd[link.index]))
+            out.append((vel, acc))
+        return out
+
+    def rnea(self, qd: ca.SX | None, qdd: ca.SX | None, *, gravity: bool) -> ca.SX:
+        """tau (n, 1) = M qdd + h(q, qd) (+ G with ``gravity``), by RNEA; None for a zero qd or qdd."""
+        forces = []
+        for link, (vel, acc) in zip(self.links, self._forward(qd, qdd, gravity=gravity)):
             m, h, I_o = link.body
             f = sp.inertia_times(m, h, I_o, acc)
-            if thd is not None:
+            if qd is not None:
                 f = sp.add(f, sp.cross_force(vel, sp.inertia_times(m, h, I_o, vel)))
             forces.append(f)
         tau = [ca.SX(0)] * self.n_theta
@@ -115,6 +122,28 @@ class RecursiveChain:
                 tau[link.index] = self._project(link, f)
             carried = sp.force_to_parent(link.E, link.r, f)
         return self._to_q(ca.vertcat(*tau))
+
+    def regressor(self, qd: ca.SX, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
+        """Y (n, 10 L) with ``split_velocity_torque(qd, qr_dot, qr_ddot, gravity=True) = Y pi``, pi the ten
+        barycentric parameters of every link (Pinocchio's order, links in chain order).
+
+        The body force of a pass is linear in its body's parameters, f_k = A(a_k, v_k) pi_k (Atkeson, An and
+        Hollerbach 1986), so the split's is D_k = A(a_k^u, v_k^u) - A(a_k^w, v_k^w); and S_j^T X*_{j<-k} D_k =
+        (X_{k<-j} S_j)^T D_k, so each joint's axis is carried outward once (a 6-vector per link) instead of each
+        6x10 block inward."""
+        u = self._forward(0.5 * (qd + qr_dot), qr_ddot, gravity=True)
+        w = self._forward(0.5 * (qd - qr_dot), None, gravity=False)
+        blocks = [_body_regressor(*u[k][::-1]) - _body_regressor(*w[k][::-1]) for k in range(len(self.links))]
+        Y = ca.SX.zeros(self.n_theta, 10 * len(self.links))
+        for j, link in enumerate(self.links):
+            if link.index is None:
+                continue
+            axis = self._subspace(link, 1.0)
+            for k in range(j, len(self.links)):
+                if k > j:
+                    axis = sp.motion_to_child(self.links[k].E, self.links[k].r, axis)
+                Y[link.index, 10 * k: 10 * k + 10] = ca.mtimes(ca.vertcat(*axis).T, blocks[k])
+        return self._to_q(Y)
 
     def crba(self) -> ca.SX:
         """M (n, n) by the composite-rigid-body algorithm."""
@@ -162,6 +191,20 @@ class RecursiveChain:
                 vel = sp.add(vel, self._subspace(link, thd[link.index]))
             total += sp.kinetic_energy(*link.body, vel)
         return total
+
+
+_PI = ca.SX.sym("pi", 10)  # m, mcx, mcy, mcz, Ioxx, Ioxy, Ioyy, Ioxz, Ioyz, Iozz (Pinocchio's order)
+_PI_INERTIA = ca.vertcat(ca.horzcat(_PI[4], _PI[5], _PI[7]), ca.horzcat(_PI[5], _PI[6], _PI[8]),
+                         ca.horzcat(_PI[7], _PI[8], _PI[9]))
+
+
+def _body_regressor(acc: sp.Motion, vel: sp.Motion) -> ca.SX:
+    """A (6, 10) with I a + v x* I v = A pi for a body's ten barycentric parameters pi (exactly linear, so the
+    Jacobian of that small expression in pi is A itself, its entries folded by SX)."""
+    m, h = _PI[0], _PI[1:4]
+    f = sp.add(sp.inertia_times(m, h, _PI_INERTIA, acc),
+               sp.cross_force(vel, sp.inertia_times(m, h, _PI_INERTIA, vel)))
+    return ca.jacobian(ca.vertcat(*f), _PI)
 
 
 def _is_identity(T: np.ndarray) -> bool:
