@@ -36,6 +36,7 @@ STATES = 3
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 UR5 = "ur_description/urdf/ur5_robot.urdf"
 PANDA = "panda_description/urdf/panda.urdf"
+TALOS_LEFT_ARM = "talos_data/robots/talos_left_arm.urdf"
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
 
@@ -221,6 +222,28 @@ def test_panda_matches_pinocchio(tip, method):
     assert [c.viscous for c in imp.description.coordinates] == [0.003] * 7  # <dynamics damping>
     worst = compare_with_pinocchio(path, tip_link=tip, lock={j: 0.0 for j in PANDA_FINGERS}, seed=1, method=method)
     assert max(worst.values()) < 1e-12, worst
+
+
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
+def test_talos_left_arm_with_mimic_tags_on_fixed_joints_matches_pinocchio(method):
+    """Talos's gripper carries <mimic> on fixed joints, which couple nothing: they are ignored (as Pinocchio
+    does), so the arm imports, with the gripper joint at its tip, and agrees with Pinocchio's model."""
+    path = robot_file(TALOS_LEFT_ARM)
+    imp = import_urdf(path)
+    assert imp.description.dof == 7 and imp.chain[0] == "arm_left_1_link"
+    assert "gripper_left_joint" in imp.joint_names
+    worst = compare_with_pinocchio(path, seed=3, method=method)
+    assert max(worst.values()) < 1e-12, worst
+
+
+def test_a_mimic_on_a_movable_joint_still_refuses_the_chain(tmp_path):
+    """Only a fixed joint's <mimic> is ignored: the same tag on a revolute joint of the chain is refused."""
+    text = Path(robot_file(TALOS_LEFT_ARM)).read_text()
+    coupled = text.replace('<joint name="gripper_left_inner_double_joint" type="fixed">',
+                           '<joint name="gripper_left_inner_double_joint" type="revolute">')
+    assert coupled != text
+    with pytest.raises(ModelError, match="gripper_left_inner_double_joint.*mimic"):
+        load_urdf(write(tmp_path, coupled), tip_link="gripper_left_fingertip_1_link")
 
 
 def test_panda_chain_is_chosen_automatically():

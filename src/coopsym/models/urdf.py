@@ -44,6 +44,7 @@ What is modelled
   inertia is merged into that link's body (as ``pinocchio.buildReducedModel`` does with the neutral
   configuration). A chain that contains a ``mimic`` joint, or whose locked branches contain one that follows a
   chain joint, cannot be modelled (coupled coordinates are not supported) and raises a ModelError naming it.
+  A ``<mimic>`` on a fixed joint couples nothing and is ignored, as Pinocchio ignores it (Talos's gripper).
 * The base is fixed: the links between ``base_link`` and the first movable joint cannot move, so their inertia
   (and that of everything welded to them, ``base_link``'s own included) is dropped, and their fixed transforms
   compose into the description's ``base`` origin. The world frame is ``base_link``'s frame; the links above
@@ -275,7 +276,7 @@ def _parse_joint(el: Element, index: int, problems: list[str]) -> _UJoint | None
         friction = _scalar(dyn, "friction", f"{where} <dynamics>", problems, default=0.0, nonnegative=True)
     mimic = None
     mimic_el = el.find("mimic")
-    if mimic_el is not None:
+    if mimic_el is not None and jtype in _MOVABLE:  # on a fixed joint it couples nothing: ignored, as Pinocchio does
         target = _attr(mimic_el, "joint", f"{where} <mimic>", problems)
         multiplier = _scalar(mimic_el, "multiplier", f"{where} <mimic>", problems, default=1.0)
         offset = _scalar(mimic_el, "offset", f"{where} <mimic>", problems, default=0.0)
