@@ -722,3 +722,48 @@ def test_cli_refuses_a_hostile_urdf_cleanly(tmp_path, capsys, text):
     captured = capsys.readouterr()
     assert captured.err.startswith("coopsym: error:") and "Traceback" not in captured.err
     assert captured.out == ""
+
+
+def test_cli_chooses_the_chain_with_base_and_tip_link(capsys):
+    """--tip-link picks the Panda's chain to panda_link8 (the automatic one ends at the TCP frame); --base-link
+    starts it lower; both refused, with a clear message, for a model that is not a URDF."""
+    path = robot_file(PANDA)
+    assert main(["derive", path, "--tip-link", "panda_link8", "--json", "--method", "recursive"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["dof"] == 7 and out["method"] == "recursive"
+    assert not any(name.startswith("panda_hand") for name in out["parameters"])
+    assert main(["derive", path, "--base-link", "panda_link3", "--tip-link", "panda_link8", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["dof"] == 4  # joints 4-7
+    assert main(["check", path, "--tip-link", "panda_link8", "--samples", "2", "--json"]) == 0
+    assert all(c["passed"] for c in json.loads(capsys.readouterr().out)["checks"])
+    assert main(["check", "thesis", "--tip-link", "x"]) == 2
+    assert "--tip-link choose the chain of a .urdf robot" in capsys.readouterr().err
+
+
+def test_system_file_chooses_a_urdf_chain(tmp_path):
+    from coopsym.errors import CoopsymError
+    from coopsym.models.system_file import load_system
+
+    def system(extra: str, model: str = f"example-robot-data:{PANDA}") -> str:
+        arms = "".join(f"""
+            [[system.arms]]
+            model = "{model}"
+            name = "arm{k}"
+            {extra}
+            grasp = {{ offset = [0.1, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }}
+            """ for k in (1, 2))
+        return write(tmp_path, f"""
+            [system]
+            [system.payload]
+            kind = "spatial"
+            mass = 1.0
+            inertia = [0.01, 0.01, 0.01]
+            {arms}""", "system.toml")
+
+    robot_file(PANDA)
+    desc = load_system(system('tip_link = "panda_link8"\n            base_link = "panda_link1"'))
+    assert [a.dof for a in desc.arms] == [6, 6]
+    assert all(not any(lk.name.startswith("panda_hand") for lk in a.links) for a in desc.arms)
+    with pytest.raises(CoopsymError, match="tip_link choose the chain of a .urdf model"):
+        load_system(system('tip_link = "x"', model=str(Path(__file__).resolve().parents[1] / "src" / "coopsym"
+                                                      / "models" / "data" / "thesis_arm.toml")))

@@ -22,16 +22,20 @@ from .errors import ConfigError, CoopsymError
 BUILTIN_MODELS = ("thesis",)
 
 
-def _load_model(spec: str):
+def _load_model(spec: str, args: argparse.Namespace | None = None):
     from .models import thesis
     from .symbolic.bodies import load_arm
 
+    links = {k: getattr(args, k) for k in ("base_link", "tip_link") if getattr(args, k, None)}
+    if links and not spec.lower().endswith(".urdf"):
+        raise ConfigError(f"--{' and --'.join(k.replace('_', '-') for k in links)} choose the chain of a .urdf "
+                          f"robot; {spec!r} is not one")
     if spec == "thesis":
         return thesis.thesis_arm(1)
     if spec.lower().endswith(".urdf"):  # untrusted XML: hardened parser, names sanitized, chain chosen automatically
         from .models.urdf import load_urdf
 
-        return load_urdf(spec)
+        return load_urdf(spec, **links)
     if spec.endswith(".toml") or Path(spec).exists():
         return load_arm(spec)
     raise CoopsymError(f"unknown model {spec!r}: expected one of {', '.join(BUILTIN_MODELS)} or a path to a "
@@ -85,7 +89,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
         if is_system_file(args.model):
             return _check_system(args)
-    model = derive_arm(_load_model(args.model))
+    model = derive_arm(_load_model(args.model, args))
     report = arm_checks(model, samples=args.samples, seed=args.seed)
     if args.model != "thesis":
         print(report.to_json(indent=2) if args.json else report.table())
@@ -133,13 +137,14 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     from .symbolic.regressor import base_parameters
 
     start = time.perf_counter()
-    model = derive_arm(_load_model(args.model), inertial=args.inertial)
+    model = derive_arm(_load_model(args.model, args), inertial=args.inertial, method=args.method)
     derive_s = time.perf_counter() - start
     bp = base_parameters(model)
     summary = {
         "model": model.name,
         "dof": model.dof,
         "inertial": model.inertial,
+        "method": model.method,
         "pose": model.pose_kind,
         "derive_s": derive_s,
         "parameters": model.params.as_dict(),
@@ -331,6 +336,12 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                         "(HIC: cac.K_s=... for its CAC part, afc_every=1; AFC/HIC: labels=3); repeatable")
 
 
+def _chain_links(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--base-link", metavar="LINK", help="URDF only: the chain's first link (default: the root)")
+    p.add_argument("--tip-link", metavar="LINK", help="URDF only: the chain's last link (default: the longest "
+                                                      "chain that can be modelled)")
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
@@ -365,6 +376,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "status 1 if a check fails.")
     p.add_argument("model", help="'thesis', or a path to a .toml arm file, a .toml cooperative-system file "
                                  "([system] table) or a .urdf robot")
+    _chain_links(p)
     _common(p)
     p.set_defaults(func=_cmd_check)
 
@@ -373,6 +385,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("model", help="'thesis', or a path to a .toml model file or a .urdf robot")
     p.add_argument("--inertial", choices=("physical", "barycentric"), default="physical",
                    help="inertial parameterization (default physical)")
+    p.add_argument("--method", choices=("auto", "recursive", "lagrange"), default="auto",
+                   help="recursive (RNEA, CRBA) or Lagrangian derivation; auto: Lagrangian up to 3 coordinates")
+    _chain_links(p)
     p.add_argument("--c-source", metavar="DIR", help="write the generated C of the main functions to DIR")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=_cmd_derive)

@@ -33,6 +33,7 @@ and the end effector's relative orientation ``rpy``::
     model = "example-robot-data:ur_description/urdf/ur5_robot.urdf"   # a file of example-robot-data
     base = { xyz = [-0.65, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }
     grasp = { offset = [-0.2, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }
+    tip_link = "ee_link"        # optional, URDF only: the chain's last link (base_link: its first); default: chosen
 
 An optional ``[system.scenario]`` says what ``coopsym simulate --model`` and ``coopsym lyapunov --model`` run on
 the system (without it they use the thesis's planar trajectory, initial pose and gains)::
@@ -64,7 +65,7 @@ _SYSTEM_KEYS = {"arms", "payload", "load_distribution", "name", "scenario"}
 _SCENARIO_KEYS = {"trajectory", "initial_pose", "ik_guess", "cac", "hic"}
 _CAC_KEYS = {"gamma", "K_s", "K_i", "Gamma", "squeeze"}
 _HIC_KEYS = {"rates", "afc_every", "model_scale", "structure", "robust", "labels"}
-_ARM_ENTRY_KEYS = {"model", "arm", "name", "base", "grasp"}
+_ARM_ENTRY_KEYS = {"model", "arm", "name", "base", "grasp", "base_link", "tip_link"}
 _PAYLOAD_KEYS = {"mass", "inertia", "gravity", "kind"}
 _GRASP_KEYS = {"planar": {"offset", "angle"}, "spatial": {"offset", "rpy"}}
 EXAMPLE_ROBOT_DATA = "example-robot-data:"
@@ -79,10 +80,15 @@ def _arm(entry: Mapping, where: str, folder: Path, problems: list[str]):
             desc = arm_from_dict(entry["arm"])
         else:
             path = _model_path(str(entry["model"]), folder)
+            links = {k: str(entry[k]) for k in ("base_link", "tip_link") if k in entry}
             if path.suffix.lower() == ".urdf":
                 from .urdf import load_urdf
 
-                desc = load_urdf(path)
+                desc = load_urdf(path, **links)
+            elif links:
+                problems.append(f"{where}: {' and '.join(links)} choose the chain of a .urdf model; "
+                                f"{path.name} is not one")
+                return None
             else:
                 desc = load_arm(path)
     except ModelError as err:
