@@ -35,9 +35,11 @@ import numpy as np
 
 QUANTITIES = ("M", "C", "h", "tau", "Y", "fd")
 CFG = {"states": 10_000, "repeats": 3, "dofs": tuple(range(2, 13)), "eval_dofs": (2, 3, 4, 6, 8, 10, 12),
-       "lagrange_dofs": tuple(range(2, 8))}
-QUICK = {"states": 1000, "repeats": 2, "dofs": (2, 3, 4, 6, 8, 12), "eval_dofs": (2, 4, 8, 12),
-         "lagrange_dofs": (2, 3, 4, 5)}
+       "eval_quantities": QUANTITIES, "lagrange_dofs": tuple(range(2, 8)), "lagrange_eval_dofs": (2, 3, 4, 5),
+       "robots": ("ur5", "panda", "kinova"), "flags": True}
+QUICK = {"states": 2000, "repeats": 2, "dofs": tuple(range(2, 13)), "eval_dofs": (2, 4, 6),
+         "eval_quantities": ("M", "tau"), "lagrange_dofs": (2, 3, 4, 5), "lagrange_eval_dofs": (2, 3),
+         "robots": ("ur5", "panda"), "flags": False}
 
 
 def log(*a):
@@ -196,6 +198,9 @@ def robots(out: dict, cfg) -> None:
     for label, rel, tip in (("ur5", "ur_description/urdf/ur5_robot.urdf", None),
                             ("panda", "panda_description/urdf/panda.urdf", "panda_link8"),
                             ("kinova", "kinova_description/robots/kinova.urdf", "j2s6s200_link_6")):
+        if label not in cfg["robots"]:
+            out[label] = "skipped in --quick"
+            continue
         path = os.path.join(root, rel)
         if not os.path.isfile(path):
             out[label] = "example-robot-data not found"
@@ -238,8 +243,10 @@ def dof_scaling(out: dict, cfg) -> None:
             tag = "" if method == "recursive" else "lagrange_"
             row[f"{tag}derive_s"] = t[0]
             row[f"{tag}instructions"] = {k: f.n_instructions() for k, f in fns.items()}
-            if n in cfg["eval_dofs"] or method == "lagrange":
-                keep = ("M", "C", "tau") if method == "lagrange" else QUANTITIES
+            crossing = n in cfg["lagrange_eval_dofs"]
+            if crossing or (method == "recursive" and n in cfg["eval_dofs"]):
+                keep = tuple(k for k in QUANTITIES if (crossing and k in ("M", "C", "tau"))
+                             or (method == "recursive" and n in cfg["eval_dofs"] and k in cfg["eval_quantities"]))
                 with tempfile.TemporaryDirectory() as cold:
                     c0 = time.perf_counter()
                     comp = dict(zip(keep, compile_functions([fns[k] for k in keep], directory=cold)))
@@ -260,7 +267,7 @@ def dof_scaling(out: dict, cfg) -> None:
     out["instruction_growth_exponents"] = exps
     out["instruction_growth_exponent"] = max(exps.values())
     ev = [r for r in rows if "eval_us" in r and r["dof"] in cfg["eval_dofs"]]
-    ev_exps = {k: fit_exponent([r["dof"] for r in ev], [r["eval_us"][k] for r in ev]) for k in QUANTITIES}
+    ev_exps = {k: fit_exponent([r["dof"] for r in ev], [r["eval_us"][k] for r in ev]) for k in cfg["eval_quantities"]}
     out["eval_growth_exponents"] = ev_exps
     out["eval_growth_exponent"] = max(ev_exps.values())
     out["crossover"] = cross
@@ -298,7 +305,7 @@ def two_ur5_compile(out: dict) -> None:
     log(f"two_ur5: compile {out['two_ur5_compile_s']:.1f} s")
 
 
-def flag_study(out: dict, cfg, quick: bool) -> None:
+def flag_study(out: dict, cfg) -> None:
     """Compile time against run time of the Panda's C and Y at -O1, -O2, -O3 (and -O3 -march=native)."""
     from coopsym.codegen import compile_flags, compile_functions
     from coopsym.models.urdf import load_urdf
@@ -309,13 +316,13 @@ def flag_study(out: dict, cfg, quick: bool) -> None:
         return
     model, reg = derive(load_urdf(path, tip_link="panda_link8"), "recursive", {"repeats": 1})[2]
     fns = functions(model, reg)
-    keep = ("C", "Y") if quick else ("M", "C", "tau", "Y", "fd")
+    keep = ("M", "C", "tau", "Y", "fd")
     N = cfg["states"]
     rng = np.random.default_rng(0)
     Q, V, A = rng.uniform(-3, 3, (N, 7)), rng.normal(size=(N, 7)), rng.normal(size=(N, 7))
     rows = {}
     levels = (("-O1", False), ("-O2", False), ("-O3", False), ("-O3", True))
-    for level, native in levels[:3] if quick else levels:
+    for level, native in levels:
         name = level + (" -march=native" if native else "")
         row = {}
         with tempfile.TemporaryDirectory() as cold:
@@ -353,7 +360,10 @@ def main(argv=None) -> int:
     two_ur5_compile(out)
     robots(out, cfg)
     dof_scaling(out, cfg)
-    flag_study(out, cfg, args.quick)
+    if cfg["flags"]:
+        flag_study(out, cfg)
+    else:
+        out["flags"] = "skipped in --quick"
     out["wall_s"] = time.perf_counter() - t0
     print(json.dumps(out) if args.json else summary(out))
     return 0
