@@ -17,6 +17,12 @@ Canonical form (joint space, n generalized coordinates q)::
 
 The thesis writes the velocity terms as ``Q(q, qd) qd = (C + F_v) qd`` and the Coulomb term inside ``W``.
 
+This is the ``method="lagrange"`` route of :func:`derive_arm`. The ``method="recursive"`` route builds the same
+M, C, G (and the inverse dynamics, the regressor's torque and forward dynamics) by the recursive algorithms of
+:mod:`coopsym.symbolic.rnea` on the same chain pass (:mod:`coopsym.symbolic.chain`), with the same parameters;
+there ``T`` is summed from RNEA's link velocities, so ``arm.mass_matrix_hessian`` still checks CRBA's M against
+an independent T. Both routes agree to round-off (tests/test_recursive.py).
+
 Units: SI throughout (m, kg, kg m^2, rad, N, N m). Shapes are stated on :class:`ArmModel`.
 """
 from __future__ import annotations
