@@ -18,21 +18,13 @@ from coopsym.errors import ModelError
 from coopsym.models.thesis import thesis_arm
 from coopsym.symbolic.lagrange import BARYCENTRIC_SUFFIXES, LAGRANGE_UP_TO_DOF, derive_arm, resolve_method
 from coopsym.symbolic.regressor import regressor
+from test_urdf import assert_close  # noqa: E402 (tests/ is on the path: pytest's rootdir-relative imports)
 
 RTOL = 1e-12
 FUNCTIONS = {  # name -> which of (q, qd, qdd) it takes
     "mass_matrix": 1, "coriolis": 2, "gravity": 1, "inverse_dynamics": 3, "forward_dynamics": 3,
     "mass_matrix_dot": 2, "energy": 2, "jacobian": 1, "jacobian_dot": 2, "fk": 1,
 }
-
-
-def assert_close(actual, reference, what: str, rtol: float = RTOL) -> float:
-    actual, reference = np.asarray(actual, float), np.asarray(reference, float)
-    assert actual.shape == reference.shape, f"{what}: shape {actual.shape} != {reference.shape}"
-    res = float(np.max(np.abs(actual - reference))) if actual.size else 0.0
-    tol = rtol * max(1.0, float(np.max(np.abs(reference))) if reference.size else 1.0)
-    assert res <= tol, f"{what}: residual {res:.3e} > tolerance {tol:.3e}"
-    return res
 
 
 def _descriptions():
