@@ -16,7 +16,7 @@ the same way as ours, fixed base: base pose identity, base velocity zero), and `
 cleared), ``instruction_growth_exponent`` (the largest fitted exponent p of instructions ~ n^p over random
 2-12-joint chains, recursive route; per quantity in ``instruction_growth_exponents``), ``eval_growth_exponent``,
 ``crossover`` (the routes compared on 2-7 joints) and ``flags`` (-O1/-O2/-O3 and -march=native: compile against
-run time on the Panda). ``--quick`` (< 60 s): fewer states, 2 repetitions, fewer chain sizes, same keys.
+run time on the Panda); the Panda's ``function_set_s``: derived and every function compiled, cold. ``--quick`` (< 60 s): fewer states, 2 repetitions, fewer chain sizes, same keys.
 """
 from __future__ import annotations
 
@@ -117,6 +117,8 @@ def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
     for k, f in compiled.items():
         f.batch(*inputs(Q, V, A, k))  # warm
         put(row, f"{k}_eval_us", timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"]), 1e6 / N)
+    if label == "panda":
+        row["function_set_s"] = function_set_seconds(desc)
     if label == "thesis":  # no URDF: the two routes compared with each other instead
         with tempfile.TemporaryDirectory() as cold:
             comp_lag = dict(zip(lag, compile_functions(list(lag.values()), directory=cold)))
@@ -126,6 +128,20 @@ def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
     pinocchio(row, urdf, joint_names, Q, V, A, cfg)
     adam(row, urdf, joint_names, Q, V, cfg)
     return row
+
+
+def function_set_seconds(desc) -> float:
+    """Wall time to derive an arm (recursive route) and compile every function ArmModel.function names plus the
+    barycentric regressor, cold (2 compilers in parallel)."""
+    from coopsym.codegen import compile_functions
+
+    names = ("fk", "jacobian", "jacobian_dot", "mass_matrix", "mass_matrix_dot", "coriolis", "gravity",
+             "friction", "inverse_dynamics", "forward_dynamics", "energy", "link_frames")
+    with tempfile.TemporaryDirectory() as cold:
+        t = time.perf_counter()
+        model, reg = derive(desc, "recursive", {"repeats": 1})[2]
+        compile_functions([model.function(nm) for nm in names] + [reg.function()], directory=cold)
+        return time.perf_counter() - t
 
 
 def pinocchio(row, urdf, joint_names, Q, V, A, cfg) -> None:
