@@ -160,3 +160,42 @@ def test_method_choice():
     assert derive_arm(thesis_arm(1)).method == ("lagrange" if LAGRANGE_UP_TO_DOF >= 3 else "recursive")
     with pytest.raises(ModelError, match="method must be one of auto, recursive, lagrange, got 'newton'"):
         derive_arm(thesis_arm(1), method="newton")
+
+
+def test_spatial_helpers_match_pinocchio():
+    """The spatial helpers against Pinocchio's own spatial algebra: a body's inertia moved to the parent frame
+    (SE3.act on Inertia), motion and force transforms, and the two spatial cross products."""
+    import casadi as ca
+
+    pin = pytest.importorskip("pinocchio")
+    from coopsym.symbolic import spatial as sp
+
+    rng = np.random.default_rng(5)
+    placement = pin.SE3(pin.rpy.rpyToMatrix(rng.uniform(-3, 3, 3)), rng.normal(size=3))  # child in parent
+    E, r = ca.SX(placement.rotation), ca.SX(placement.translation)
+    body = pin.Inertia(2.0, rng.normal(size=3) * 0.1, np.diag([0.3, 0.2, 0.25]))
+    pi = body.toDynamicParameters()  # m, m c, inertia about the frame origin (Pinocchio's order)
+    I_o = np.array([[pi[4], pi[5], pi[7]], [pi[5], pi[6], pi[8]], [pi[7], pi[8], pi[9]]])
+    m, h, I_p = (np.array(ca.DM(x)) for x in sp.inertia_to_parent(E, r, (ca.SX(pi[0]), ca.SX(pi[1:4]), ca.SX(I_o))))
+    ref = placement.act(body).toDynamicParameters()
+    assert_close([m.item(), *h.ravel(), I_p[0, 0], I_p[0, 1], I_p[1, 1], I_p[0, 2], I_p[1, 2], I_p[2, 2]], ref,
+                 "inertia_to_parent", rtol=1e-13)
+
+    def dm(pair):
+        return np.concatenate([np.array(ca.DM(x)).ravel() for x in pair])
+
+    a, b = rng.normal(size=6), rng.normal(size=6)
+    mot = (ca.SX(a[:3]), ca.SX(a[3:]))  # (w, v): coopsym's order; Pinocchio's Motion is (linear, angular)
+    frc = (ca.SX(b[:3]), ca.SX(b[3:]))  # (n, f); Pinocchio's Force is (linear, angular)
+    pm, pf = pin.Motion(a[3:], a[:3]), pin.Force(b[3:], b[:3])
+    child = placement.actInv(pm)
+    assert_close(dm(sp.motion_to_child(E, r, mot)), np.r_[child.angular, child.linear], "motion_to_child", 1e-13)
+    parent = placement.act(pf)
+    assert_close(dm(sp.force_to_parent(E, r, frc)), np.r_[parent.angular, parent.linear], "force_to_parent", 1e-13)
+    m2 = pin.Motion(b[3:], b[:3])
+    cm = pm.cross(m2)
+    assert_close(dm(sp.cross_motion(mot, (ca.SX(b[:3]), ca.SX(b[3:])))), np.r_[cm.angular, cm.linear], "crm", 1e-13)
+    cf = pm.cross(pf)
+    assert_close(dm(sp.cross_force(mot, frc)), np.r_[cf.angular, cf.linear], "crf", 1e-13)
+    with pytest.raises(AssertionError):  # a transposed rotation is caught
+        assert_close(dm(sp.motion_to_child(E.T, r, mot)), np.r_[child.angular, child.linear], "wrong", 1e-13)

@@ -7,8 +7,8 @@ mapped to the coordinates q (``M_q = T^T M_theta T``, ``tau_q = T^T tau_theta``)
 
 * ``rnea(qd, qdd, gravity)``: the recursive Newton-Euler algorithm (Featherstone 2008, Table 5.1; Luh, Walker
   and Paul 1980): one outward pass for velocities and accelerations, one inward pass for forces. The ten
-  barycentric parameters of each body enter linearly (Atkeson, An and Hollerbach 1986), which is why the
-  regressor is its parameter derivative;
+  barycentric parameters of each body enter linearly (Atkeson, An and Hollerbach 1986): ``regressor()`` builds
+  Y from the body regressors of the two passes of the velocity split below;
 * ``crba()``: M by the composite-rigid-body algorithm (Featherstone 2008, Table 6.2; Walker and Orin 1982);
 * ``C`` from RNEA's velocity term h(q, v) = RNEA(q, v, 0) without gravity, which is the quadratic form
   h_k = sum_ij Gamma_kij v_i v_j with the Christoffel symbols Gamma_kij (symmetric in i, j). Hence the velocity
