@@ -9,7 +9,8 @@ tau, Y (barycentric, qr = qd), fd (forward dynamics): ``instructions`` (SX instr
 routes), ``compile_s`` (cold), ``<Q>_eval_us`` (per state, one batched compiled call over N states), the same
 for Pinocchio (``pin_<Q>_eval_us``: crba, computeCoriolisMatrix, nonLinearEffects, rnea,
 computeJointTorqueRegressor, aba, called in a Python loop over the states, so each call carries the binding's
-overhead, measured as ``pin_call_overhead_us``) and adam-robotics (``adam_<Q>_eval_us`` for M, h, G, compiled
+overhead, measured as ``pin_call_overhead_us``; ours write into output buffers allocated once, as Pinocchio
+writes into its Data) and adam-robotics (``adam_<Q>_eval_us`` for M, h, G, compiled
 the same way as ours, fixed base: base pose identity, base velocity zero), and ``<Q>_ratio_pin_over_ours`` /
 ``<Q>_ratio_adam_over_ours`` (their time over ours, same run). Times are medians of 3 repetitions with
 ``<key>_range`` [min, max]. Top level: ``two_ur5_compile_s`` (the cooperative CAC loop of two UR5s, cache
@@ -60,6 +61,14 @@ def timed(fn, repeats):
         out = fn()
         runs.append(time.perf_counter() - t)
     return statistics.median(runs), [min(runs), max(runs)], out
+
+
+def timed_batch(f, args, repeats):
+    """``timed`` of one batched call of a compiled function into buffers allocated once (as Pinocchio reuses
+    its Data): the time is the evaluation's, not the first touch of fresh output pages. One warm-up call."""
+    out = f.output_buffers(args[0].shape[0])
+    f.batch(*args, out=out)
+    return timed(lambda: f.batch(*args, out=out), repeats)
 
 
 def put(row: dict, key: str, seconds_range, scale: float = 1.0) -> None:
@@ -115,15 +124,14 @@ def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
     N = cfg["states"]
     Q, V, A = rng.uniform(-math.pi, math.pi, (N, n)), rng.normal(size=(N, n)), rng.normal(size=(N, n))
     for k, f in compiled.items():
-        f.batch(*inputs(Q, V, A, k))  # warm
-        put(row, f"{k}_eval_us", timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"]), 1e6 / N)
+        put(row, f"{k}_eval_us", timed_batch(f, inputs(Q, V, A, k), cfg["repeats"]), 1e6 / N)
     if label == "panda":
         row["function_set_s"] = function_set_seconds(desc)
     if label == "thesis":  # no URDF: the two routes compared with each other instead
         with tempfile.TemporaryDirectory() as cold:
             comp_lag = dict(zip(lag, compile_functions(list(lag.values()), directory=cold)))
         for k, f in comp_lag.items():
-            put(row, f"lagrange_{k}_eval_us", timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"]), 1e6 / N)
+            put(row, f"lagrange_{k}_eval_us", timed_batch(f, inputs(Q, V, A, k), cfg["repeats"]), 1e6 / N)
         return row
     pinocchio(row, urdf, joint_names, Q, V, A, cfg)
     adam(row, urdf, joint_names, Q, V, cfg)
@@ -198,7 +206,7 @@ def adam(row, urdf, joint_names, Q, V, cfg) -> None:
     N = Q.shape[0]
     for key, f in compiled.items():
         args = (Q,) if key in ("M", "G") else (Q, V)
-        put(row, f"adam_{key}_eval_us", timed(lambda: f.batch(*args), cfg["repeats"]), 1e6 / N)
+        put(row, f"adam_{key}_eval_us", timed_batch(f, args, cfg["repeats"]), 1e6 / N)
     for key in ("M", "h"):
         row[f"{key}_ratio_adam_over_ours"] = row[f"adam_{key}_eval_us"] / row[f"{key}_eval_us"]
     row["tau_ratio_adam_h_over_ours"] = row["adam_h_eval_us"] / row["tau_eval_us"]  # adam has no tau(q, qd, qdd)
@@ -270,7 +278,7 @@ def dof_scaling(out: dict, cfg) -> None:
                 N = cfg["states"]
                 rng = np.random.default_rng(0)
                 Q, V, A = rng.uniform(-3, 3, (N, n)), rng.normal(size=(N, n)), rng.normal(size=(N, n))
-                row[f"{tag}eval_us"] = {k: timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"])[0] * 1e6 / N
+                row[f"{tag}eval_us"] = {k: timed_batch(f, inputs(Q, V, A, k), cfg["repeats"])[0] * 1e6 / N
                                         for k, f in comp.items()}
         if "lagrange_eval_us" in row and "eval_us" in row:
             cross.append({"dof": n, **{f"{k}_lagrange_over_recursive": row["lagrange_eval_us"][k] / row["eval_us"][k]
@@ -346,7 +354,7 @@ def flag_study(out: dict, cfg) -> None:
                 t = time.perf_counter()
                 f = compile_functions([fns[k]], flags=compile_flags(level, native=native), directory=cold, jobs=1)[0]
                 row[f"{k}_compile_s"] = time.perf_counter() - t
-                row[f"{k}_eval_us"] = timed(lambda: f.batch(*inputs(Q, V, A, k)), cfg["repeats"])[0] * 1e6 / N
+                row[f"{k}_eval_us"] = timed_batch(f, inputs(Q, V, A, k), cfg["repeats"])[0] * 1e6 / N
         rows[name] = row
         log(f"flags {name}: {row}")
     out["flags"] = rows

@@ -94,3 +94,26 @@ def test_flags_choose_the_library_and_parallel_builds_agree(tmp_path, monkeypatc
         assert f.backend == "c"
         np.testing.assert_allclose(f.batch(pts), np.sin(pts) * (k + 1), rtol=1e-15)
     np.testing.assert_allclose(o3.batch(pts), o1.batch(pts), rtol=1e-14)
+
+
+def test_batch_into_buffers_allocates_nothing_and_agrees(tmp_path):
+    """batch(..., out=output_buffers(N)) writes the same numbers into the caller's buffers (compiled and VM)."""
+    import casadi as ca
+    import numpy as np
+
+    from coopsym.codegen import compile_function, numeric
+
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("buffered", [x], [ca.vertcat(ca.horzcat(x[0], x[1]), ca.horzcat(x[0] * x[1], 1.0)), x[0]],
+                     ["x"], ["M", "s"])
+    pts = np.random.default_rng(1).normal(size=(7, 2))
+    compiled = compile_function(fn, directory=tmp_path)
+    for f in (compiled, numeric(fn, backend="vm")):
+        ref = f.batch(pts)
+        bufs = f.output_buffers(7)
+        got = f.batch(pts, out=bufs)
+        for a, b in zip(got, ref):
+            np.testing.assert_array_equal(a, b)
+        assert np.shares_memory(got[0], bufs[0])
+    with pytest.raises(ValueError, match="out: expected 2 buffers"):
+        compiled.batch(pts, out=compiled.output_buffers(6))

@@ -166,9 +166,15 @@ class _CompiledLoop:
         self.n_in, self.n_out = fn.n_in(), fn.n_out()
         self.out_shapes = [_shape(fn.sparsity_out(j)) for j in range(self.n_out)]
 
-    def __call__(self, count: int, inputs: list[np.ndarray]) -> list[np.ndarray]:
-        """``inputs[i]``: contiguous (count, c, r) blocks; returns outputs as (count, r, c) views."""
-        outs = [np.empty((count, c, r)) for r, c in self.out_shapes]
+    def __call__(self, count: int, inputs: list[np.ndarray], outs: list[np.ndarray] | None = None) -> list[np.ndarray]:
+        """``inputs[i]``: contiguous (count, c, r) blocks; returns outputs as (count, r, c) views (of ``outs``,
+        buffers from :meth:`NumericFunction.output_buffers`, when given: no allocation per call)."""
+        if outs is None:
+            outs = [np.empty((count, c, r)) for r, c in self.out_shapes]
+        elif len(outs) != self.n_out or any(o.shape != (count, c, r) or o.dtype != np.float64
+                                            or not o.flags.c_contiguous for o, (r, c) in zip(outs, self.out_shapes)):
+            raise ValueError(f"out: expected {self.n_out} buffers of shapes "
+                             f"{[(count, c, r) for r, c in self.out_shapes]} (from output_buffers({count}))")
         arg = (ctypes.c_void_p * max(self.n_in, 1))(*[a.ctypes.data for a in inputs])
         res = (ctypes.c_void_p * max(self.n_out, 1))(*[o.ctypes.data for o in outs])
         flag = self._entry(count, arg, res)
@@ -242,20 +248,29 @@ class NumericFunction:
             blocks.append(np.ascontiguousarray(per.transpose(0, 2, 1)))
         return (1 if count is None else count), blocks
 
-    def _evaluate(self, count: int, blocks: list[np.ndarray]) -> list[np.ndarray]:
+    def output_buffers(self, count: int) -> list[np.ndarray]:
+        """Buffers for ``batch(..., out=...)`` at ``count`` points, to evaluate repeatedly without allocating
+        (each call then overwrites them, and the arrays it returns are views of them)."""
+        return [np.empty((count, *_shape(self.source.sparsity_out(k))[::-1])) for k in range(self.source.n_out())]
+
+    def _evaluate(self, count: int, blocks: list[np.ndarray], outs: list[np.ndarray] | None = None) -> list[np.ndarray]:
         if self._loop is not None:
-            return self._loop(count, blocks)
+            return self._loop(count, blocks, outs)
         if count not in self._maps:
             self._maps[count] = self.source.map(count, "serial") if count > 1 else self.source
         # (N, c, r) blocks are exactly Function.map's r x (N c) column-major horizontal concatenation.
         args = [ca.DM(b.reshape(count * b.shape[1], b.shape[2]).T) for b in blocks]
         res = self._maps[count](*args)
         res = res if isinstance(res, (list, tuple)) else [res]
-        outs = []
+        values = []
         for k, val in enumerate(res):
             r, c = _shape(self.source.sparsity_out(k))
-            outs.append(np.array(val.full()).reshape(r, c, count, order="F").transpose(2, 0, 1))
-        return outs
+            values.append(np.array(val.full()).reshape(r, c, count, order="F").transpose(2, 0, 1))
+        if outs is None:
+            return values
+        for buf, val in zip(outs, values):  # the VM allocates anyway; honour the buffers' contract
+            buf[...] = val.transpose(0, 2, 1)
+        return [buf.transpose(0, 2, 1) for buf in outs]
 
     def __call__(self, *args, **kwargs):
         """Evaluate at one point; one output returns that array, several return a tuple in output order."""
@@ -264,12 +279,13 @@ class NumericFunction:
                 for k, o in enumerate(self._evaluate(count, blocks))]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
-    def batch(self, *args, **kwargs):
+    def batch(self, *args, out: list[np.ndarray] | None = None, **kwargs):
         """Evaluate at many points in one call. Each input has a leading axis of length N (rows are points);
-        outputs come back as (N,) for scalars, (N, r) for columns and (N, r, c) for matrices."""
+        outputs come back as (N,) for scalars, (N, r) for columns and (N, r, c) for matrices. ``out``: buffers
+        from :meth:`output_buffers` (compiled backend), written in place instead of allocating new arrays."""
         count, blocks = self._gather(args, kwargs, batched=True)
         outs = [_present(o, _shape(self.source.sparsity_out(k)), self.source.name_out(k), True)
-                for k, o in enumerate(self._evaluate(count, blocks))]
+                for k, o in enumerate(self._evaluate(count, blocks, out))]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
 
