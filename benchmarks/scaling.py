@@ -13,7 +13,8 @@ overhead, measured as ``pin_call_overhead_us``; ours write into output buffers a
 writes into its Data) and adam-robotics (``adam_<Q>_eval_us`` for M, h, G, compiled
 the same way as ours, fixed base: base pose identity, base velocity zero), and ``<Q>_ratio_pin_over_ours`` /
 ``<Q>_ratio_adam_over_ours`` (their time over ours, same run). Times are medians of 3 repetitions with
-``<key>_range`` [min, max]. Top level: ``two_ur5_compile_s`` (the cooperative CAC loop of two UR5s, cache
+``<key>_range`` [min, max]; ``eval_native_us`` and ``ratio_pin_over_ours_native``: ours compiled with
+``-O3 -march=native`` instead of the portable default (not in --quick). Top level: ``two_ur5_compile_s`` (the cooperative CAC loop of two UR5s, cache
 cleared), ``instruction_growth_exponent`` (the largest fitted exponent p of instructions ~ n^p over random
 2-12-joint chains, recursive route; per quantity in ``instruction_growth_exponents``), ``eval_growth_exponent``,
 ``crossover`` (the routes compared on 2-7 joints) and ``flags`` (-O1/-O2/-O3 and -march=native: compile against
@@ -125,6 +126,13 @@ def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
     Q, V, A = rng.uniform(-math.pi, math.pi, (N, n)), rng.normal(size=(N, n)), rng.normal(size=(N, n))
     for k, f in compiled.items():
         put(row, f"{k}_eval_us", timed_batch(f, inputs(Q, V, A, k), cfg["repeats"]), 1e6 / N)
+    if cfg["flags"]:  # the non-portable option as well: -O3 -march=native (FMA, AVX on this CPU)
+        from coopsym.codegen import compile_flags
+
+        with tempfile.TemporaryDirectory() as cold:
+            native = compile_functions(list(ours.values()), directory=cold, flags=compile_flags("-O3", native=True))
+        row["eval_native_us"] = {k: timed_batch(f, inputs(Q, V, A, k), cfg["repeats"])[0] * 1e6 / N
+                                 for k, f in zip(ours, native)}
     if label == "panda":
         row["function_set_s"] = function_set_seconds(desc)
     if label == "thesis":  # no URDF: the two routes compared with each other instead
@@ -177,6 +185,8 @@ def pinocchio(row, urdf, joint_names, Q, V, A, cfg) -> None:
         put(row, name, timed(loop, cfg["repeats"]), 1e6 / N)
         if key != "overhead":
             row[f"{key}_ratio_pin_over_ours"] = row[name] / row[f"{key}_eval_us"]
+            if "eval_native_us" in row:
+                row.setdefault("ratio_pin_over_ours_native", {})[key] = row[name] / row["eval_native_us"][key]
 
 
 def adam(row, urdf, joint_names, Q, V, cfg) -> None:
