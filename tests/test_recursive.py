@@ -51,17 +51,19 @@ def description(case: str):
     return _urdf(case) if case in ("ur5", "panda") else _descriptions()[case]()
 
 
-def compare_routes(desc, *, inertial: str, seed: int, with_params: bool, perturb=None) -> dict[str, float]:
+def compare_routes(desc, *, inertial: str, seed: int, with_params: bool, perturb=None,
+                   geometry: str = "nonzero") -> dict[str, float]:
     """Largest relative residual per quantity between the two routes at 3 random states (and, with
     ``with_params``, random parameter values near the nominal ones). ``perturb`` changes the Lagrangian
     route's description (to show the comparison fails)."""
-    lag = derive_arm(perturb(desc) if perturb else desc, inertial=inertial, method="lagrange")
-    rec = derive_arm(desc, inertial=inertial, method="recursive")
+    lag = derive_arm(perturb(desc) if perturb else desc, inertial=inertial, method="lagrange", geometry=geometry)
+    rec = derive_arm(desc, inertial=inertial, method="recursive", geometry=geometry)
     assert (lag.method, rec.method) == ("lagrange", "recursive")
     assert lag.params.names == rec.params.names
     rng = np.random.default_rng(seed)
     n = desc.dof
-    p = lag.params.nominal * (1.0 + 0.1 * rng.standard_normal(lag.params.nominal.size))
+    k = lag.params.nominal.size
+    p = lag.params.nominal * (1.0 + 0.1 * rng.standard_normal(k)) + 1e-3 * rng.standard_normal(k)  # zeros move too
     worst: dict[str, float] = {}
     fns = {name: [numeric(m.function(name, with_params=with_params), backend="vm") for m in (lag, rec)]
            for name in FUNCTIONS}
@@ -94,12 +96,14 @@ def test_routes_agree_at_nominal_parameters(case):
     assert len(worst) == 15 and max(worst.values()) <= RTOL, worst
 
 
-@pytest.mark.parametrize("case", ["chain2", "chain4", "chain5", "thesis"])
-def test_routes_agree_at_other_parameter_values(case):
-    """Physical parameterization (CoMs, inertias about the CoM or the joint, geometry symbols), parameters moved
-    10 % off nominal: every symbol is wired the same way on both routes."""
+@pytest.mark.parametrize("case, geometry", [("chain2", "nonzero"), ("chain4", "all"), ("chain5", "nonzero"),
+                                            ("thesis", "all")])
+def test_routes_agree_at_other_parameter_values(case, geometry):
+    """Physical parameterization (CoMs, inertias about the CoM or the joint, geometry symbols, also the zero
+    offsets with geometry='all'), parameters moved 10 % off nominal: every symbol is wired the same way on both
+    routes."""
     desc = description(case)
-    worst = compare_routes(desc, inertial="physical", seed=7, with_params=True)
+    worst = compare_routes(desc, inertial="physical", seed=7, with_params=True, geometry=geometry)
     assert max(worst.values()) <= RTOL, worst
 
 
