@@ -85,20 +85,21 @@ class ChainPass:
 
     world : per link (name, R_k (3, 3), p_k (3, 1), angular Jacobian (3, n)), world coordinates;
     bodies : per link (m, m c, I_o), link coordinates;  R_ee, p_ee : the end-effector frame (after the tool);
-    recursive : the chain for :mod:`coopsym.symbolic.rnea` (same symbols).
+    recursive : the chain for :mod:`coopsym.symbolic.rnea` (same symbols), or None.
     """
 
     world: tuple
     bodies: tuple
     R_ee: ca.SX
     p_ee: ca.SX
-    recursive: RecursiveChain
+    recursive: RecursiveChain | None
 
 
 def chain_pass(desc: ArmDescription, q: ca.SX, builder: ParameterBuilder, *, inertial: str,
-               zeros_symbolic: bool) -> ChainPass:
+               zeros_symbolic: bool, recursive: bool = True) -> ChainPass:
     """World frames, relative transforms and bodies of every link; parameters are named in the builder's order
-    base origin, then per link (joint origin, body), then the tool origin."""
+    base origin, then per link (joint origin, body), then the tool origin. Without ``recursive`` the relative
+    transforms are skipped (``recursive`` is then None: the Lagrangian route needs world frames only)."""
     n = desc.dof
     T_map = desc.joint_map_matrix()
     theta = ca.mtimes(ca.SX(T_map), q)
@@ -123,17 +124,22 @@ def chain_pass(desc: ArmDescription, q: ca.SX, builder: ParameterBuilder, *, ine
                 omega_jac = omega_jac + ca.mtimes(world_axis, ca.SX(T_map[k_mov: k_mov + 1, :]))
                 joint_rot = kin.axis_rotation(axis, theta[k_mov])
                 R = ca.mtimes(R, joint_rot)
-                E = ca.mtimes(E, joint_rot)
+                if recursive:
+                    E = ca.mtimes(E, joint_rot)
             else:
                 p = p + world_axis * theta[k_mov]
-                r = r + ca.mtimes(E, ca.SX(axis)) * theta[k_mov]
+                if recursive:
+                    r = r + ca.mtimes(E, ca.SX(axis)) * theta[k_mov]
             k_mov += 1
         body = barycentric(link, builder, inertial, zeros_symbolic)
         world.append((link.name, R, p, omega_jac))
         bodies.append(body)
-        rec_links.append(ChainLink(E, r, j.type, axis, index, body))
+        if recursive:
+            rec_links.append(ChainLink(E, r, j.type, axis, index, body))
     xyz, rot = origin_parts("tool", desc.tool, builder, zeros_symbolic)
     R_ee, p_ee = compose(R, p, xyz, rot)
-    gravity_base = ca.mtimes(R_base.T, ca.SX(np.asarray(desc.gravity, float)))
-    recursive = RecursiveChain(tuple(rec_links), T_map, gravity_base)
-    return ChainPass(tuple(world), tuple(bodies), R_ee, p_ee, recursive)
+    chain = None
+    if recursive:
+        gravity_base = ca.mtimes(R_base.T, ca.SX(np.asarray(desc.gravity, float)))
+        chain = RecursiveChain(tuple(rec_links), T_map, gravity_base)
+    return ChainPass(tuple(world), tuple(bodies), R_ee, p_ee, chain)

@@ -333,7 +333,8 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     qdd = ca.SX.sym("qdd", n)
     builder = ParameterBuilder()
     theta = ca.mtimes(ca.SX(desc.joint_map_matrix()), q)
-    chain = chain_pass(desc, q, builder, inertial=inertial, zeros_symbolic=zeros_symbolic)
+    chain = chain_pass(desc, q, builder, inertial=inertial, zeros_symbolic=zeros_symbolic,
+                       recursive=route == "recursive")
     links = [LinkKinematics(name, kin.transform(R, p), omega_jac, link_is_planar(desc, k))
              for k, (name, R, p, omega_jac) in enumerate(chain.world)]
     R_ee, p_ee = chain.R_ee, chain.p_ee
@@ -428,7 +429,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
         coulomb=coulomb,
         energy_terms=(tuple(link_energy), rotor_energy),
         method=route,
-        recursive=chain.recursive if route == "recursive" else None,
+        recursive=chain.recursive,
     )
 
 
