@@ -385,7 +385,8 @@ SYNTHETIC = """
 """
 
 
-def test_synthetic_chain_matches_pinocchio(tmp_path):
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
+def test_synthetic_chain_matches_pinocchio(tmp_path, method):
     """Rotated inertial frames, two fixed joints folded into the base, a continuous joint, an unnormalized axis,
     a prismatic joint with the default axis, fixed links mid-chain and at the tip, friction, and a side branch
     whose joints are locked (one of them a mimic joint, at its offset) and welded into the chain."""
@@ -399,7 +400,7 @@ def test_synthetic_chain_matches_pinocchio(tmp_path):
     assert desc.links[3].joint.axis == (1.0, 0.0, 0.0)  # URDF's default axis
     assert [(c.viscous, c.coulomb) for c in desc.coordinates] == [(0.7, 0.2), (0, 0), (1.5, 0), (0, 0), (0, 0)]
     assert desc.base.xyz != (0.0, 0.0, 0.0) and desc.base.rpy != (0.0, 0.0, 0.0)
-    worst = compare_with_pinocchio(path, lock={"side_j": 0.0, "side_j2": 0.3}, seed=2)
+    worst = compare_with_pinocchio(path, lock={"side_j": 0.0, "side_j2": 0.3}, seed=2, method=method)
     assert max(worst.values()) < 1e-12, worst
     # the coulomb term: Pinocchio has no friction, coopsym adds F_c sign(qd) in inverse dynamics
     model = derive_arm(desc)
