@@ -15,7 +15,7 @@ the same way as ours, fixed base: base pose identity, base velocity zero), and `
 ``<Q>_ratio_adam_over_ours`` (their time over ours, same run). Times are medians of 3 repetitions with
 ``<key>_range`` [min, max]; ``eval_native_us`` and ``ratio_pin_over_ours_native``: ours compiled with
 ``-O3 -march=native`` instead of the portable default (not in --quick). Top level: ``two_ur5_compile_s`` (the cooperative CAC loop of two UR5s, cache
-cleared), ``instruction_growth_exponent`` (the largest fitted exponent p of instructions ~ n^p over random
+cleared; ``two_ur5_flags``: at -O1/-O2/-O3 with the run time of 1000 steps), ``instruction_growth_exponent`` (the largest fitted exponent p of instructions ~ n^p over random
 2-12-joint chains, recursive route; per quantity in ``instruction_growth_exponents``), ``eval_growth_exponent``,
 ``crossover`` (the routes compared on 2-7 joints) and ``flags`` (-O1/-O2/-O3 and -march=native: compile against
 run time on the Panda); the Panda's ``function_set_s``: derived and every function compiled, cold. ``--quick`` (< 60 s): fewer states, 2 repetitions, fewer chain sizes, same keys.
@@ -307,9 +307,11 @@ def dof_scaling(out: dict, cfg) -> None:
     out["crossover"] = cross
 
 
-def two_ur5_compile(out: dict) -> None:
-    """The cooperative CAC loop of two UR5s (src/coopsym/models/data/two_ur5.toml), compiled with an empty cache."""
+def two_ur5_compile(out: dict, cfg) -> None:
+    """The cooperative CAC loop of two UR5s (src/coopsym/models/data/two_ur5.toml), compiled with an empty cache;
+    without --quick also at -O1 and -O3 ($COOPSYM_CFLAGS), each with the wall time of 1 s simulated (1000 steps)."""
     old = os.environ.get("COOPSYM_CACHE")
+    old_flags = os.environ.get("COOPSYM_CFLAGS")
     with tempfile.TemporaryDirectory() as cold:
         os.environ["COOPSYM_CACHE"] = cold
         try:
@@ -329,13 +331,25 @@ def two_ur5_compile(out: dict) -> None:
             out["two_ur5_derive_s"] = time.perf_counter() - t0
             loop = build_loop(plant, ctrl, 1000)
             out["two_ur5_compile_s"] = loop.compile_s
-            out["two_ur5_step_instructions"] = loop.step.n_instructions()
             out["two_ur5_arm_method"] = model.arms[0].arm.method
+            if cfg["flags"]:
+                from coopsym import experiments as ex
+
+                x0 = tu.TRAJECTORY(0.0) + tu.INITIAL_OFFSET
+                X0 = ex.grasped_state(plant, x0, np.zeros(6), ex.ik_for_grasps(model, x0, [tu.GUESS] * model.m))
+                levels = {}
+                for level in ("-O1", "-O2", "-O3"):
+                    os.environ["COOPSYM_CFLAGS"] = level
+                    os.environ["COOPSYM_CACHE"] = tempfile.mkdtemp(dir=cold)
+                    lp = build_loop(plant, ctrl, 1000)
+                    levels[level] = {"compile_s": lp.compile_s, "run_1000_steps_s": timed(lambda: lp.run(X0, 0.0), 3)[0]}
+                out["two_ur5_flags"] = levels
         finally:
-            if old is None:
-                os.environ.pop("COOPSYM_CACHE", None)
-            else:
-                os.environ["COOPSYM_CACHE"] = old
+            for key, value in (("COOPSYM_CACHE", old), ("COOPSYM_CFLAGS", old_flags)):
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
     log(f"two_ur5: compile {out['two_ur5_compile_s']:.1f} s")
 
 
@@ -391,7 +405,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     out: dict = {"benchmark": "scaling", "quick": args.quick, "n_states": cfg["states"], "repeats": cfg["repeats"],
                  "cflags": " ".join(__import__("coopsym.codegen", fromlist=["x"]).default_flags())}
-    two_ur5_compile(out)
+    two_ur5_compile(out, cfg)
     robots(out, cfg)
     dof_scaling(out, cfg)
     if cfg["flags"]:
