@@ -344,6 +344,8 @@ def two_ur5_compile(out: dict, cfg) -> None:
                     lp = build_loop(plant, ctrl, 1000)
                     levels[level] = {"compile_s": lp.compile_s, "run_1000_steps_s": timed(lambda: lp.run(X0, 0.0), 3)[0]}
                 out["two_ur5_flags"] = levels
+            else:
+                out["two_ur5_flags"] = "skipped in --quick"
         finally:
             for key, value in (("COOPSYM_CACHE", old), ("COOPSYM_CFLAGS", old_flags)):
                 if value is None:
