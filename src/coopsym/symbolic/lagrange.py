@@ -45,12 +45,19 @@ __all__ = ["ArmModel", "BARYCENTRIC_SUFFIXES", "LinkKinematics", "derive_arm"]
 
 @dataclass(frozen=True)
 class LinkKinematics:
-    """World frame of one link (4x4 SX) and its angular-velocity Jacobian (3 x n SX)."""
+    """World frame of one link (``frame``, 4x4 SX, from ``rotation`` (3, 3) and ``position`` (3, 1)) and its
+    angular-velocity Jacobian (3 x n SX)."""
 
     name: str
-    frame: ca.SX
+    rotation: ca.SX
+    position: ca.SX
     angular_jacobian: ca.SX
     planar: bool
+
+    @property
+    def frame(self) -> ca.SX:
+        """The 4x4 homogeneous transform (built on request: only the link_frames function needs it)."""
+        return kin.transform(self.rotation, self.position)
 
 
 @dataclass(frozen=True)
@@ -335,7 +342,7 @@ def derive_arm(desc: ArmDescription, *, inertial: str = "physical", coulomb_smoo
     theta = ca.mtimes(ca.SX(desc.joint_map_matrix()), q)
     chain = chain_pass(desc, q, builder, inertial=inertial, zeros_symbolic=zeros_symbolic,
                        recursive=route == "recursive")
-    links = [LinkKinematics(name, kin.transform(R, p), omega_jac, link_is_planar(desc, k))
+    links = [LinkKinematics(name, R, p, omega_jac, link_is_planar(desc, k))
              for k, (name, R, p, omega_jac) in enumerate(chain.world)]
     R_ee, p_ee = chain.R_ee, chain.p_ee
     ee_frame = kin.transform(R_ee, p_ee)
