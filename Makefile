@@ -47,6 +47,7 @@ bench: $(VENV)/.installed-test
 	$(PY) benchmarks/scaling.py
 	$(PY) benchmarks/study.py
 	$(PY) benchmarks/optimal_control.py
+	$(PY) benchmarks/startup.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache docs/_build docs/_autosummary docs/gallery.rst

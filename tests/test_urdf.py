@@ -36,6 +36,7 @@ STATES = 3
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 UR5 = "ur_description/urdf/ur5_robot.urdf"
 PANDA = "panda_description/urdf/panda.urdf"
+TALOS_LEFT_ARM = "talos_data/robots/talos_left_arm.urdf"
 PANDA_FINGERS = ("panda_finger_joint1", "panda_finger_joint2")
 
 
@@ -107,7 +108,7 @@ def fixed_link_map(pin, placement) -> np.ndarray:
 
 
 def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_scale=np.pi,
-                            pin_path: str | None = None) -> dict[str, float]:
+                            pin_path: str | None = None, method: str = "auto") -> dict[str, float]:
     """Every comparison of the module docstring at STATES random states; returns the largest residual of each.
     (``pin_path``: another file for Pinocchio, to show that a difference is caught.)"""
     lock = dict(lock or {})
@@ -115,9 +116,10 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
     desc = imp.description
     pin, pmodel = pinocchio_reference(pin_path or path, lock)
     assert pmodel.nv == desc.dof, f"Pinocchio has {pmodel.nv} velocities, coopsym {desc.dof} coordinates"
-    model = derive_arm(desc, inertial="barycentric")
+    model = derive_arm(desc, inertial="barycentric", method=method)
     fns = {n: numeric(model.function(n), backend="vm")
-           for n in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics", "fk", "jacobian", "jacobian_dot")}
+           for n in ("mass_matrix", "coriolis", "gravity", "inverse_dynamics", "forward_dynamics", "fk", "jacobian",
+                     "jacobian_dot")}
     names = [f"{link.name}.{s}" for link in desc.links for s in BARYCENTRIC_SUFFIXES]
     reg = numeric(regressor(model, names).function(), backend="vm")
     pi = model.params.nominal[model.params.indices(names)]
@@ -181,6 +183,7 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
         check(fns["coriolis"](q, qd), C, "C")
         check(fns["gravity"](q), G, "G")
         check(fns["inverse_dynamics"](q, qd, qdd), tau + friction, "tau")
+        check(fns["forward_dynamics"](q, qd, tau + friction), qdd, "fd")  # Pinocchio's torque back to qdd
         check(fns["fk"](q)[0], T_tip, "T_tip")
         check(fns["jacobian"](q)[0], J, "J")
         check(fns["jacobian_dot"](q, qd)[0], J_dot, "J_dot")
@@ -194,19 +197,21 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
     return worst
 
 
-def test_ur5_matches_pinocchio():
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
+def test_ur5_matches_pinocchio(method):
     path = robot_file(UR5)
     imp = import_urdf(path)
     assert imp.description.dof == 6
     assert imp.chain[0] == "world" and imp.tip_link == "ee_link"
     assert imp.welded == {"base": "base_link", "tool0": "wrist_3_link"}
     assert "base_link" in imp.dropped  # fixed to the world: its 4 kg cannot move
-    worst = compare_with_pinocchio(path)
+    worst = compare_with_pinocchio(path, method=method)
     assert max(worst.values()) < 1e-12, worst
 
 
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
 @pytest.mark.parametrize("tip", ("panda_link8", "panda_hand"))
-def test_panda_matches_pinocchio(tip):
+def test_panda_matches_pinocchio(tip, method):
     """The arm's 7 joints; the fingers (a branch, one of them a mimic joint) are locked at zero and welded to the
     hand, as in Pinocchio's reduced model."""
     path = robot_file(PANDA)
@@ -215,8 +220,30 @@ def test_panda_matches_pinocchio(tip):
     assert set(imp.locked) == set(PANDA_FINGERS)
     assert {"panda_leftfinger", "panda_rightfinger"} <= set(imp.welded)
     assert [c.viscous for c in imp.description.coordinates] == [0.003] * 7  # <dynamics damping>
-    worst = compare_with_pinocchio(path, tip_link=tip, lock={j: 0.0 for j in PANDA_FINGERS}, seed=1)
+    worst = compare_with_pinocchio(path, tip_link=tip, lock={j: 0.0 for j in PANDA_FINGERS}, seed=1, method=method)
     assert max(worst.values()) < 1e-12, worst
+
+
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
+def test_talos_left_arm_with_mimic_tags_on_fixed_joints_matches_pinocchio(method):
+    """Talos's gripper carries <mimic> on fixed joints, which couple nothing: they are ignored (as Pinocchio
+    does), so the arm imports, with the gripper joint at its tip, and agrees with Pinocchio's model."""
+    path = robot_file(TALOS_LEFT_ARM)
+    imp = import_urdf(path)
+    assert imp.description.dof == 7 and imp.chain[0] == "arm_left_1_link"
+    assert "gripper_left_joint" in imp.joint_names
+    worst = compare_with_pinocchio(path, seed=3, method=method)
+    assert max(worst.values()) < 1e-12, worst
+
+
+def test_a_mimic_on_a_movable_joint_still_refuses_the_chain(tmp_path):
+    """Only a fixed joint's <mimic> is ignored: the same tag on a revolute joint of the chain is refused."""
+    text = Path(robot_file(TALOS_LEFT_ARM)).read_text()
+    coupled = text.replace('<joint name="gripper_left_inner_double_joint" type="fixed">',
+                           '<joint name="gripper_left_inner_double_joint" type="revolute">')
+    assert coupled != text
+    with pytest.raises(ModelError, match="gripper_left_inner_double_joint.*mimic"):
+        load_urdf(write(tmp_path, coupled), tip_link="gripper_left_fingertip_1_link")
 
 
 def test_panda_chain_is_chosen_automatically():
@@ -358,7 +385,8 @@ SYNTHETIC = """
 """
 
 
-def test_synthetic_chain_matches_pinocchio(tmp_path):
+@pytest.mark.parametrize("method", ("lagrange", "recursive"))
+def test_synthetic_chain_matches_pinocchio(tmp_path, method):
     """Rotated inertial frames, two fixed joints folded into the base, a continuous joint, an unnormalized axis,
     a prismatic joint with the default axis, fixed links mid-chain and at the tip, friction, and a side branch
     whose joints are locked (one of them a mimic joint, at its offset) and welded into the chain."""
@@ -372,7 +400,7 @@ def test_synthetic_chain_matches_pinocchio(tmp_path):
     assert desc.links[3].joint.axis == (1.0, 0.0, 0.0)  # URDF's default axis
     assert [(c.viscous, c.coulomb) for c in desc.coordinates] == [(0.7, 0.2), (0, 0), (1.5, 0), (0, 0), (0, 0)]
     assert desc.base.xyz != (0.0, 0.0, 0.0) and desc.base.rpy != (0.0, 0.0, 0.0)
-    worst = compare_with_pinocchio(path, lock={"side_j": 0.0, "side_j2": 0.3}, seed=2)
+    worst = compare_with_pinocchio(path, lock={"side_j": 0.0, "side_j2": 0.3}, seed=2, method=method)
     assert max(worst.values()) < 1e-12, worst
     # the coulomb term: Pinocchio has no friction, coopsym adds F_c sign(qd) in inverse dynamics
     model = derive_arm(desc)
@@ -695,3 +723,48 @@ def test_cli_refuses_a_hostile_urdf_cleanly(tmp_path, capsys, text):
     captured = capsys.readouterr()
     assert captured.err.startswith("coopsym: error:") and "Traceback" not in captured.err
     assert captured.out == ""
+
+
+def test_cli_chooses_the_chain_with_base_and_tip_link(capsys):
+    """--tip-link picks the Panda's chain to panda_link8 (the automatic one ends at the TCP frame); --base-link
+    starts it lower; both refused, with a clear message, for a model that is not a URDF."""
+    path = robot_file(PANDA)
+    assert main(["derive", path, "--tip-link", "panda_link8", "--json", "--method", "recursive"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["dof"] == 7 and out["method"] == "recursive"
+    assert not any(name.startswith("panda_hand") for name in out["parameters"])
+    assert main(["derive", path, "--base-link", "panda_link3", "--tip-link", "panda_link8", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["dof"] == 4  # joints 4-7
+    assert main(["check", path, "--tip-link", "panda_link8", "--samples", "2", "--json"]) == 0
+    assert all(c["passed"] for c in json.loads(capsys.readouterr().out)["checks"])
+    assert main(["check", "thesis", "--tip-link", "x"]) == 2
+    assert "--tip-link choose the chain of a .urdf robot" in capsys.readouterr().err
+
+
+def test_system_file_chooses_a_urdf_chain(tmp_path):
+    from coopsym.errors import CoopsymError
+    from coopsym.models.system_file import load_system
+
+    def system(extra: str, model: str = f"example-robot-data:{PANDA}") -> str:
+        arms = "".join(f"""
+            [[system.arms]]
+            model = "{model}"
+            name = "arm{k}"
+            {extra}
+            grasp = {{ offset = [0.1, 0.0, 0.0], rpy = [0.0, 0.0, 0.0] }}
+            """ for k in (1, 2))
+        return write(tmp_path, f"""
+            [system]
+            [system.payload]
+            kind = "spatial"
+            mass = 1.0
+            inertia = [0.01, 0.01, 0.01]
+            {arms}""", "system.toml")
+
+    robot_file(PANDA)
+    desc = load_system(system('tip_link = "panda_link8"\n            base_link = "panda_link1"'))
+    assert [a.dof for a in desc.arms] == [6, 6]
+    assert all(not any(lk.name.startswith("panda_hand") for lk in a.links) for a in desc.arms)
+    with pytest.raises(CoopsymError, match="tip_link choose the chain of a .urdf model"):
+        load_system(system('tip_link = "x"', model=str(Path(__file__).resolve().parents[1] / "src" / "coopsym"
+                                                      / "models" / "data" / "thesis_arm.toml")))

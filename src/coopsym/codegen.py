@@ -12,6 +12,11 @@
   (``coopsym_batch_<name>``), called through ``ctypes`` on the numpy buffers themselves: no conversion to
   CasADi matrices, and one library serves every batch size. Outputs are densified for this, so a sample's
   output is a plain column-major block.
+* Compiler flags: ``-O2`` by default (portable: no ``-march=native``, so a cache shared between machines stays
+  valid); :func:`compile_flags` builds others (``compile_flags("-O3", native=True)``) and ``$COOPSYM_CFLAGS``
+  (e.g. ``"-O3 -march=native"``) replaces the optimization flags of every compilation that takes the default.
+  The flags are part of the cache key. :func:`compile_functions` generates several functions' sources, then runs
+  the compiler on them in parallel (one process per function, ``jobs`` at a time).
 
 Output shapes of a numpy call are fixed by the Function's declarations, never by the data: an (r, 1) output
 comes back as a 1-D array (r,), a (1, 1) output as a float, anything else as a 2-D array — except outputs whose
@@ -27,6 +32,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +42,7 @@ import numpy as np
 from .errors import CompileError, ConfigError
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared")
+_LINK_FLAGS = ("-fPIC", "-shared")
 MATRIX_OUTPUTS = frozenset({"M", "M_dot", "C", "J", "J_dot", "J_analytic", "J_analytic_dot", "T_ee", "Y", "F_v"})
 
 
@@ -47,6 +54,18 @@ def cache_dir() -> Path:
     """Where compiled libraries are kept: ``$COOPSYM_CACHE`` or ``~/.cache/coopsym``."""
     root = os.environ.get("COOPSYM_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "coopsym")
     return Path(root)
+
+
+def compile_flags(level: str = "-O2", *, native: bool = False, extra: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """Flags for :func:`compile_function`: an optimization level (``-O1``, ``-O2``, ``-O3``, ...), with
+    ``native`` ``-march=native`` (fastest on this CPU, not portable), plus the shared-library flags."""
+    return (level, *(("-march=native",) if native else ()), *extra, *_LINK_FLAGS)
+
+
+def default_flags() -> tuple[str, ...]:
+    """``$COOPSYM_CFLAGS`` (split on spaces) plus the shared-library flags when set, else :data:`DEFAULT_FLAGS`."""
+    env = os.environ.get("COOPSYM_CFLAGS", "").split()
+    return (*env, *_LINK_FLAGS) if env else DEFAULT_FLAGS
 
 
 def find_compiler() -> str | None:
@@ -166,9 +185,15 @@ class _CompiledLoop:
         self.n_in, self.n_out = fn.n_in(), fn.n_out()
         self.out_shapes = [_shape(fn.sparsity_out(j)) for j in range(self.n_out)]
 
-    def __call__(self, count: int, inputs: list[np.ndarray]) -> list[np.ndarray]:
-        """``inputs[i]``: contiguous (count, c, r) blocks; returns outputs as (count, r, c) views."""
-        outs = [np.empty((count, c, r)) for r, c in self.out_shapes]
+    def __call__(self, count: int, inputs: list[np.ndarray], outs: list[np.ndarray] | None = None) -> list[np.ndarray]:
+        """``inputs[i]``: contiguous (count, c, r) blocks; returns outputs as (count, r, c) views (of ``outs``,
+        buffers from :meth:`NumericFunction.output_buffers`, when given: no allocation per call)."""
+        if outs is None:
+            outs = [np.empty((count, c, r)) for r, c in self.out_shapes]
+        elif len(outs) != self.n_out or any(o.shape != (count, c, r) or o.dtype != np.float64
+                                            or not o.flags.c_contiguous for o, (r, c) in zip(outs, self.out_shapes)):
+            raise ValueError(f"out: expected {self.n_out} buffers of shapes "
+                             f"{[(count, c, r) for r, c in self.out_shapes]} (from output_buffers({count}))")
         arg = (ctypes.c_void_p * max(self.n_in, 1))(*[a.ctypes.data for a in inputs])
         res = (ctypes.c_void_p * max(self.n_out, 1))(*[o.ctypes.data for o in outs])
         flag = self._entry(count, arg, res)
@@ -242,20 +267,29 @@ class NumericFunction:
             blocks.append(np.ascontiguousarray(per.transpose(0, 2, 1)))
         return (1 if count is None else count), blocks
 
-    def _evaluate(self, count: int, blocks: list[np.ndarray]) -> list[np.ndarray]:
+    def output_buffers(self, count: int) -> list[np.ndarray]:
+        """Buffers for ``batch(..., out=...)`` at ``count`` points, to evaluate repeatedly without allocating
+        (each call then overwrites them, and the arrays it returns are views of them)."""
+        return [np.empty((count, *_shape(self.source.sparsity_out(k))[::-1])) for k in range(self.source.n_out())]
+
+    def _evaluate(self, count: int, blocks: list[np.ndarray], outs: list[np.ndarray] | None = None) -> list[np.ndarray]:
         if self._loop is not None:
-            return self._loop(count, blocks)
+            return self._loop(count, blocks, outs)
         if count not in self._maps:
             self._maps[count] = self.source.map(count, "serial") if count > 1 else self.source
         # (N, c, r) blocks are exactly Function.map's r x (N c) column-major horizontal concatenation.
         args = [ca.DM(b.reshape(count * b.shape[1], b.shape[2]).T) for b in blocks]
         res = self._maps[count](*args)
         res = res if isinstance(res, (list, tuple)) else [res]
-        outs = []
+        values = []
         for k, val in enumerate(res):
             r, c = _shape(self.source.sparsity_out(k))
-            outs.append(np.array(val.full()).reshape(r, c, count, order="F").transpose(2, 0, 1))
-        return outs
+            values.append(np.array(val.full()).reshape(r, c, count, order="F").transpose(2, 0, 1))
+        if outs is None:
+            return values
+        for buf, val in zip(outs, values):  # the VM allocates anyway; honour the buffers' contract
+            buf[...] = val.transpose(0, 2, 1)
+        return [buf.transpose(0, 2, 1) for buf in outs]
 
     def __call__(self, *args, **kwargs):
         """Evaluate at one point; one output returns that array, several return a tuple in output order."""
@@ -264,12 +298,13 @@ class NumericFunction:
                 for k, o in enumerate(self._evaluate(count, blocks))]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
-    def batch(self, *args, **kwargs):
+    def batch(self, *args, out: list[np.ndarray] | None = None, **kwargs):
         """Evaluate at many points in one call. Each input has a leading axis of length N (rows are points);
-        outputs come back as (N,) for scalars, (N, r) for columns and (N, r, c) for matrices."""
+        outputs come back as (N,) for scalars, (N, r) for columns and (N, r, c) for matrices. ``out``: buffers
+        from :meth:`output_buffers` (compiled backend), written in place instead of allocating new arrays."""
         count, blocks = self._gather(args, kwargs, batched=True)
         outs = [_present(o, _shape(self.source.sparsity_out(k)), self.source.name_out(k), True)
-                for k, o in enumerate(self._evaluate(count, blocks))]
+                for k, o in enumerate(self._evaluate(count, blocks, out))]
         return outs[0] if len(outs) == 1 else tuple(outs)
 
 
@@ -303,10 +338,11 @@ def _no_compiler_warning(name: str) -> None:
     )
 
 
-def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+def compile_function(fn: ca.Function, *, flags: tuple[str, ...] | None = None,
                      directory: str | os.PathLike | None = None, compiler: str | None = None,
                      derivatives: int = 0) -> NumericFunction:
     """Compile ``fn`` to a shared library (cached), or fall back to the VM with a warning if no compiler exists.
+    ``flags``: None for :func:`default_flags`.
 
     ``derivatives``: 0 (default) compiles the function alone, and its ``.function`` (a ``casadi.external``) has
     no derivatives; 1 also compiles its forward and reverse directional derivatives, so CasADi can differentiate
@@ -318,17 +354,36 @@ def compile_function(fn: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
     CompileError
         when the compiler is present but fails; the message carries its output.
     """
-    cc = compiler or find_compiler()
-    if cc is None:
-        _no_compiler_warning(fn.name())
-        return NumericFunction(fn, fn, "vm")
+    return compile_functions([fn], flags=flags, directory=directory, compiler=compiler, jobs=1,
+                             derivatives=derivatives)[0]
+
+
+def compile_functions(fns, *, flags: tuple[str, ...] | None = None, directory: str | os.PathLike | None = None,
+                      compiler: str | None = None, jobs: int | None = None,
+                      derivatives: int = 0) -> list[NumericFunction]:
+    """:func:`compile_function` for each of ``fns``, the compilers running ``jobs`` at a time (default: the
+    number of CPUs). Sources are generated one after the other (CasADi is not asked to work in parallel)."""
+    fns = list(fns)
     if derivatives not in DERIVATIVE_ORDERS:
         raise ConfigError(f"compile_function(derivatives=...): expected one of {DERIVATIVE_ORDERS}, got "
                           f"{derivatives!r}")
-    dense = densified(fn)
-    library = _library(fn.name(), batch_source(dense, derivatives=derivatives), flags, directory, cc)
-    compiled = ca.external(fn.name(), str(library))
-    return NumericFunction(compiled, dense, "c", str(library), _CompiledLoop(str(library), dense))
+    cc = compiler or find_compiler()
+    if cc is None:
+        for fn in fns:
+            _no_compiler_warning(fn.name())
+        return [NumericFunction(fn, fn, "vm") for fn in fns]
+    flags = default_flags() if flags is None else tuple(flags)
+    dense = [densified(fn) for fn in fns]
+    sources = [batch_source(d, derivatives=derivatives) for d in dense]
+    jobs = max(1, min(len(fns), jobs or os.cpu_count() or 1))
+    build = lambda k: _library(fns[k].name(), sources[k], flags, directory, cc)  # noqa: E731
+    if jobs == 1:
+        libraries = [build(k) for k in range(len(fns))]
+    else:
+        with ThreadPoolExecutor(jobs) as pool:  # the threads wait on compiler processes
+            libraries = list(pool.map(build, range(len(fns))))
+    return [NumericFunction(ca.external(fn.name(), str(lib)), d, "c", str(lib), _CompiledLoop(str(lib), d))
+            for fn, d, lib in zip(fns, dense, libraries)]
 
 
 def time_loop_source(step: ca.Function) -> str:
@@ -400,13 +455,15 @@ class TimeLoop:
         return z_final, logs
 
 
-def compile_time_loop(step: ca.Function, *, flags: tuple[str, ...] = DEFAULT_FLAGS,
+def compile_time_loop(step: ca.Function, *, flags: tuple[str, ...] | None = None,
                       directory: str | os.PathLike | None = None, compiler: str | None = None) -> TimeLoop | None:
-    """Compile a time loop over ``step``; None (with a warning) when no compiler exists."""
+    """Compile a time loop over ``step``; None (with a warning) when no compiler exists (``flags``: None for
+    :func:`default_flags`)."""
     cc = compiler or find_compiler()
     if cc is None:
         _no_compiler_warning(step.name())
         return None
+    flags = default_flags() if flags is None else tuple(flags)
     dense = densified(step)
     library = _library(f"{step.name()}_loop", time_loop_source(dense), flags, directory, cc)
     return TimeLoop(dense, str(library), ctypes.CDLL(str(library)))
