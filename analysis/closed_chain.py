@@ -18,7 +18,7 @@ import numpy as np
 
 from coopsym import __version__
 from coopsym.errors import SimulationDiverged
-from coopsym.experiments import THESIS_CAC_GAINS, SimulationConfig, simulate, thesis_compliance
+from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, simulate, thesis_compliance
 from coopsym.io import atomic_write_text
 from coopsym.report.figures import plt, simulation_figure
 

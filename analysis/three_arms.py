@@ -12,18 +12,10 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from coopsym import experiments as ex
-from coopsym.control.cac import cac_controller
 from coopsym.io import atomic_write_text
 from coopsym.models import thesis as th
 from coopsym.report.figures import plt, simulation_figure
-from coopsym.sim.engine import build_loop
-from coopsym.symbolic.closed_chain import build_plant
-from coopsym.symbolic.cooperative import derive_cooperative
-
-GUESSES = [np.array([1.0, 0.0, 0.0]), np.array([1.5, 3.5, 0.0]), np.array([-1.0, -2.5, 0.0])]  # elbow branches
+from coopsym.runs import SimulationConfig, simulate
 
 
 def main() -> int:
@@ -32,14 +24,8 @@ def main() -> int:
     p.add_argument("--duration", type=float, default=30.0)
     args = p.parse_args()
     out = Path(args.out)
-    model = derive_cooperative(th.three_arm_system())
-    plant = build_plant(model)
-    cfg = ex.SimulationConfig(duration=args.duration)
-    loop = build_loop(plant, cac_controller(model, ex.THESIS_TRAJECTORY, ex.THESIS_CAC_GAINS, cfg.dt), cfg.n_steps)
-    X0 = ex.grasped_state(plant, th.INITIAL_PAYLOAD_POSE, np.zeros(3),
-                          ex.ik_for_grasps(model, th.INITIAL_PAYLOAD_POSE, GUESSES))
-    Zf, logs = loop.run(X0, 0.0)
-    res = ex.package(loop, cfg, Zf, logs, 0.0)
+    # the built-in system "three_arms" (coopsym.runs.setup.BUILTIN_SYSTEMS): the thesis's trajectory and CAC
+    res = simulate(SimulationConfig(duration=args.duration, model="three_arms"))
     fig = simulation_figure(res, title="Three thesis arms, one payload, decentralized CAC (alpha = 0)")
     fig.savefig(out / "three_arms.png", dpi=100)
     plt.close(fig)

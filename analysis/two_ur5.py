@@ -25,37 +25,26 @@ from pathlib import Path
 
 import numpy as np
 
-from coopsym import experiments as ex
-from coopsym.control.cac import CACGains, cac_controller
-from coopsym.control.hic import HICGains, hic_controller
-from coopsym.control.reference import ExponentialTrajectory
 from coopsym.io import atomic_write_text
-from coopsym.models.system_file import load_system
 from coopsym.report.figures import plt
-from coopsym.sim.engine import build_loop
-from coopsym.symbolic.closed_chain import build_plant
-from coopsym.symbolic.cooperative import derive_cooperative
+from coopsym.runs import SimulationConfig, ik_for_grasps, setup_run, simulate, with_scenario
 from coopsym.symbolic.ik import check_nonsingular, sigma_ratio
 
 SYSTEM = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" / "data" / "two_ur5.toml"
-START = np.array([0.0, 0.0, 0.35, 0.0, 0.0, 0.0])            # x_s: (p [m], roll, pitch, yaw [rad])
-FINAL = np.array([0.06, -0.08, 0.45, 0.10, -0.08, 0.15])      # x_f
-INITIAL_OFFSET = np.array([0.01, -0.01, -0.02, 0.0, 0.03, -0.03])  # payload at t = 0 is x_d(0) + this
-GUESS = np.array([0.0, -1.0, 1.5, -0.5, 1.57, 0.0])           # IK start (elbow up, wrist away from q5 = 0)
-
-TRAJECTORY = ExponentialTrajectory(tuple((f, 2.0 * (s - f), 1.0, -(s - f), 0.5) for s, f in zip(START, FINAL)))
-
-CAC_GAINS = CACGains(gamma=3.0, K_s=(60.0, 60.0, 30.0, 6.0, 6.0, 3.0), K_i=(200.0, 200.0, 200.0, 20.0, 20.0, 20.0),
-                     Gamma=(2e-3,), squeeze=10.0)
-HIC_GAINS = HICGains(cac=CAC_GAINS, rates=(1000.0, 1000.0), afc_every=4, model_scale=0.5)
 
 
-def check_path(model, samples: int = 41, duration: float = 8.0) -> dict:
+def config(controller: str, duration: float, dt: float) -> SimulationConfig:
+    """The run the system file's scenario describes (trajectory, initial pose, IK start, CAC and HIC gains)."""
+    return with_scenario(SimulationConfig(controller=controller, duration=duration, dt=dt, model=str(SYSTEM)))
+
+
+def check_path(setup, samples: int = 41, duration: float = 8.0) -> dict:
     """IK per grasp along x_d (continuation from the previous point), Assumption 4.3.1 at every point."""
     worst = math.inf
-    guesses = [GUESS] * model.m
+    model = setup.model
+    guesses = [np.asarray(g) for g in setup.scenario.ik_guess]
     for t in np.linspace(0.0, duration, samples):
-        qs = ex.ik_for_grasps(model, TRAJECTORY(t), guesses)
+        qs = ik_for_grasps(model, setup.trajectory(t), guesses)
         for i, (dm, q) in enumerate(zip(model.arms, qs)):
             check_nonsingular(dm.arm, q, arm_label=f"arm {i + 1} at t = {t:.2f} s")
             worst = min(worst, sigma_ratio(dm.arm, q))
@@ -63,24 +52,14 @@ def check_path(model, samples: int = 41, duration: float = 8.0) -> dict:
     return {"points": samples, "min_sigma_ratio_J_analytic": worst}
 
 
-def run(model, plant, controller: str, duration: float, dt: float) -> dict:
+def run(controller: str, duration: float, dt: float) -> dict:
     t0 = time.perf_counter()
-    if controller == "cac":
-        ctrl = cac_controller(model, TRAJECTORY, CAC_GAINS, dt)
-    else:
-        ctrl = hic_controller(model, TRAJECTORY, HIC_GAINS, dt, structure="per_joint")
-    n_steps = int(round(duration / dt))
-    loop = build_loop(plant, ctrl, n_steps)
+    setup = setup_run(config(controller, duration, dt))
     build = time.perf_counter() - t0
-    x0 = TRAJECTORY(0.0) + INITIAL_OFFSET
-    X0 = ex.grasped_state(plant, x0, np.zeros(6), ex.ik_for_grasps(model, x0, [GUESS] * model.m))
-    start = time.perf_counter()
-    Zf, logs = loop.run(X0, 0.0)
-    wall = time.perf_counter() - start
-    cfg = ex.SimulationConfig(controller=controller, duration=duration, dt=dt)
-    res = ex.package(loop, cfg, Zf, logs, wall, trajectory=TRAJECTORY)
-    return {"result": res, "build_s": build - loop.compile_s, "compile_s": loop.compile_s, "run_s": wall,
-            "steps": n_steps}
+    res = simulate(setup)
+    loop = setup.loop
+    return {"result": res, "build_s": build - loop.compile_s, "compile_s": loop.compile_s,
+            "run_s": res.summary["wall_time_s"], "steps": loop.n_steps}
 
 
 def figure(res, title: str):
@@ -117,17 +96,22 @@ def figure(res, title: str):
 
 
 def markdown(report: dict) -> str:
+    traj = report["trajectory"]
+    start = [round(a + b + c, 12) for a, b, _, c, _ in traj]
+    final = [a for a, *_ in traj]
+    offset = [round(p - s0, 12) for p, s0 in zip(report["initial_pose"], start)]
     lines = ["## Two UR5 arms carrying a box (spatial payload, k0 = 6)", "",
              "System `coopsym/models/data/two_ur5.toml`: two UR5s (example-robot-data URDF) 1.3 m apart, a 2 kg box "
              "0.4 x 0.2 x 0.2 m held by its end faces, pose (p, roll, pitch, yaw) (ZYX Euler angles, singular only "
              "at pitch = +-90 deg). Rigid-grasp closed chain (Baumgarte 50 rad/s), RK4 at 1 kHz, controllers at "
              f"1 kHz, {report['duration']:g} s. Desired trajectory: x_d = x_f + (x_s - x_f)(2 e^(-t) - e^(-2t)), "
-             f"x_s = {START.tolist()}, x_f = {FINAL.tolist()}; the payload starts {INITIAL_OFFSET.tolist()} off "
+             f"x_s = {start}, x_f = {final}; the payload starts {offset} off "
              "x_d(0).", "",
              f"Path check (Assumption 4.3.1): IK per grasp at {report['path']['points']} points of x_d, all "
              f"nonsingular; smallest sigma_min / sigma_max of the arms' J_phi: "
              f"{report['path']['min_sigma_ratio_J_analytic']:.3f}.", "",
-             f"Derivation of both arms' decentralized models: {report['derive_s']:.2f} s.", "",
+             f"Set-up of the first run (system file, both arms' decentralized models, plant, controller, "
+             f"loop): {report['setup_s']:.2f} s.", "",
              "| controller | final position error [mm] | final attitude error [mrad] | final internal force error [N] "
              "| final internal moment error [N m] | max grasp drift (pos) [m] | max grasp drift (att) [rad] "
              "| build [s] | C compile [s] | run [s] |",
@@ -161,14 +145,16 @@ def main() -> int:
     args = p.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    names = args.controllers.split(",")
     start = time.perf_counter()
-    model = derive_cooperative(load_system(SYSTEM))
-    derive_s = time.perf_counter() - start
-    path = check_path(model, duration=args.duration)
-    plant = build_plant(model, grasp="rigid", baumgarte=50.0)
-    report = {"duration": args.duration, "dt": args.dt, "derive_s": derive_s, "path": path, "runs": {}}
-    for name in args.controllers.split(","):
-        r = run(model, plant, name, args.duration, args.dt)
+    first = setup_run(config(names[0], args.duration, args.dt))
+    setup_s = time.perf_counter() - start
+    path = check_path(first, duration=args.duration)
+    report = {"duration": args.duration, "dt": args.dt, "setup_s": setup_s, "path": path, "runs": {},
+              "trajectory": [list(r) for r in first.scenario.trajectory],
+              "initial_pose": list(first.scenario.initial_pose)}
+    for name in names:
+        r = run(name, args.duration, args.dt)
         res = r.pop("result")
         if res.diverged is not None:
             print(f"{name}: diverged at t = {res.diverged['time']:.3f} s", file=sys.stderr)

@@ -40,7 +40,8 @@ def bandwidth_gbps() -> float:
 
 
 def main() -> int:
-    from coopsym import experiments as ex
+    from coopsym import experiments
+    from coopsym import runs as ex
 
     out: dict = {"benchmark": "controllers", "duration_s": 30.0, "dt_s": 1e-3}
     for c in ("afc", "hic"):
@@ -48,7 +49,7 @@ def main() -> int:
         t = time.perf_counter()
         loop = ex.compiled_loop(cfg)
         out[f"{c}_build_and_compile_s"] = time.perf_counter() - t
-        X0 = ex.initial_state(loop, "thesis")
+        X0 = ex.initial_state(ex.setup_run(cfg))
         t = time.perf_counter()
         _, logs = loop.run(X0, 0.0)
         out[f"{c}_wall_s"] = time.perf_counter() - t
@@ -64,7 +65,7 @@ def main() -> int:
     log(f"memory bound {out['afc_memory_bound_s']:.2f} s at {bw:.1f} GB/s")
 
     alphas = np.linspace(0.0, 2.5, 4)
-    jobs = ex.sweep_jobs(("hic",), alphas)
+    jobs = experiments.sweep_jobs(("hic",), alphas)
     for procs in (1, 2):
         cache = tempfile.mkdtemp(prefix="coopsym_sweep_")
         ex.compiled_loop(ex.SimulationConfig(controller="hic"))  # compiled once (on-disk cache) before timing

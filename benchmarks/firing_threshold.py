@@ -18,7 +18,7 @@ import numpy as np
 
 
 def main() -> int:
-    from coopsym import experiments as ex
+    from coopsym import runs as ex
     from coopsym.symbolic.fuzzy import thesis_partition
 
     p = argparse.ArgumentParser(description=__doc__)
@@ -29,12 +29,13 @@ def main() -> int:
     for thr in (None, 1e-4, 1e-3, 1e-2):
         gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=thr)
         cfg = ex.SimulationConfig(controller="afc", duration=args.duration, afc=gains)
-        loop = ex.compiled_loop(cfg)
-        X0 = ex.initial_state(loop, "thesis")
+        setup = ex.setup_run(cfg)
+        loop = setup.loop
+        X0 = ex.initial_state(setup)
         t = time.perf_counter()
         Zf, logs = loop.run(X0, 0.0)
         wall = time.perf_counter() - t
-        res = ex.package(loop, cfg, Zf, logs, wall)
+        res = ex.package(setup, Zf, logs, wall)
         # rules firing in U^1(q, qd) of arm 1 at 100 sampled instants (unnormalized product above threshold)
         k = np.linspace(0, res.steps - 1, 100).astype(int)
         x = np.hstack([res["q1"][k], res["qd1"][k]])

@@ -10,7 +10,7 @@ Everything is measured in one process, in this order:
    new directory before anything is compiled), so it is a real C compile; ``build_s`` is the graph construction
    (``CompiledLoop.build_s``: the step Function, mapaccum, the outer Function), ``derive_cold_s`` the whole
    ``compiled_loop`` call (model derivation + build + compile).
-2. ``compile_cached_s``: the memo (``coopsym.experiments._LOOPS``) cleared and the same loop built again: the
+2. ``compile_cached_s``: the memo (``coopsym.runs.setup._SETUPS, ``clear_memo````) cleared and the same loop built again: the
    compile is now a cache hit (source generation, hashing, loading the library).
 3. ``wall_compiled_s``: median of ``REPEATS`` calls of ``loop.run(X0, 0)`` on the compiled loop, after one
    warm-up call (build and compile excluded; the run is one call into C).
@@ -53,14 +53,15 @@ def _run(cache: str) -> dict:
     import numpy as np
 
     import coopsym
-    from coopsym import experiments as ex
+    from coopsym import runs as ex
+    from coopsym.runs import setup as ex_setup
     from coopsym.codegen import _compiler_version, find_compiler
 
     config = ex.SimulationConfig()
     assert config.duration == DURATION and config.dt == 1e-3 and config.controller == "cac"
 
     # 1. cold: fresh cache directory, nothing memoized
-    ex._LOOPS.clear()
+    ex_setup.clear_memo()
     log(f"[1/4] cold build + compile into {cache} ...")
     t = time.perf_counter()
     loop = ex.compiled_loop(config)
@@ -71,7 +72,7 @@ def _run(cache: str) -> dict:
     log(f"      build {build_cold:.3f} s, compile {compile_cold:.3f} s, libraries in cache: {n_libs}")
 
     # 2. cached: memo cleared, same function again -> cache hit
-    ex._LOOPS.clear()
+    ex_setup.clear_memo()
     log("[2/4] second build + compile (cache hit) ...")
     t = time.perf_counter()
     loop = ex.compiled_loop(config)
@@ -81,7 +82,7 @@ def _run(cache: str) -> dict:
     log(f"      build {build_cached:.3f} s, compile {compile_cached:.3f} s, libraries in cache: {n_libs_after}")
 
     # 3. compiled runs
-    X0 = ex.initial_state(loop, config.start)
+    X0 = ex.initial_state(ex.setup_run(config))
     log(f"[3/4] {REPEATS} compiled runs of {config.n_steps} samples ...")
     t = time.perf_counter()
     loop.run(X0, config.alpha)
@@ -93,12 +94,12 @@ def _run(cache: str) -> dict:
         walls.append(time.perf_counter() - t)
     wall = statistics.median(walls)
     log(f"      first {first_run:.4f} s, median {wall:.4f} s (min {min(walls):.4f}, max {max(walls):.4f})")
-    result = ex.package(loop, config, Z, logs, wall)
+    result = ex.package(ex.setup_run(config), Z, logs, wall)
     if result.diverged is not None:
         raise RuntimeError(f"the benchmark run diverged: {result.diverged}")
 
     # 4. CasADi virtual machine
-    ex._LOOPS.clear()
+    ex_setup.clear_memo()
     vm_config = ex.SimulationConfig(backend="vm")
     log(f"[4/4] {VM_REPEATS} VM runs ...")
     vm_loop = ex.compiled_loop(vm_config)
@@ -113,7 +114,7 @@ def _run(cache: str) -> dict:
     dx = float(max(np.abs(Z_vm[: loop.layout.n_x] - Z[: loop.layout.n_x]).max(),
                    np.abs(logs_vm - logs).max()))
     log(f"      median {wall_vm:.3f} s; max |X_vm - X_c| = {dx:.2e}")
-    ex._LOOPS.clear()
+    ex_setup.clear_memo()
 
     s = result.summary
     cc = find_compiler()

@@ -22,8 +22,8 @@ import pytest
 
 from coopsym import ConfigError
 from coopsym.control.feedback_linearization import fl_controller, stepped_reference
-from coopsym.experiments import (THESIS_DISTURBANCE, THESIS_TRAJECTORY, SimulationConfig, initial_state, package,
-                                 thesis_system)
+from coopsym.models.thesis import DISTURBANCE, thesis_system
+from coopsym.runs import THESIS_TRAJECTORY, SimulationConfig, initial_state, package, setup_of_loop
 from coopsym.sim.engine import build_loop
 from coopsym.symbolic.closed_chain import build_plant
 from coopsym.symbolic.cooperative import derive_cooperative
@@ -35,18 +35,18 @@ SEG = int(round(DURATION / STEPS / DT))  # samples per step segment
 @pytest.fixture(scope="module")
 def system():
     model = derive_cooperative(thesis_system())
-    return model, build_plant(model, disturbance=THESIS_DISTURBANCE)
+    return model, build_plant(model, disturbance=DISTURBANCE)
 
 
 def _run(system, **kw):
     model, plant = system
     ctrl = fl_controller(model, THESIS_TRAJECTORY, DT, duration=DURATION, steps=STEPS, **kw)
     loop = build_loop(plant, ctrl, int(round(DURATION / DT)))
-    X0 = initial_state(loop, "thesis")
-    Z, logs = loop.run(X0, alpha=0.0)
     config = dataclasses.replace(SimulationConfig(), controller="fl", alpha=0.0, duration=DURATION, dt=DT,
                                  adapt=False)
-    return package(loop, config, Z, logs, 0.0)
+    setup = setup_of_loop(config, loop, THESIS_TRAJECTORY)
+    Z, logs = loop.run(initial_state(setup), 0.0)
+    return package(setup, Z, logs, 0.0)
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from coopsym.experiments import SimulationConfig, compiled_loop, simulate
+from coopsym.runs import SimulationConfig, compiled_loop, simulate
 
 
 @pytest.fixture(scope="module")

@@ -7,25 +7,30 @@ import numpy as np
 import pytest
 
 from coopsym.control.base import TheoremConditionWarning
-from coopsym.experiments import SimulationConfig, simulate
-from coopsym.lyapunov import LyapunovTerms, cac_lyapunov_checks, cac_lyapunov_terms, rise_intervals
+from coopsym.lyapunov import LyapunovTerms, cac_lyapunov_checks, cac_lyapunov_terms, lyapunov_checks, rise_intervals
+from coopsym.runs import SimulationConfig, setup_run, simulate
 
 T = 3.0
 
 
 @pytest.fixture(scope="module")
-def run0():
-    return simulate(SimulationConfig(duration=T))
+def setup0():
+    return setup_run(SimulationConfig(duration=T))
 
 
 @pytest.fixture(scope="module")
-def terms0(run0):
-    return cac_lyapunov_terms(run0)
+def run0(setup0):
+    return simulate(setup0)
+
+
+@pytest.fixture(scope="module")
+def terms0(setup0, run0):
+    return cac_lyapunov_terms(setup0, run0)
 
 
 @pytest.fixture(scope="module")
 def report0(terms0):
-    return cac_lyapunov_checks(terms0)
+    return lyapunov_checks(terms0)
 
 
 def test_terms_shapes_and_V(run0, terms0):
@@ -61,7 +66,8 @@ def test_thesis_cac_passes_every_check(report0):
 
 
 def test_derivative_consistency_is_first_order_in_dt(report0):
-    fine = cac_lyapunov_checks(simulate(SimulationConfig(duration=T, dt=5e-4)))
+    fine_setup = setup_run(SimulationConfig(duration=T, dt=5e-4))
+    fine = cac_lyapunov_checks(fine_setup, simulate(fine_setup))
     r1 = report0["lyap.derivative_consistency"].max_residual
     r2 = fine["lyap.derivative_consistency"].max_residual
     assert fine["lyap.derivative_consistency"].passed
@@ -72,14 +78,14 @@ def test_derivative_consistency_fails_on_a_wrong_term(terms0):
     terms = dict(terms0.terms)
     terms["Vdot_sum"] = terms["Vdot_sum"] - terms["Vdot_1"] * 0.2  # drop a fifth of the dissipation
     broken = dataclasses.replace(terms0, terms=terms)
-    res = cac_lyapunov_checks(broken)["lyap.derivative_consistency"]
+    res = lyapunov_checks(broken)["lyap.derivative_consistency"]
     assert not res.passed and res.max_residual > 0.1
 
 
 def test_unequal_gammas_break_the_cancellation():
     with pytest.warns(TheoremConditionWarning):
-        run = simulate(SimulationConfig(duration=T, arm_gamma=(2.0, 4.0)))
-    rep = cac_lyapunov_checks(run)
+        setup = setup_run(SimulationConfig(duration=T, arm_gamma=(2.0, 4.0)))
+    rep = cac_lyapunov_checks(setup, simulate(setup))
     res = rep["lyap.internal_force_terms_cancel"]
     assert not res.passed and res.max_residual > 0.2, rep.table()  # measured 0.55
     assert "unequal" in res.detail
@@ -87,18 +93,18 @@ def test_unequal_gammas_break_the_cancellation():
     assert rep["lyap.derivative_consistency"].passed
 
 
-def test_corrupted_estimate_breaks_the_adaptation_check(run0):
+def test_corrupted_estimate_breaks_the_adaptation_check(setup0, run0):
     signals = dict(run0.signals)
     signals["phi_hat1"] = 2.0 * signals["phi_hat1"]  # not the trajectory of phi^dot = -Gamma^-1 Y^T s
     bad = dataclasses.replace(run0, signals=signals)
-    res = cac_lyapunov_checks(bad)["lyap.adaptation_terms_vanish"]
+    res = cac_lyapunov_checks(setup0, bad)["lyap.adaptation_terms_vanish"]
     assert not res.passed and res.max_residual > 0.1
 
 
 def test_disturbance_makes_V_rise_through_Vdot_6():
-    run = simulate(SimulationConfig(duration=T, alpha=1.0))
-    lt = cac_lyapunov_terms(run)
-    rep = cac_lyapunov_checks(lt)
+    setup = setup_run(SimulationConfig(duration=T, alpha=1.0))
+    lt = cac_lyapunov_terms(setup, simulate(setup))
+    rep = lyapunov_checks(lt)
     res = rep["lyap.nonincreasing"]
     assert not res.passed, rep.table()
     iv = rise_intervals(lt)
@@ -112,27 +118,26 @@ def test_disturbance_makes_V_rise_through_Vdot_6():
     assert not eps.passed and eps.max_residual > 0.05
 
 
-def test_gain_condition_fails_without_damping(run0):
-    meta = copy.deepcopy(run0.meta)
-    meta["controller"]["gains"][1]["K_s"] = [20.0, 20.0, 0.0]  # K_s not > eta = 0
-    res = cac_lyapunov_checks(dataclasses.replace(run0, meta=meta))["lyap.gain_condition"]
+def test_gain_condition_fails_without_damping(terms0):
+    # the CAC refuses K_s = 0 itself (positive definite), so the check is tried on terms that claim it
+    info = dict(terms0.info, K_s=[[20.0, 20.0, 5.0], [20.0, 20.0, 0.0]])  # K_s not > eta = 0
+    res = lyapunov_checks(dataclasses.replace(terms0, info=info))["lyap.gain_condition"]
     assert not res.passed and res.max_residual == 0.0
 
 
-def test_gains_default_to_the_thesis_when_absent(run0, terms0):
+def test_the_analysis_reads_the_setup_not_the_metadata(setup0, run0, terms0):
+    """The gains come from the run's setup: a result whose metadata lost them analyses the same."""
     meta = copy.deepcopy(run0.meta)
-    del meta["controller"]["gains"]
-    lt = cac_lyapunov_terms(dataclasses.replace(run0, meta=meta))
-    np.testing.assert_allclose(lt.V, terms0.V)
+    del meta["controller"]["gains"], meta["config"]
+    lt = cac_lyapunov_terms(setup0, dataclasses.replace(run0, meta=meta))
+    np.testing.assert_array_equal(lt.V, terms0.V)
 
 
 def test_other_controllers_are_refused(run0):
     from coopsym.errors import ConfigError
 
-    meta = copy.deepcopy(run0.meta)
-    meta["controller"]["controller"] = "afc"
     with pytest.raises(ConfigError, match="not 'cac'"):
-        cac_lyapunov_terms(dataclasses.replace(run0, meta=meta))
+        cac_lyapunov_terms(setup_run(SimulationConfig(duration=T, controller="afc")), run0)
 
 
 def test_cli_lyapunov_json(tmp_path, capsys):

@@ -10,9 +10,9 @@ import pytest
 
 from coopsym.control.base import TheoremConditionWarning
 from coopsym.errors import ConfigError
-from coopsym.experiments import THESIS_AFC_GAINS, THESIS_HIC_GAINS, SimulationConfig, compiled_loop, simulate
-from coopsym.lyapunov import (analyse, check_adaptation_terms_vanish, fit_prediction, fit_theta_star,
-                              fuzzy_lyapunov_terms, lyapunov_checks, monitored_states)
+from coopsym.runs import THESIS_AFC_GAINS, THESIS_HIC_GAINS, SimulationConfig, compiled_loop, setup_run, simulate
+from coopsym.lyapunov import (analyse, arm_signals, check_adaptation_terms_vanish, fit_prediction, fit_theta_star,
+                              fuzzy_lyapunov_terms, lyapunov_checks, monitored_states, run_context)
 from coopsym.symbolic.fuzzy import basis_numpy, partition
 
 T = 2.0
@@ -74,7 +74,8 @@ def test_fit_prediction_equals_theta_star_times_the_explicit_basis(afc_analysis)
     """The Gram-matrix prediction against Theta*^T xi(x) from the explicit 729-rule bases (basis_numpy)."""
     an = afc_analysis
     res = an.plain
-    preds = fit_prediction(an.fit, res, 0)
+    setup = setup_run(afc())
+    preds = fit_prediction(an.fit, res, 0, arm_signals(run_context(setup, res), res)[0])
     idx = np.arange(0, res.time.size, 97)
     q, qd = res["q1"][idx], res["qd1"][idx]
     part = partition(3)
@@ -168,17 +169,18 @@ def test_skew_check_fails_with_viscous_friction_in_C(afc_analysis):
     """The thesis folds viscous friction into Q_i: Ddot - 2(C + F_v) is not skew (its symmetric part is -4 F_v)."""
     from coopsym.lyapunov import check_skew_along_trajectory
 
-    assert check_skew_along_trajectory(afc_analysis.result).passed
-    bad = check_skew_along_trajectory(afc_analysis.result, include_viscous=True)
+    setup = afc_analysis.setup
+    assert check_skew_along_trajectory(setup, afc_analysis.result).passed
+    bad = check_skew_along_trajectory(setup, afc_analysis.result, include_viscous=True)
     assert not bad.passed and bad.max_residual > 1e-3
 
 
 def test_misuse_is_a_clear_error(afc_analysis):
-    cac = simulate(SimulationConfig(duration=0.1))
+    cac_setup = setup_run(SimulationConfig(duration=0.1))
     with pytest.raises(ConfigError, match="only the AFC and HIC"):
-        fit_theta_star(cac)
+        fit_theta_star(cac_setup, simulate(cac_setup))
     with pytest.raises(ConfigError, match="not monitored"):
-        fuzzy_lyapunov_terms(afc_analysis.plain, afc_analysis.fit)
+        fuzzy_lyapunov_terms(setup_run(afc()), afc_analysis.plain, afc_analysis.fit)
     with pytest.raises(ConfigError, match="monitor"):
         simulate(SimulationConfig(duration=0.1, monitor=True))
     plain_ctrl = compiled_loop(afc()).controller

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from coopsym.errors import SimulationDiverged
-from coopsym.experiments import THESIS_CAC_GAINS, SimulationConfig, compiled_loop, initial_state, package, simulate
+from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, compiled_loop, initial_state, package, setup_run, simulate
 from coopsym.sim.results import SimResult
 
 SUBSTEPS = (1, 2, 4)
@@ -83,12 +83,13 @@ def test_free_motion_fast_start_rk4_order_without_baumgarte():
     drift, gdrift = [], []
     for s in SUBSTEPS:
         config = _free(s, baumgarte=0.0)
-        loop = compiled_loop(config)
-        X0 = initial_state(loop, "moving")
+        setup = setup_run(config)
+        loop = setup.loop
+        X0 = initial_state(setup)
         n_q = loop.plant.layout.n_q
         X0[n_q:] *= 10.0  # still consistent with the grasp: gd = J qd - xd0 is linear in the rates
         Z, logs = loop.run(X0, 0.0)
-        result = package(loop, config, Z, logs, 0.0)
+        result = package(setup, Z, logs, 0.0)
         assert result.diverged is None
         drift.append(result.summary["energy_drift_rel"])
         gdrift.append(result.summary["constraint_drift_max"])
@@ -228,8 +229,9 @@ def test_divergence_keeps_the_last_finite_state():
     """The engine freezes the loop state at the last finite X_n (the step from it produced the bad state); the
     partial result keeps samples 0..n, ``last_state`` is X_n and ``time`` is t_(n+1), when the bad state arose."""
     config = DIVERGING["huge_alpha"][0]
-    loop = compiled_loop(config)
-    Z_final, logs = loop.run(initial_state(loop, config.start), config.alpha)
+    setup = setup_run(config)
+    loop = setup.loop
+    Z_final, logs = loop.run(initial_state(setup), config.alpha)
     n_x = loop.layout.n_x
     n = int(np.argmax(logs[:, loop.layout.log_slices()["diverged"]][:, 0] > 0))
     assert n > 0 and np.isfinite(logs[n]).all()

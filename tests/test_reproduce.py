@@ -5,7 +5,9 @@ import dataclasses
 import pytest
 
 from coopsym import ConfigError
-from coopsym import experiments as ex
+from coopsym import experiments
+from coopsym import runs as ex
+from coopsym.runs import runner
 from coopsym.cli import _parse_range, main
 
 
@@ -26,7 +28,7 @@ def test_run_cached_reads_back_without_simulating(tmp_path, monkeypatch):
     def boom(*_):
         raise AssertionError("simulate called for a cached configuration")
 
-    monkeypatch.setattr(ex, "simulate", boom)
+    monkeypatch.setattr(runner, "simulate", boom)
     again = ex.run_cached(cfg, str(tmp_path), "cac")
     assert again.summary["final_position_error"] == first.summary["final_position_error"]
     with pytest.raises(AssertionError, match="simulate called"):
@@ -34,7 +36,7 @@ def test_run_cached_reads_back_without_simulating(tmp_path, monkeypatch):
 
 
 def test_experiment_registry_covers_the_thesis():
-    ids = {e.id for e in ex.thesis_experiments(quick=True)}
+    ids = {e.id for e in experiments.thesis_experiments(quick=True)}
     for c in ("cac", "afc", "hic"):
         assert {f"{c}_alpha0", f"{c}_alpha1", f"{c}_frozen_alpha0", f"{c}_frozen_alpha1", f"{c}_compliant"} <= ids
     assert {"fl_exact", "fl_model_1.01"} <= ids

@@ -7,7 +7,7 @@ import pytest
 
 from coopsym import ConfigError
 from coopsym.cli import main
-from coopsym.experiments import SimulationConfig, compiled_loop, simulate
+from coopsym.runs import SimulationConfig, compiled_loop, simulate
 from coopsym.sim.results import SimResult
 
 

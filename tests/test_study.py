@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from coopsym.errors import ConfigError
-from coopsym.experiments import SimulationConfig, compiled_loop, initial_state, simulate
+from coopsym.runs import SimulationConfig, compiled_loop, initial_state, setup_run, simulate
 from coopsym.study import load_study, read_table, run_study, study_from_dict, summary_statistics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,14 +77,15 @@ def test_nominal_parameters_reproduce_the_plant_before_them():
                "none_a0.5": SimulationConfig(controller="none", duration=1.0, alpha=0.5),
                "cac_vm_a1": SimulationConfig(controller="cac", duration=0.2, alpha=1.0, backend="vm")}
     for name, cfg in configs.items():
-        loop = compiled_loop(cfg)
-        Z, logs = loop.run(initial_state(loop, cfg.start), cfg.alpha)
+        setup = setup_run(cfg)
+        loop = setup.loop
+        Z, logs = loop.run(initial_state(setup), cfg.alpha)
         np.testing.assert_array_equal(Z[: loop.layout.n_x], ref[name]["X_final"], err_msg=name)
         np.testing.assert_array_equal(logs[-1], ref[name]["log_last"], err_msg=name)
         np.testing.assert_array_equal(logs[len(logs) // 2], ref[name]["log_mid"], err_msg=name)
         # the explicit nominal vector is the same run
         w = loop.plant.parameter_vector({"alpha": cfg.alpha})
-        np.testing.assert_array_equal(loop.run(initial_state(loop, cfg.start), w)[0], Z)
+        np.testing.assert_array_equal(loop.run(initial_state(setup), w)[0], Z)
 
 
 def test_run_time_parameters_share_one_loop_and_change_only_the_plant():
@@ -225,18 +226,19 @@ def test_in_process_study_records_metrics_lyapunov_and_report(tmp_path):
 def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path, monkeypatch):
     data = small(controllers=["cac", "none"])
     data["gains"] = {"cac": {"K_s": [1e5, 1e5, 1e5]}}  # absurd at 1 kHz: the CAC diverges within 3 ms
-    import coopsym.experiments as ex
+    import coopsym.study as st
 
-    real = ex.simulate
+    real = st.simulate
     study = study_from_dict(data)
     lightest = min(r.config.payload_mass_scale for r in study.runs)
 
-    def flaky(config):
+    def flaky(setup):
+        config = setup.config
         if config.controller == "none" and config.alpha == 1.0 and config.payload_mass_scale == lightest:
             raise RuntimeError("injected failure")
-        return real(config)
+        return real(setup)
 
-    monkeypatch.setattr(ex, "simulate", flaky)
+    monkeypatch.setattr(st, "simulate", flaky)
     run_study(study, tmp_path, processes=1, progress=False)
     rows = {r["id"]: r for r in read_table(tmp_path / "results.csv")}
     assert len(rows) == 12
@@ -350,7 +352,7 @@ def test_dask_local_cluster_matches_the_local_backend(tmp_path):
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         on_dask = run_study(study, tmp_path / "dask", client=client, progress=False)
         # each worker built (or loaded) one loop per controller: the memo lives in the worker process
-        counts = client.run(lambda: len(__import__("coopsym.experiments").experiments._LOOPS))
+        counts = client.run(lambda: len(__import__("coopsym.runs.setup").runs.setup._SETUPS))
     assert len(on_dask.rows) == 12
     assert metrics_of(on_dask.rows) == metrics_of(local.rows)
     assert all(1 <= n <= 2 for n in counts.values())

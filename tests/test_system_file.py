@@ -54,7 +54,7 @@ grasp = {{ offset = [0.1, 0.0] }}
 
 
 def test_simulate_a_system_file(capsys):
-    from coopsym.experiments import SimulationConfig, simulate
+    from coopsym.runs import SimulationConfig, simulate
 
     result = simulate(SimulationConfig(model=str(DATA / "thesis_system.toml"), duration=5.0))
     assert result.summary["final_position_error"] < 1e-3 and result.summary["constraint_drift_max"] < 1e-9
@@ -75,7 +75,7 @@ def test_scenario_sets_trajectory_start_and_gains(tmp_path):
     starts, and its CAC gains what the controller uses."""
     import numpy as np
 
-    from coopsym.experiments import SimulationConfig, simulate, with_scenario
+    from coopsym.runs import SimulationConfig, simulate, with_scenario
 
     path = _with_scenario(tmp_path, """
 [system.scenario]

@@ -2,27 +2,21 @@
 import numpy as np
 import pytest
 
-from coopsym import experiments as ex
+from coopsym import runs as ex
 from coopsym.models import thesis as th
-from coopsym.control.cac import cac_controller
-from coopsym.sim.engine import build_loop
-from coopsym.symbolic.closed_chain import build_plant
 from coopsym.symbolic.cooperative import derive_cooperative, internal_forces
 
-GUESSES = [np.array([1.0, 0.0, 0.0]), np.array([1.5, 3.5, 0.0]), np.array([-1.0, -2.5, 0.0])]
+GUESSES = [np.array(g) for g in th.THREE_ARM_IK_GUESS]
 
 
 @pytest.fixture(scope="module")
 def run():
-    model = derive_cooperative(th.three_arm_system())
-    plant = build_plant(model)
-    cfg = ex.SimulationConfig(duration=10.0)
-    loop = build_loop(plant, cac_controller(model, ex.THESIS_TRAJECTORY, ex.THESIS_CAC_GAINS, cfg.dt), cfg.n_steps)
-    qs = ex.ik_for_grasps(model, th.INITIAL_PAYLOAD_POSE, GUESSES)
-    X0 = ex.grasped_state(plant, th.INITIAL_PAYLOAD_POSE, np.zeros(3), qs)
-    assert np.abs(np.array(plant.constraint(X0))).max() < 1e-12  # IK unwound to the same psi, not psi + 2 pi
-    Zf, logs = loop.run(X0, 0.0)
-    return ex.package(loop, cfg, Zf, logs, 0.0)
+    setup = ex.setup_run(ex.SimulationConfig(duration=10.0, model="three_arms"))
+    X0 = ex.initial_state(setup)
+    assert np.abs(np.array(setup.plant.constraint(X0))).max() < 1e-12  # IK unwound to the same psi, not psi + 2 pi
+    res = ex.simulate(setup)
+    assert res.meta["system"]["model"] == "three_arms" and len(res.meta["system"]["grasps"]) == 3
+    return res
 
 
 def test_three_arms_track_and_squeeze(run):

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from . import __version__
 from .errors import ConfigError, CoopsymError
+from .io import atomic_write
 
 BUILTIN_MODELS = ("thesis",)
 
@@ -58,22 +59,13 @@ def _cmd_audit(args: argparse.Namespace) -> int:
 
 
 def _save_figure(fig, path: Path) -> None:
-    """Save atomically (temporary file in the same folder, then rename)."""
-    import os
-    import tempfile
-
+    """Save atomically (:func:`coopsym.io.atomic_write`) and close the figure."""
     import matplotlib.pyplot as plt
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=120)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
@@ -169,7 +161,7 @@ def _cmd_derive(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .errors import SimulationDiverged
-    from .experiments import SimulationConfig, simulate
+    from .runs import SimulationConfig, simulate
 
     config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
                               substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
@@ -177,11 +169,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                               adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
                               arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
                               model=args.model)
-    from .experiments import with_scenario
+    from .runs import with_scenario
 
     config = with_scenario(config)
     if args.gain:
-        from .experiments import with_gains
+        from .runs import with_gains
 
         config = with_gains(config, dict(_split_assignment(a) for a in args.gain))
     status = 0
@@ -235,7 +227,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import csv
     import io
 
-    from .experiments import CONTROLLERS, run_many, sweep_jobs
+    from .experiments import sweep_jobs
+    from .runs import CONTROLLERS, run_many
     from .io import atomic_write_text
     from .report.figures import plt
     from .report.reproduce import _sweep_figure
@@ -270,7 +263,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_lyapunov(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from .experiments import SimulationConfig, with_gains, with_scenario
+    from .runs import SimulationConfig, with_gains, with_scenario
     from .lyapunov import analyse
     from .report.figures import lyapunov_figure
 

@@ -30,7 +30,7 @@ parameter's value in draw k comes from its own stream, seeded by the run seed ``
 parameter's name, so every controller meets the same draws (common random numbers), adding a parameter leaves the
 others' draws alone, and the same study gives the same draws and the same results.
 
-Parameters: the plant's run-time parameters (:data:`coopsym.experiments.RUNTIME_FIELDS`: inputs of the compiled
+Parameters: the plant's run-time parameters (:data:`coopsym.symbolic.closed_chain.PLANT_PARAMETERS`: inputs of the compiled
 loop, one loop per controller serves the whole study) and the structural fields :data:`RECOMPILING` (each distinct
 value builds, or loads from the on-disk cache, another loop, memoized per worker process). Grasp offsets, link
 lengths and other geometry are not study parameters: they live in the system file (``base.model``).
@@ -67,7 +67,11 @@ import numpy as np
 
 from . import __version__
 from .errors import ConfigError, SimulationDiverged
-from .io import atomic_write_text
+from .io import append_line, atomic_write_text
+from .lyapunov import cac_lyapunov_checks
+from .runs import setup_run, simulate
+from .runs.runner import run_pool
+from .symbolic.closed_chain import PLANT_PARAMETER_NAMES
 
 DISTRIBUTIONS = ("uniform", "normal", "log-uniform")
 # Structural SimulationConfig fields a study may vary: each value compiles its own loop.
@@ -86,9 +90,7 @@ _RANDOM_KEYS = {"uniform": ("low", "high"), "normal": ("mean", "sigma", "low", "
 
 def study_parameters() -> tuple[str, ...]:
     """Every name a study may vary: the run-time plant parameters, then the recompiling fields."""
-    from .experiments import RUNTIME_FIELDS
-
-    return tuple(RUNTIME_FIELDS) + RECOMPILING
+    return PLANT_PARAMETER_NAMES + RECOMPILING
 
 
 @dataclass(frozen=True)
@@ -136,7 +138,7 @@ class RunSpec:
 
     @property
     def key(self) -> str:
-        from .experiments import config_key
+        from .runs import config_key
 
         return config_key(self.config)
 
@@ -257,7 +259,7 @@ def _parameter(name: str, spec, problems: list[str]) -> Parameter | None:
 
 def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: str = "study") -> Study:
     """Validate a study's dict (the TOML's content) and expand its runs; every problem in one ConfigError."""
-    from .experiments import CONTROLLERS, GAIN_FIELDS, SimulationConfig, with_gains
+    from .runs import CONTROLLERS, GAIN_FIELDS, SimulationConfig, with_gains
 
     problems: list[str] = []
     unknown = [k for k in data if k not in ("study", "base", "gains", "parameters")]
@@ -420,18 +422,17 @@ def load_study(path: str | os.PathLike) -> Study:
 
 
 # --------------------------------------------------------------------------------------------- one run
-def _lyapunov_metric(result, controller: str, check_id: str) -> tuple[float, str]:
-    """(max_residual, note) of check ``check_id`` in the run's controller's Lyapunov report; NaN and why if none."""
-    from . import lyapunov
-
+def _lyapunov_metric(setup, result, check_id: str) -> tuple[float, str]:
+    """(max_residual, note) of check ``check_id`` in the CAC run's Lyapunov report; NaN and why for the others
+    (the AFC's and HIC's need a Theta* fit and a second, monitored run; FL and none have no Lyapunov function)."""
+    controller = setup.config.controller
     if controller in ("afc", "hic"):
         return math.nan, (f"{check_id}: the {controller.upper()}'s Lyapunov analysis needs a Theta* fit and a second, "
                           f"monitored run (coopsym.lyapunov.analyse / coopsym lyapunov), not done per study run")
-    fn = getattr(lyapunov, f"{controller}_lyapunov_checks", None)
-    if fn is None:
+    if controller != "cac":
         return math.nan, f"{check_id}: no Lyapunov checks for controller {controller!r} in coopsym.lyapunov"
     try:
-        report = fn(result)
+        report = cac_lyapunov_checks(setup, result)
     except Exception as err:  # noqa: BLE001 - a failed check is a note on the row, not the end of the study
         return math.nan, f"{check_id}: the {controller} Lyapunov report failed: {type(err).__name__}: {err}"
     if check_id not in report.ids:
@@ -443,16 +444,15 @@ def _lyapunov_metric(result, controller: str, check_id: str) -> tuple[float, str
 def execute(spec: RunSpec) -> dict:
     """Run one study run and return its table row (never raises for a diverging or failing simulation).
 
-    Compiled loops are memoized in this process (:func:`coopsym.experiments.compiled_loop`), so a worker builds
-    or loads each loop once for all the runs it is given."""
-    from .experiments import simulate
-
+    Setups are memoized in this process (:func:`coopsym.runs.setup.setup_run`), so a worker builds or loads each
+    compiled loop once for all the runs it is given."""
     start = _time.perf_counter()
     row = {"id": spec.id, "controller": spec.controller, "point": spec.point, "draw": spec.draw, "seed": spec.seed,
            **dict(spec.values), "status": "ok", "error": "", "note": "", "key": spec.key}
-    result = None
+    result = setup = None
     try:
-        result = simulate(spec.config)
+        setup = setup_run(spec.config)
+        result = simulate(setup)
     except SimulationDiverged as err:
         result = err.result
         row["status"] = "diverged"
@@ -465,7 +465,7 @@ def execute(spec: RunSpec) -> dict:
         value = math.nan
         if result is not None and result.summary:
             if m.startswith("lyap."):
-                value, note = (_lyapunov_metric(result, spec.controller, m) if row["status"] == "ok"
+                value, note = (_lyapunov_metric(setup, result, m) if row["status"] == "ok"
                                else (math.nan, f"{m}: not evaluated on a {row['status']} run"))
                 if note:
                     notes.append(note)
@@ -490,6 +490,13 @@ def _csv_value(v) -> str:
     if isinstance(v, float):
         return repr(v)  # shortest round-trip form: the CSV holds the exact doubles
     return "" if v is None else str(v)
+
+
+def csv_line(study: Study, row: dict) -> str:
+    """One row of the table, as a CSV line."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([_csv_value(row.get(c)) for c in columns(study)])
+    return buf.getvalue()
 
 
 def table_csv(study: Study, rows: list[dict]) -> str:
@@ -532,16 +539,18 @@ class StudyOutcome:
 
 
 class _Recorder:
-    """Writes each finished run at once: its row file, then the whole CSV, both atomically."""
+    """Writes each finished run at once: its row file (atomically), then its line appended to the CSV (which
+    :func:`run_study` rewrites sorted, atomically, when the batch ends)."""
 
     def __init__(self, study: Study, out: Path, rows: dict[str, dict], bar):
         self.study, self.out, self.rows, self.bar = study, out, rows, bar
         self.failed = sum(1 for r in rows.values() if r["status"] != "ok")
+        atomic_write_text(out / "results.csv", table_csv(study, list(rows.values())))
 
     def record(self, row: dict) -> None:
         atomic_write_text(self.out / "rows" / f"{row['id']}.json", json.dumps(row, default=_json_number) + "\n")
         self.rows[row["id"]] = row
-        atomic_write_text(self.out / "results.csv", table_csv(self.study, list(self.rows.values())))
+        append_line(self.out / "results.csv", csv_line(self.study, row))
         if row["status"] != "ok":
             self.failed += 1
         self.bar.set_postfix(failed=self.failed, refresh=False)
@@ -619,8 +628,6 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
     bar = tqdm(total=len(todo), desc=f"{study.name} ({len(done)} done before)" if done else study.name, unit="run",
                disable=not progress, smoothing=0.1)
     recorder = _Recorder(study, out, dict(done), bar)
-    if done:
-        atomic_write_text(out / "results.csv", table_csv(study, list(done.values())))
     try:
         if scheduler is not None or client is not None:
             _run_dask(todo, recorder, scheduler, client, retries)
@@ -628,9 +635,11 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
             for spec in todo:
                 recorder.record(execute(spec))
         else:
-            _run_pool(todo, recorder, processes or os.cpu_count() or 1, retries)
+            run_pool(execute, todo, lambda spec, row: recorder.record(row), processes=processes or os.cpu_count() or 1,
+                     retries=retries, error_row=_error_row)
     finally:
         bar.close()
+        atomic_write_text(out / "results.csv", table_csv(study, list(recorder.rows.values())))
     rows = tuple(recorder.rows[r.id] for r in study.runs if r.id in recorder.rows)
     outcome = StudyOutcome(study, rows, len(todo), len(done), out, _time.perf_counter() - start)
     if report and len(rows) == len(study.runs):
@@ -649,38 +658,6 @@ def report_from_disk(study: Study, out: str | os.PathLike) -> StudyOutcome:
     outcome = StudyOutcome(study, rows, 0, len(rows), out, 0.0)
     write_report(outcome)
     return outcome
-
-
-def _run_pool(todo: list[RunSpec], recorder: _Recorder, processes: int, retries: int) -> None:
-    import concurrent.futures as cf
-    import multiprocessing
-    from concurrent.futures.process import BrokenProcessPool
-
-    ctx = multiprocessing.get_context("spawn")
-    attempts = {spec.id: 0 for spec in todo}
-    pending = list(todo)
-    while pending:
-        with cf.ProcessPoolExecutor(processes, mp_context=ctx) as pool:
-            futures = {pool.submit(execute, spec): spec for spec in pending}
-            lost = []
-            for fut in cf.as_completed(futures):
-                spec = futures[fut]
-                try:
-                    row = fut.result()
-                except BrokenProcessPool:
-                    lost.append(spec)
-                    continue
-                except Exception as err:  # noqa: BLE001 - e.g. the run's result could not be saved or sent back
-                    row = _error_row(spec, f"{type(err).__name__}: {err}")
-                recorder.record(row)
-        pending = []
-        for spec in lost:  # a worker died: every unfinished run of that pool is lost with it
-            attempts[spec.id] += 1
-            if attempts[spec.id] > retries:
-                recorder.record(_error_row(spec, f"worker process died {attempts[spec.id]} times while this run "
-                                                 f"was unfinished (retry limit {retries})"))
-            else:
-                pending.append(spec)
 
 
 def _run_dask(todo: list[RunSpec], recorder: _Recorder, scheduler: str | None, client, retries: int) -> None:

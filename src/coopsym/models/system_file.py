@@ -273,11 +273,17 @@ def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
     return Scenario(traj, pose, guess, tables.get("cac"), tables.get("hic"))
 
 
-def load_scenario(path: str | Path) -> Scenario | None:
-    """The file's ``[system.scenario]`` (None when it has none)."""
+def load_system_and_scenario(path: str | Path) -> tuple[CooperativeDescription, Scenario | None]:
+    """The file's system and its ``[system.scenario]`` (None when it has none), the file read and parsed once."""
     path = Path(path)
     data = read_toml(path)
-    raw = data.get("system", {}).get("scenario")
-    if raw is None:
-        return None
-    return scenario_from_dict(raw, system_from_dict(data["system"], path.parent))
+    if "system" not in data:
+        raise CoopsymError(f"{path}: expected a [system] table")
+    desc = system_from_dict(data["system"], path.parent)
+    raw = data["system"].get("scenario")
+    return desc, (None if raw is None else scenario_from_dict(raw, desc))
+
+
+def load_scenario(path: str | Path) -> Scenario | None:
+    """The file's ``[system.scenario]`` (None when it has none)."""
+    return load_system_and_scenario(path)[1]

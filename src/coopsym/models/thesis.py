@@ -18,12 +18,14 @@ The arm (Table 3.2, the matrices after it)
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from ..errors import ModelError
 from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+from ..symbolic.closed_chain import Disturbance
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription
 
@@ -157,11 +159,23 @@ GRASP_OFFSETS = ((-PAYLOAD["d"] / 2, 0.0, 0.0), (PAYLOAD["d"] / 2, 0.0, math.pi)
 INITIAL_PAYLOAD_POSE = np.array([0.6, 0.6 / math.sqrt(3) - 0.2, math.pi / 3 - 0.1])
 
 
+# (4.26): the desired payload pose, each coordinate a + b e^(-t/tau_b) + c e^(-t/tau_c); rows (a, b, tau_b, c,
+# tau_c) for x_d [m], y_d [m], psi_d [rad] (the form ``control.reference.ExponentialTrajectory`` reads).
+_S3 = math.sqrt(3.0)
+TRAJECTORY = (
+    (0.4, -0.2, 6.6, 0.5, 6.8),
+    (0.4 / _S3 - 0.2, -0.2 / _S3, 6.6, 0.5 / _S3, 6.8),
+    (math.pi / 3, 0.0, 1.0, 0.0, 1.0),
+)
+
+# (3.16)-(3.17): tau_d_i = alpha * signs[i] * (F_r qd_i + rho sin(omega t) + lambda), per joint.
+DISTURBANCE = Disturbance(friction=(0.15, 0.06, 0.015), rho=(0.1, 0.1, 0.05), omega=10.0, lam=(0.2, 0.1, 0.1),
+                          signs=(1.0, -1.0))
+
+
 def desired_payload_pose(t: float) -> np.ndarray:
-    """The desired payload pose (x_d, y_d, psi_d) of Sec. 3.5 at time t [s]."""
-    e1, e2 = math.exp(-t / 6.6), math.exp(-t / 6.8)
-    s3 = math.sqrt(3.0)
-    return np.array([0.4 - 0.2 * e1 + 0.5 * e2, 0.4 / s3 - 0.2 - 0.2 / s3 * e1 + 0.5 / s3 * e2, math.pi / 3])
+    """The desired payload pose (x_d, y_d, psi_d) of Sec. 3.5 at time t [s] (:data:`TRAJECTORY`)."""
+    return np.array([a + b * math.exp(-t / tb) + c * math.exp(-t / tc) for a, b, tb, c, tc in TRAJECTORY])
 
 
 def end_effector_pose(payload_pose: np.ndarray, index: int) -> np.ndarray:
@@ -191,6 +205,7 @@ def thesis_system() -> CooperativeDescription:
 # end effector pointing at the centre, so the radial squeezes f_d cancel (sum_i f_d_i = 0) and c_i = I/3.
 THREE_ARM_BASES = ((0.0, 0.0), (1.0, 0.0), (0.55, 0.75))
 THREE_ARM_GRASP_ANGLES = (math.radians(160.0), math.radians(40.0), math.radians(-80.0))
+THREE_ARM_IK_GUESS = ((1.0, 0.0, 0.0), (1.5, 3.5, 0.0), (-1.0, -2.5, 0.0))  # elbow branches of the numeric IK
 
 
 def three_arm_system() -> CooperativeDescription:
@@ -199,8 +214,6 @@ def three_arm_system() -> CooperativeDescription:
     arms, grasps = [], []
     for k, ((bx, by), theta) in enumerate(zip(THREE_ARM_BASES, THREE_ARM_GRASP_ANGLES)):
         base = thesis_arm(1, name=f"three_arm{k + 1}")
-        import dataclasses
-
         arms.append(dataclasses.replace(base, base=Origin((bx, by, 0.0))))
         grasps.append(Grasp(r * math.cos(theta), r * math.sin(theta), theta + math.pi))
     c = ((1 / 3,) * 3,) * 3

@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..experiments import (THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, config_key, controller_cpu_time,
-                           run_cached, run_many, sweep_jobs, thesis_compliance, thesis_experiments)
+from ..experiments import controller_cpu_time, sweep_jobs, thesis_experiments
+from ..runs import (THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, config_key, run_cached, run_many,
+                    thesis_compliance)
 from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
@@ -126,7 +127,7 @@ def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) 
 def _metrics(summary: dict) -> tuple[str, str, str]:
     """Which errors judge a run: the largest over the last 5 s for runs of 15 s or more, else the final ones
     (a 5 s window would then contain the whole transient)."""
-    if summary.get("steps", 0) * 1e-3 >= 15.0:
+    if summary.get("steps", 0) * summary.get("dt", 0.0) >= 15.0:
         return "max_abs_position_error_last_5s", "max_abs_force_error_last_5s", "max over the last 5 s"
     return "final_position_error", "final_force_error", "final"
 

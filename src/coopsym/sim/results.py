@@ -7,17 +7,17 @@ summary), both written atomically (temporary file, then rename). Nothing is ever
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ConfigError
-from ..io import atomic_write_text
+from ..io import atomic_write, atomic_write_text
 
 
 @dataclass(frozen=True)
@@ -63,15 +63,7 @@ class SimResult:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".npz")
-        os.close(fd)
-        try:
-            np.savez(tmp, time=self.time, **self.signals)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        atomic_write(path, lambda tmp: np.savez(tmp, time=self.time, **self.signals))
         side = {"units": self.units, "meta": self.meta, "summary": self.summary, "diverged": self.diverged,
                 "signals": sorted(self.signals)}
         sidecar = atomic_write_text(path.with_suffix(".json"), json.dumps(side, indent=2, default=_jsonable) + "\n")
@@ -99,8 +91,10 @@ def _jsonable(obj):
     raise TypeError(f"not JSON-serializable: {type(obj).__name__}")
 
 
+@functools.lru_cache(maxsize=1)
 def git_revision() -> str | None:
-    """The checkout's commit (with '+dirty' when it has changes), or None outside a git checkout."""
+    """The checkout's commit (with '+dirty' when it has changes), or None outside a git checkout. Asked once per
+    process (two git subprocesses cost more than a short run's packaging)."""
     root = Path(__file__).resolve().parents[3]
     try:
         rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,

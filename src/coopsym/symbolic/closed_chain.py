@@ -22,17 +22,15 @@ Run-time plant parameters ``w`` (:data:`PLANT_PARAMETERS`, an input of every pla
 serves a whole Monte-Carlo study): the disturbance amplitude alpha and frequency omega, and scale factors on the
 plant's own physical parameters. They change only "reality": a controller built on the same model keeps its
 nominal parameters. At the nominal ``w`` (``plant.parameter_vector()``) the plant is today's nominal plant: a
-scaled parameter enters as ``nominal * s`` and s = 1 is exact in floating point.
-
-* ``payload_mass_scale``: the payload's mass (its inertia m rho^2 follows, the radius of gyration fixed)
-* ``link_inertia_scale``: every link's mass and inertia tensor (same shape, other density; centres of mass, the
-  geometry and rotor inertias fixed)
-* ``friction_scale``: every joint's viscous and Coulomb coefficient
+scaled parameter enters as ``nominal * s`` and s = 1 is exact in floating point. :data:`PLANT_PARAMETERS` is
+their one declaration (name, unit, default, valid range, which model parameters each scales by role); the
+configuration, the studies and the reports read it, and a scale factor needs nothing else: the plant applies it
+to every parameter whose role (:func:`coopsym.symbolic.parameters.parameter_role`) it names.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -42,10 +40,57 @@ from .cooperative import CooperativeModel
 
 GRASPS = ("rigid", "compliant")
 
-# The run-time parameter vector w, in order. Their nominal values: alpha = 0, scales 1, omega the disturbance's.
-PLANT_PARAMETERS = ("alpha", "payload_mass_scale", "link_inertia_scale", "friction_scale", "disturbance_omega")
-_LINK_INERTIAL = ("mass", "izz", "ixx", "iyy", "ixy", "ixz", "iyz")
-_FRICTION = ("viscous", "coulomb")
+
+
+@dataclass(frozen=True)
+class PlantParameter:
+    """One run-time plant parameter (an entry of ``w``).
+
+    ``default``: its nominal value, or None when ``nominal_from`` names the :class:`Disturbance` field that gives
+    it; ``lower``: the smallest valid value (``strict``: excluded), None for any finite value; ``arm_roles`` and
+    ``payload_roles``: the roles of the arms' and the payload's parameters it multiplies (empty: the plant reads
+    it directly, as the disturbance reads alpha and omega).
+    """
+
+    name: str
+    unit: str
+    description: str
+    default: float | None
+    lower: float | None = None
+    strict: bool = False
+    arm_roles: tuple[str, ...] = ()
+    payload_roles: tuple[str, ...] = ()
+    nominal_from: str | None = None
+
+    def problem(self, value) -> str | None:
+        """What is wrong with ``value`` for this parameter (None: nothing)."""
+        if value is None and self.default is None:
+            return None
+        ok = isinstance(value, (int, float)) and math.isfinite(value)
+        if ok and self.lower is not None:
+            ok = value > self.lower if self.strict else value >= self.lower
+        if ok:
+            return None
+        bound = "" if self.lower is None else f" {'>' if self.strict else '>='} {self.lower:g}"
+        what = "a finite factor" if self.unit == "1" else f"finite [{self.unit}]"
+        return f"{self.name}: must be {what}{bound}" + (" or None (the model's)" if self.default is None else "") \
+            + f", got {value}"
+
+
+# The run-time parameter vector w, in order: the one declaration of what "reality" may vary at run time.
+PLANT_PARAMETERS = (
+    PlantParameter("alpha", "1", "disturbance amplitude of (3.16)-(3.17)", 0.0),
+    PlantParameter("payload_mass_scale", "1", "the payload's mass (its inertia m rho^2 follows, rho fixed)", 1.0,
+                   lower=0.0, strict=True, payload_roles=("mass",)),
+    PlantParameter("link_inertia_scale", "1", "every link's mass and inertia tensor (same shape, other density; "
+                   "centres of mass, geometry and rotor inertias fixed)", 1.0, lower=0.0, strict=True,
+                   arm_roles=("mass", "inertia")),
+    PlantParameter("friction_scale", "1", "every joint's viscous and Coulomb coefficient", 1.0, lower=0.0,
+                   arm_roles=("friction",)),
+    PlantParameter("disturbance_omega", "rad/s", "the disturbance's frequency omega (None: the model's)", None,
+                   nominal_from="omega"),
+)
+PLANT_PARAMETER_NAMES = tuple(p.name for p in PLANT_PARAMETERS)
 
 
 @dataclass(frozen=True)
@@ -127,7 +172,9 @@ class ClosedChainPlant:
     * ``ode``: (X, tau, t, w) -> (Xdot, F_ce (k0 x m: column i is arm i's contact wrench), tau_d)
     * ``energy``: (X, w) -> (T, V) total kinetic and potential energy (springs included when compliant)
     * ``constraint``: (X) -> g (k0 x m), column i = phi_i(q_i) - x0, the grasp mismatch (drift when rigid)
-    * ``payload_views``: (X) -> phi (k0 x m), the payload pose through each arm's kinematics
+
+    ``parameters``: the declaration of ``w`` (:data:`PLANT_PARAMETERS` unless the plant was built with others),
+    ``parameter_nominal``: its nominal values.
     """
 
     model: CooperativeModel
@@ -139,25 +186,21 @@ class ClosedChainPlant:
     ode: ca.Function
     energy: ca.Function
     constraint: ca.Function
-    payload_views: ca.Function
-    parameter_nominal: tuple[float, ...] = ()
-    _cache: dict = field(default_factory=dict, init=False, compare=False, repr=False)
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        return PLANT_PARAMETERS
+    parameters: tuple[PlantParameter, ...]
+    parameter_nominal: tuple[float, ...]
 
     def parameter_vector(self, values: float | dict | np.ndarray = 0.0) -> np.ndarray:
         """The run-time vector w, shape (n_w,): from a float (alpha, the rest nominal), a dict {name: value} (the
         rest nominal) or a full vector (checked)."""
         w = np.array(self.parameter_nominal, dtype=float)
+        names = [p.name for p in self.parameters]
         if isinstance(values, dict):
-            unknown = [k for k in values if k not in PLANT_PARAMETERS]
+            unknown = [k for k in values if k not in names]
             if unknown:
                 raise ModelError(f"unknown run-time plant parameter(s) {', '.join(map(repr, unknown))}; valid: "
-                                 f"{', '.join(PLANT_PARAMETERS)}", context="plant parameters")
+                                 f"{', '.join(names)}", context="plant parameters")
             for k, v in values.items():
-                w[PLANT_PARAMETERS.index(k)] = float(v)
+                w[names.index(k)] = float(v)
             return w
         arr = np.asarray(values, dtype=float)
         if arr.ndim == 0:
@@ -165,13 +208,15 @@ class ClosedChainPlant:
             return w
         if arr.shape != w.shape:
             raise ModelError(f"run-time plant parameters: expected a float (alpha) or {w.size} values "
-                             f"({', '.join(PLANT_PARAMETERS)}), got shape {arr.shape}", context="plant parameters")
+                             f"({', '.join(names)}), got shape {arr.shape}", context="plant parameters")
         return arr.copy()
 
 
 def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: float = 50.0,
-                compliance: Compliance | None = None, disturbance: Disturbance | None = None) -> ClosedChainPlant:
-    """The closed-chain plant of ``model`` (see the module docstring)."""
+                compliance: Compliance | None = None, disturbance: Disturbance | None = None,
+                parameters: tuple[PlantParameter, ...] = PLANT_PARAMETERS) -> ClosedChainPlant:
+    """The closed-chain plant of ``model`` (see the module docstring); ``parameters``: the declaration of the
+    run-time vector w (a scale factor in it needs nothing more; one the plant reads directly, its use here)."""
     if grasp not in GRASPS:
         raise ModelError(f"grasp must be one of {', '.join(GRASPS)}, got {grasp!r}", context="plant options")
     if grasp == "compliant" and compliance is None:
@@ -190,26 +235,24 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
     X = ca.SX.sym("X", layout.size)
     tau = ca.SX.sym("tau", sum(layout.dofs))
     t = ca.SX.sym("t")
-    w_run = ca.SX.sym("w", len(PLANT_PARAMETERS))  # (``w`` below is the Baumgarte rate)
-    alpha, payload_mass_scale, link_inertia_scale, friction_scale, omega = (w_run[k] for k in range(w_run.numel()))
+    w_run = ca.SX.sym("w", len(parameters))  # (``w`` below is the Baumgarte rate)
+    w_named = {p.name: w_run[k] for k, p in enumerate(parameters)}
+    alpha, omega = w_named["alpha"], w_named["disturbance_omega"]
+    payload_mass_scale = w_named["payload_mass_scale"]
     x0, xd0 = X[layout.x_slice], X[layout.xd_slice]
-    payload_mass = f"{model.description.payload.name}.mass"
-
-    def scale_of(name: str):
-        if name == payload_mass:
-            return payload_mass_scale
-        suffix = name.rsplit(".", 1)[-1]
-        if suffix in _LINK_INERTIAL and not name.startswith(f"{model.description.payload.name}."):
-            return link_inertia_scale
-        return friction_scale if suffix in _FRICTION else None
+    arm_scale = {role: w_named[p.name] for p in parameters for role in p.arm_roles}
+    payload_scale = {role: w_named[p.name] for p in parameters for role in p.payload_roles}
 
     # Per arm: its dynamics at (q_i, qd_i), its view of the payload and the constraint Jacobian.
     per_arm = []
     for i, dm in enumerate(arms):
         arm = dm.arm
         qi, qdi = X[layout.q_slices[i]], X[layout.qd_slices[i]]
+        # dm.params: the arm's parameters, then the payload's
+        arm_roles = [(role, arm_scale) for role in arm.params.roles] + [(role, payload_scale)
+                                                                         for role in model.payload.params.roles]
         exprs = _actual(dm.params, [arm.M, arm.C, arm.G, arm.F_v, arm.coulomb, dm.phi, dm.J_phi, dm.J_phi_dot],
-                        scale_of)
+                        arm_roles)
         exprs = [ca.substitute(e, ca.vertcat(arm.q, arm.qd), ca.vertcat(qi, qdi)) for e in exprs]
         M, C, G, F_v, coulomb, phi, J, J_dot = exprs
         tau_d = ca.SX.zeros(dm.dof)
@@ -221,7 +264,7 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
         per_arm.append(dict(q=qi, qd=qdi, M=M, f=f, phi=phi, J=J, J_dot=J_dot, tau_d=tau_d))
 
     pm = model.payload
-    M0, Q0, W0 = _payload_actual(pm, x0, xd0, scale_of)
+    M0, Q0, W0 = _payload_actual(pm, x0, xd0, payload_scale)
     f0 = -ca.mtimes(Q0, xd0) - W0
     g = ca.horzcat(*[a["phi"] - x0 for a in per_arm])
     gd = ca.horzcat(*[ca.mtimes(a["J"], a["qd"]) - xd0 for a in per_arm])
@@ -234,7 +277,7 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
         Minv_JT = [ca.solve(a["M"], a["J"].T) for a in per_arm]
         # M0 is linear in the payload mass (m and m rho^2), so M0^-1 = M0_nominal^-1 / s: the constant inverse the
         # nominal plant folds, and the same numbers at s = 1 (a symbolic inv(M0) rounds differently).
-        M0inv = ca.inv(_payload_actual(pm, x0, xd0, lambda name: None)[0]) / payload_mass_scale
+        M0inv = ca.inv(_payload_actual(pm, x0, xd0, {})[0]) / payload_mass_scale
         m_arms = len(per_arm)
         blocks, rhs = [], []
         M0inv_f0 = ca.mtimes(M0inv, f0)
@@ -268,26 +311,29 @@ def build_plant(model: CooperativeModel, *, grasp: str = "rigid", baumgarte: flo
     potential = ca.dot(W0, x0)  # W0 = (-m g, 0) is constant (both kinds), so V0 = W0 . x0 = -m g . p
     for a, dm in zip(per_arm, arms):
         arm = dm.arm
-        T_i, V_i = _actual(dm.params, [arm.kinetic_energy, arm.potential_energy], scale_of)
+        T_i, V_i = _actual(arm.params, [arm.kinetic_energy, arm.potential_energy],
+                           [(role, arm_scale) for role in arm.params.roles])
         T_i, V_i = (ca.substitute(e, ca.vertcat(arm.q, arm.qd), ca.vertcat(a["q"], a["qd"])) for e in (T_i, V_i))
         kinetic += T_i
         potential += V_i
     energy = ca.Function("plant_energy", [X, w_run], [kinetic, potential + spring_energy], ["X", "w"], ["T", "V"])
     constraint = ca.Function("plant_constraint", [X], [g], ["X"], ["g"])
-    views = ca.Function("plant_payload_views", [X], [ca.horzcat(*[a["phi"] for a in per_arm])], ["X"], ["phi"])
-    nominal_w = (0.0, 1.0, 1.0, 1.0, disturbance.omega if disturbance is not None else 0.0)
-    return ClosedChainPlant(model, grasp, layout, baumgarte, compliance, disturbance, ode, energy, constraint, views,
-                            nominal_w)
+    nominal_w = tuple(float(p.default) if p.nominal_from is None else
+                      (float(getattr(disturbance, p.nominal_from)) if disturbance is not None else 0.0)
+                      for p in parameters)
+    return ClosedChainPlant(model, grasp, layout, baumgarte, compliance, disturbance, ode, energy, constraint,
+                            tuple(parameters), nominal_w)
 
 
-def _actual(params, exprs: list, scale_of) -> list:
-    """``exprs`` with every parameter at its nominal value, times its run-time scale where it has one (one pass;
-    an unscaled parameter becomes the same constant as in ``ParameterSet.substitute``)."""
-    values = [ca.SX(v) if scale_of(n) is None else ca.SX(v) * scale_of(n) for n, v in zip(params.names,
-                                                                                         params.nominal)]
+def _actual(params, exprs: list, roles: list) -> list:
+    """``exprs`` with every parameter at its nominal value, times the run-time scale of its role where the scales
+    of its body have one (``roles``: per parameter, (role, {role: scale}); one pass; an unscaled parameter becomes
+    the same constant as in ``ParameterSet.substitute``)."""
+    values = [ca.SX(v) if role not in scale else ca.SX(v) * scale[role]
+              for (role, scale), v in zip(roles, params.nominal)]
     return list(ca.substitute(list(exprs), [params.symbols], [ca.vertcat(*values)]))
 
 
-def _payload_actual(pm, x0: ca.SX, xd0: ca.SX, scale_of) -> tuple[ca.SX, ca.SX, ca.SX]:
-    out = _actual(pm.params, [pm.M0, pm.Q0, pm.W0], scale_of)
+def _payload_actual(pm, x0: ca.SX, xd0: ca.SX, scale: dict) -> tuple[ca.SX, ca.SX, ca.SX]:
+    out = _actual(pm.params, [pm.M0, pm.Q0, pm.W0], [(role, scale) for role in pm.params.roles])
     return tuple(ca.substitute(ca.substitute(e, pm.x, x0), pm.xd, xd0) for e in out)

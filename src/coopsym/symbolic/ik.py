@@ -17,7 +17,8 @@ Failures are :class:`~coopsym.errors.ModelError` (context ``'inverse kinematics'
 * *singular*: a start converged, but ``J_phi`` at the solution has rank < k0 = dim(pose)
   (``sigma_min / sigma_max < singular_tol``), which Assumption 4.3.1 rules out.
 
-The numeric function ``q -> (pose, J_phi)`` is built once per model and kept in ``model._cache['ik']``.
+The numeric function ``q -> (pose, J_phi)`` is built once per model and kept in this module's memo
+(``_KINEMATICS``, keyed by the model object; the model itself is never written to).
 """
 from __future__ import annotations
 
@@ -37,14 +38,18 @@ _SEED = 0
 _POLISH = 10  # extra steps after convergence (see _newton)
 
 
+# id(model) -> (model, Function); the model is kept so that its id is not reused while the entry lives.
+_KINEMATICS: dict[int, tuple[ArmModel, ca.Function]] = {}
+
+
 def _kinematics(model: ArmModel) -> ca.Function:
-    """``q -> (pose, J_analytic)`` on nominal parameters, built on first use and cached on the model."""
-    fn = model._cache.get("ik")
-    if fn is None:
+    """``q -> (pose, J_analytic)`` on nominal parameters, built on first use and memoized here."""
+    entry = _KINEMATICS.get(id(model))
+    if entry is None or entry[0] is not model:
         pose, jac = model.nominal(model.pose, model.J_analytic)
         fn = ca.Function(f"{model.name}_ik", [model.q], [pose, ca.densify(jac)], ["q"], ["pose", "J_analytic"])
-        model._cache["ik"] = fn
-    return fn
+        entry = _KINEMATICS[id(model)] = (model, fn)
+    return entry[1]
 
 
 def _angular_rows(model: ArmModel) -> list[int]:

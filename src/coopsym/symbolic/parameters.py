@@ -15,6 +15,19 @@ import numpy as np
 
 from ..errors import ModelError
 
+# A parameter's role, from the last part of its name as the derivation names it (``link2.izz``, ``q1.viscous``):
+# what kind of physical quantity it is. Consumers (the plant's run-time scales) select parameters by role.
+ROLES = {"mass": "mass", "ixx": "inertia", "iyy": "inertia", "izz": "inertia", "ixy": "inertia", "ixz": "inertia",
+         "iyz": "inertia", "inertia": "rotor", "viscous": "friction", "coulomb": "friction",
+         **{k: "barycentric" for k in ("m", "mcx", "mcy", "mcz", "Ioxx", "Ioxy", "Ioyy", "Ioxz", "Ioyz", "Iozz")}}
+# geometry: joint offsets, centres of mass, radii of gyration; barycentric: m, m c, I_o of inertial='barycentric'
+ROLE_NAMES = ("mass", "inertia", "rotor", "friction", "barycentric", "geometry")
+
+
+def parameter_role(name: str) -> str:
+    """The role of the parameter ``name`` (one of :data:`ROLE_NAMES`)."""
+    return ROLES.get(name.rsplit(".", 1)[-1], "geometry")
+
 
 @dataclass(frozen=True)
 class ParameterSet:
@@ -38,6 +51,11 @@ class ParameterSet:
 
     def __len__(self) -> int:
         return len(self.names)
+
+    @property
+    def roles(self) -> tuple[str, ...]:
+        """Each parameter's role (:data:`ROLE_NAMES`), in order."""
+        return tuple(parameter_role(n) for n in self.names)
 
     def indices(self, names: Iterable[str]) -> list[int]:
         """Positions of ``names``; unknown names raise one error listing each with its closest matches."""

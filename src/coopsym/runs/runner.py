@@ -1,0 +1,114 @@
+"""Many runs: the on-disk result cache (a run is keyed by a hash of its configuration and coopsym's version) and
+the local process pool, for ``reproduce``, ``sweep`` and ``study`` alike.
+
+Each worker process is started once per call and keeps its memoized setups (:func:`coopsym.runs.setup.setup_run`:
+model, plant, controller, compiled loop) across the runs it is given; the run-time plant parameters are inputs of
+a compiled loop, so a sweep over alpha reuses one loop per controller.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+from concurrent.futures.process import BrokenProcessPool
+import hashlib
+import json
+import multiprocessing
+import os
+from pathlib import Path
+
+from tqdm import tqdm
+
+from .. import __version__
+from ..errors import CoopsymError, SimulationDiverged
+from ..sim.results import SimResult
+from .config import SimulationConfig
+from .simulate import simulate
+
+def config_key(config: SimulationConfig) -> str:
+    """A hash of everything a run depends on (the configuration and coopsym's version)."""
+    # Run-time plant parameters at their defaults are left out, so keys made before those fields existed still hold.
+    defaults = {p.name: p.default for p in config.runtime_parameters() if p.name != "alpha"}
+    fields = {k: v for k, v in config.to_dict().items() if not (k in defaults and v == defaults[k])}
+    text = json.dumps({"config": fields, "coopsym": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_cached(config: SimulationConfig, cache: str, name: str) -> SimResult:
+    """``simulate(config)``, or the result saved under ``cache`` by an earlier run of the same configuration.
+    A diverged run is saved (partial) and returned like a finished one, its ``diverged`` set."""
+    path = Path(cache) / f"{name}_{config_key(config)}.npz"
+    if path.exists() and path.with_suffix(".json").exists():
+        return SimResult.load(path)
+    try:
+        result = simulate(config)
+    except SimulationDiverged as err:
+        result = err.result
+    result.save(path)
+    return result
+
+
+def run_pool(work, items: list, record, *, processes: int, retries: int, error_row) -> None:
+    """``record(item, work(item))`` for every item, over ``processes`` spawned worker processes that live for the
+    whole call (each keeps its memoized setups and compiled loops across its runs). ``work(item)`` that raises is
+    recorded as ``error_row(item, message)``; a worker that dies loses every unfinished item of the pool, which is
+    restarted and those items resubmitted, up to ``retries`` times per item."""
+    ctx = multiprocessing.get_context("spawn")
+    attempts = {id(item): 0 for item in items}
+    pending = list(items)
+    while pending:
+        with concurrent.futures.ProcessPoolExecutor(processes, mp_context=ctx) as pool:
+            futures = {pool.submit(work, item): item for item in pending}
+            lost = []
+            for fut in concurrent.futures.as_completed(futures):
+                item = futures[fut]
+                try:
+                    out = fut.result()
+                except BrokenProcessPool:
+                    lost.append(item)
+                    continue
+                except Exception as err:  # noqa: BLE001 - e.g. the run's result could not be saved or sent back
+                    out = error_row(item, f"{type(err).__name__}: {err}")
+                record(item, out)
+        pending = []
+        for item in lost:  # a worker died: every unfinished run of that pool is lost with it
+            attempts[id(item)] += 1
+            if attempts[id(item)] > retries:
+                record(item, error_row(item, f"worker process died {attempts[id(item)]} times while this run was "
+                                             f"unfinished (retry limit {retries})"))
+            else:
+                pending.append(item)
+
+
+def _run_one(args):
+    config, cache, name = args
+    result = run_cached(config, cache, name)
+    return name, result.summary, result.diverged
+
+
+def run_many(jobs: list[tuple[SimulationConfig, str]], cache: str, *, processes: int | None = None,
+             progress: bool = True, retries: int = 2) -> dict:
+    """Run (or load) many configurations over local processes (:func:`run_pool`); returns
+    {name: (summary, diverged)}."""
+    processes = processes or os.cpu_count() or 1
+    todo = [(cfg, cache, name) for cfg, name in jobs]
+    out: dict = {}
+    bar = tqdm(total=len(todo), desc="runs", unit="run", disable=not progress)
+
+    def record(item, value):
+        if isinstance(value, Exception):
+            raise value
+        name, summary, diverged = value
+        out[name] = (summary, diverged)
+        bar.update()
+
+    def error(item, message):
+        return CoopsymError(f"run {item[2]}: {message}")
+
+    try:
+        if processes <= 1:
+            for item in todo:
+                record(item, _run_one(item))
+        else:
+            run_pool(_run_one, todo, record, processes=processes, retries=retries, error_row=error)
+    finally:
+        bar.close()
+    return out

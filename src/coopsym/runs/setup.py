@@ -1,0 +1,233 @@
+"""Configuration -> :class:`RunSetup`: everything one run needs, built once and memoized.
+
+This stage owns resolving a run's system (the thesis's, a built-in one, or a cooperative-system file, each read
+and parsed once per process), its scenario (trajectory, initial pose, IK starts, gains), the disturbance
+(3.16)-(3.17), the plant, the controller and the compiled loop. Everything downstream (the initial state,
+:func:`coopsym.runs.simulate.simulate`, packaging, the Lyapunov analysis, studies, ``analysis/*.py``) reads the
+setup; none of it re-reads a path or rebuilds a model from a result's metadata.
+
+The run-time plant parameters (:data:`coopsym.symbolic.closed_chain.PLANT_PARAMETERS`, alpha among them) are
+inputs of the compiled loop, not part of it: configurations that differ only in them share one setup's model,
+plant, controller and loop (:func:`setup_run` keys its memo on the configuration with them at their defaults).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..control.afc import afc_controller
+from ..control.base import DecentralizedController, zero_controller
+from ..control.cac import cac_controller
+from ..control.feedback_linearization import fl_controller
+from ..control.hic import hic_controller
+from ..control.reference import ExponentialTrajectory
+from ..errors import ConfigError
+from ..models import thesis as th
+from ..models.system_file import Scenario, load_system_and_scenario
+from ..sim.engine import CompiledLoop, build_loop
+from ..symbolic.bodies import Coordinate
+from ..symbolic.closed_chain import ClosedChainPlant, Compliance, Disturbance, build_plant
+from ..symbolic.cooperative import CooperativeDescription, CooperativeModel, derive_cooperative
+from .config import SimulationConfig
+
+THESIS_TRAJECTORY = ExponentialTrajectory(th.TRAJECTORY)
+
+# Systems known by name (``SimulationConfig.model``): the description and its scenario.
+BUILTIN_SYSTEMS = {
+    "three_arms": (th.three_arm_system,
+                   Scenario(th.TRAJECTORY, tuple(float(v) for v in th.INITIAL_PAYLOAD_POSE), th.THREE_ARM_IK_GUESS)),
+}
+
+
+@dataclass(frozen=True)
+class RunSetup:
+    """One run, set up: its configuration and everything built from it.
+
+    ``description``: the cooperative system; ``model``: its derived decentralized model (3.12); ``scenario``: what
+    its file asks to run (None: the thesis's); ``trajectory``: x_d(t), (4.26) or the scenario's; ``disturbance``:
+    (3.16)-(3.17) or None; ``loop``: plant and controller compiled (``loop.plant``, ``loop.controller``).
+    """
+
+    config: SimulationConfig
+    description: CooperativeDescription
+    model: CooperativeModel
+    scenario: Scenario | None
+    trajectory: ExponentialTrajectory
+    disturbance: Disturbance | None
+    loop: CompiledLoop
+
+    @property
+    def plant(self) -> ClosedChainPlant:
+        return self.loop.plant
+
+    @property
+    def controller(self) -> DecentralizedController:
+        return self.loop.controller
+
+    def parameter_vector(self):
+        """The run-time plant parameter vector w of this run's configuration (the rest nominal)."""
+        return self.plant.parameter_vector(self.config.plant_parameters())
+
+
+_SYSTEMS: dict = {}
+_SETUPS: dict = {}
+
+
+def resolve_system(model: str | None) -> tuple[CooperativeDescription, Scenario | None]:
+    """The description and scenario that ``SimulationConfig.model`` names: None (the thesis), a built-in name
+    (:data:`BUILTIN_SYSTEMS`) or a cooperative-system file (read and parsed once per process)."""
+    if model is None:
+        return th.thesis_system(), None
+    if model not in _SYSTEMS:
+        if model in BUILTIN_SYSTEMS:
+            build, scenario = BUILTIN_SYSTEMS[model]
+            _SYSTEMS[model] = (build(), scenario)
+        elif Path(model).suffix == ".toml" or Path(model).exists():
+            _SYSTEMS[model] = load_system_and_scenario(model)
+        else:
+            raise ConfigError(f"model: expected a cooperative-system file (.toml) or one of "
+                              f"{', '.join(BUILTIN_SYSTEMS)}, got {model!r}")
+    return _SYSTEMS[model]
+
+
+def without_friction(desc: CooperativeDescription) -> CooperativeDescription:
+    """``desc`` with every joint's friction removed."""
+    bare = tuple(dataclasses.replace(a, coordinates=tuple(Coordinate(c.name) for c in a.coordinates))
+                 for a in desc.arms)
+    return dataclasses.replace(desc, arms=bare)
+
+
+def trajectory_of(scenario: Scenario | None) -> ExponentialTrajectory:
+    """The desired payload trajectory: the scenario's, else the thesis's (4.26)."""
+    return ExponentialTrajectory(scenario.trajectory) if scenario is not None else THESIS_TRAJECTORY
+
+
+def disturbance_for(model: CooperativeModel, alpha: float = 1.0) -> Disturbance | None:
+    """(3.16)-(3.17) for the thesis; for other systems of 3-joint arms the same vectors with alternating signs.
+    Arms of other sizes have no disturbance vectors: None, and a ConfigError when ``alpha`` != 0 asks for one."""
+    if all(a.dof == 3 for a in model.arms):
+        if model.m == 2:
+            return th.DISTURBANCE
+        return dataclasses.replace(th.DISTURBANCE, signs=tuple((-1.0) ** i for i in range(model.m)))
+    if alpha != 0:
+        raise ConfigError(f"alpha = {alpha}: the disturbance (3.16)-(3.17) has vectors for 3-joint arms only; this "
+                          f"system's arms have {[a.dof for a in model.arms]} joints, so alpha cannot apply "
+                          f"(use alpha = 0)")
+    return None
+
+
+def thesis_compliance(k_c: float = th.PAYLOAD["k_c"]) -> Compliance:
+    """Grasp compliance from k_c: k_r = k_c (d/2)^2 and damping ratio 1 against half the payload (see
+    :mod:`coopsym.runs.config`)."""
+    m, d = th.PAYLOAD["m"], th.PAYLOAD["d"]
+    k_r = k_c * (d / 2) ** 2
+    return Compliance(k_c=k_c, k_r=k_r, b_c=2 * math.sqrt(k_c * m / 2), b_r=2 * math.sqrt(k_r * th.PAYLOAD["I_c"] / 2))
+
+
+def with_scenario(config: SimulationConfig) -> SimulationConfig:
+    """``config`` with the CAC and HIC gains that its system's scenario gives (the rest unchanged)."""
+    _, sc = resolve_system(config.model)
+    if sc is None:
+        return config
+    rp = dataclasses.replace
+    try:
+        gains = rp(config.gains, **sc.cac) if sc.cac else config.gains
+        hic_table = {k: v for k, v in (sc.hic or {}).items() if k != "structure"}
+        hic = rp(config.hic, cac=gains, **hic_table)
+    except TypeError as err:
+        raise ConfigError(f"{config.model}: [system.scenario] gains: {err}") from None
+    return rp(config, gains=gains, hic=hic)
+
+
+def hic_structure(scenario: Scenario | None, model: CooperativeModel) -> str:
+    """The HIC's fuzzy structure: the scenario's, else the thesis's full grid up to 3 joints, per joint beyond."""
+    if scenario is not None and scenario.hic and "structure" in scenario.hic:
+        return str(scenario.hic["structure"])
+    return "full" if max(a.dof for a in model.arms) <= 3 else "per_joint"
+
+
+def make_controller(config: SimulationConfig, model: CooperativeModel, trajectory: ExponentialTrajectory,
+                    scenario: Scenario | None, dofs) -> DecentralizedController:
+    """The controller ``config`` names, on ``model`` (decentralized: one law per arm)."""
+    c, dt = config.controller, config.dt
+    rp = dataclasses.replace
+
+    def arms(gains, set_gamma):  # per-arm gains when arm_gamma gives each arm its own gamma
+        if config.arm_gamma is None:
+            return gains
+        if len(config.arm_gamma) != model.m:
+            raise ConfigError(f"arm_gamma: expected {model.m} values (one per arm), got {len(config.arm_gamma)}")
+        return tuple(set_gamma(gains, g) for g in config.arm_gamma)
+
+    if c == "cac":
+        return cac_controller(model, trajectory, arms(config.gains, lambda g, v: rp(g, gamma=v)), dt,
+                              adapt=config.adapt)
+    if c == "afc":
+        return afc_controller(model, trajectory, arms(config.afc, lambda g, v: rp(g, gamma=v)), dt,
+                              adapt=config.adapt, monitor=config.monitor)
+    if c == "hic":
+        gains = arms(config.hic, lambda g, v: rp(g, cac=rp(g.cac, gamma=v)))
+        return hic_controller(model, trajectory, gains, dt, adapt=config.adapt, monitor=config.monitor,
+                              structure=hic_structure(scenario, model))
+    if c == "fl":
+        return fl_controller(model, trajectory, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
+                             duration=config.duration, squeeze=config.gains.squeeze)
+    return zero_controller(dofs, dt)
+
+
+def _structural(config: SimulationConfig) -> SimulationConfig:
+    """``config`` with the run-time plant parameters at their defaults: what the compiled loop depends on."""
+    return dataclasses.replace(config, **{p.name: p.default for p in config.runtime_parameters()})
+
+
+def setup_run(config: SimulationConfig) -> RunSetup:
+    """The :class:`RunSetup` of ``config`` (checked: every problem at once), memoized per process on everything
+    but the run-time plant parameters."""
+    problems = config.problems()
+    if config.monitor and config.controller not in ("afc", "hic"):
+        problems.append(f"monitor: only the AFC and HIC carry Theta* (controller {config.controller!r})")
+    if problems:
+        raise ConfigError("invalid simulation configuration:\n" + "\n".join(f"  - {p}" for p in problems))
+    key = _structural(config)
+    if key not in _SETUPS:
+        desc, scenario = resolve_system(config.model)
+        if not config.friction:
+            desc = without_friction(desc)
+        model = derive_cooperative(desc)
+        traj = trajectory_of(scenario)
+        if model.k0 != traj.k0:
+            raise ConfigError(f"{config.model}: a {desc.payload.kind} payload (k0 = {model.k0}) cannot follow the "
+                              f"thesis's planar trajectory (k0 = {traj.k0}); give the file a [system.scenario] with "
+                              f"its trajectory and gains (see models/data/two_ur5.toml)")
+        disturbance = disturbance_for(model, alpha=0.0)
+        compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
+        plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
+                            disturbance=disturbance)
+        ctrl = make_controller(config, model, traj, scenario, plant.layout.dofs)
+        loop = build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend)
+        _SETUPS[key] = RunSetup(key, desc, model, scenario, traj, disturbance, loop)
+    setup = _SETUPS[key]
+    if setup.disturbance is None:
+        disturbance_for(setup.model, alpha=config.alpha)  # raises when alpha asks for a disturbance there is not
+    return dataclasses.replace(setup, config=config)
+
+
+def compiled_loop(config: SimulationConfig) -> CompiledLoop:
+    """The compiled loop of ``config`` (one loop serves every value of the run-time plant parameters)."""
+    return setup_run(config).loop
+
+
+def clear_memo() -> None:
+    """Forget every memoized setup and system (benchmarks that time building)."""
+    _SETUPS.clear()
+    _SYSTEMS.clear()
+
+
+def setup_of_loop(config: SimulationConfig, loop: CompiledLoop, trajectory: ExponentialTrajectory, *,
+                  scenario: Scenario | None = None) -> RunSetup:
+    """The :class:`RunSetup` of a loop built by hand (a plant or controller that no configuration names, e.g. in a
+    test or a benchmark): its model, description and disturbance are the plant's."""
+    plant = loop.plant
+    return RunSetup(config, plant.model.description, plant.model, scenario, trajectory, plant.disturbance, loop)
