@@ -226,7 +226,7 @@ def test_in_process_study_records_metrics_lyapunov_and_report(tmp_path):
 def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path, monkeypatch):
     data = small(controllers=["cac", "none"])
     data["gains"] = {"cac": {"K_s": [1e5, 1e5, 1e5]}}  # absurd at 1 kHz: the CAC diverges within 3 ms
-    import coopsym.study as st
+    import coopsym.study.execution as st
 
     real = st.simulate
     study = study_from_dict(data)

@@ -5,7 +5,8 @@ Stages, each a subpackage or module, every import pointing down:
 -> ``cli``.
 """
 from .errors import CompileError, ConfigError, CoopsymError, ModelError, NonlinearParameterError, SimulationDiverged
-from .symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor, arm_from_dict, load_arm
+from .models.files import arm_from_dict, load_arm
+from .symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
 from .symbolic.lagrange import ArmModel, derive_arm
 from .symbolic.regressor import BaseParameters, Regressor, base_parameters, regressor
 

@@ -25,7 +25,7 @@ BUILTIN_MODELS = ("thesis",)
 
 def _load_model(spec: str):
     from .models import thesis
-    from .symbolic.bodies import load_arm
+    from .models.files import load_arm
 
     if spec == "thesis":
         return thesis.thesis_arm(1)

@@ -56,7 +56,8 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import CoopsymError, ModelError
-from ..symbolic.bodies import Origin, arm_from_dict, load_arm, read_toml, unknown_keys
+from ..symbolic.bodies import Origin
+from .files import arm_from_dict, load_arm, read_toml, unknown_keys
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
 

@@ -3,12 +3,14 @@ and its statistics (:mod:`coopsym.study`) and compute nothing else; figures are 
 from __future__ import annotations
 
 import datetime
+import json
 import math
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
+from ..io import atomic_write, atomic_write_text
 from .figures import plt
 
 UNITS = {"final_position_error": "m", "final_force_error": "N", "final_orientation_error": "rad",
@@ -27,15 +29,8 @@ def _fmt(v) -> str:
 
 
 def save_figure(fig, path: Path) -> Path:
-    """Save atomically (temporary file in the same folder, then rename)."""
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(path)
-    return path
+    """Save atomically (:func:`coopsym.io.atomic_write`)."""
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110))
 
 
 def statistics_markdown(stats: dict) -> str:
@@ -159,3 +154,22 @@ def study_markdown(study, stats: dict, rows, figures: list[str], wall_s: float) 
     lines += ["", "The full table is `results.csv` (one row per run: parameters, status, metrics, wall time, error); "
               "`summary.json` holds these statistics.", ""]
     return "\n".join(lines)
+
+
+def write_report(outcome, stats: dict) -> dict[str, Path]:
+    """summary.json, summary.md, the figures and STUDY.md in the output folder, from the rows of ``outcome`` (a
+    :class:`coopsym.study.StudyOutcome`) and their statistics ``stats`` (:func:`coopsym.study.summary_statistics`)."""
+    study, out, rows = outcome.study, outcome.out, list(outcome.rows)
+    paths = {"summary.json": atomic_write_text(out / "summary.json", json.dumps(stats, indent=2) + "\n")}
+    table = statistics_markdown(stats)
+    paths["summary.md"] = atomic_write_text(out / "summary.md", table)
+    figures = {"errors_distribution.png": error_distribution_figure(study, rows)}
+    for p in study.parameter_names:
+        figures[f"errors_vs_{p}.png"] = error_versus_parameter_figure(study, rows, p)
+    for name, fig in figures.items():
+        paths[name] = save_figure(fig, out / name)
+    plt.close("all")
+    paths["STUDY.md"] = atomic_write_text(out / "STUDY.md", study_markdown(study, stats, rows, list(figures),
+                                                                             outcome.wall_s))
+    return paths
+

@@ -1,0 +1,134 @@
+"""File formats, read here and nowhere else: TOML files (:func:`read_toml`) and the arm file's ``[arm]`` table
+(:func:`arm_from_dict`, :func:`load_arm`; format in the README). The cooperative-system file is
+:mod:`coopsym.models.system_file`, the study file :mod:`coopsym.study.plan`; both use :func:`read_toml` and
+:func:`unknown_keys`. Every problem of a file is reported at once in one :class:`~coopsym.errors.ModelError`.
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from ..errors import ModelError
+from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+
+_ARM_KEYS = {"name", "links", "coordinates", "joint_map", "rotors", "gravity", "base", "tool"}
+_LINK_KEYS = {"name", "joint", "mass", "com", "inertia"}
+_JOINT_KEYS = {"name", "type", "axis", "xyz", "rpy"}
+_INERTIA_KEYS = {"ixx", "iyy", "izz", "ixy", "ixz", "iyz", "about", "planar"}
+_COORD_KEYS = {"name", "viscous", "coulomb"}
+_ROTOR_KEYS = {"name", "inertia", "coordinate", "ratio"}
+_ORIGIN_KEYS = {"xyz", "rpy"}
+
+
+def unknown_keys(table: Mapping[str, Any], allowed: set[str], where: str, problems: list[str]) -> None:
+    """Append a problem naming the keys of ``table`` outside ``allowed`` (and the valid ones)."""
+    extra = sorted(set(table) - allowed)
+    if extra:
+        problems.append(f"{where}: unknown key(s) {', '.join(extra)}; valid keys are {', '.join(sorted(allowed))}")
+
+
+def _origin(table: Any, where: str, problems: list[str]) -> Origin:
+    if table is None:
+        return Origin()
+    if not isinstance(table, Mapping):
+        problems.append(f"{where}: expected a table with xyz and rpy, got {table!r}")
+        return Origin()
+    unknown_keys(table, _ORIGIN_KEYS, where, problems)
+    return Origin(tuple(table.get("xyz", (0.0, 0.0, 0.0))), tuple(table.get("rpy", (0.0, 0.0, 0.0))))
+
+
+def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
+    """Build an :class:`ArmDescription` from the model-file format (a TOML ``[arm]`` table as a dict).
+
+    Unknown keys and missing required keys are collected together with every validation problem and raised as
+    one :class:`ModelError`.
+    """
+    problems: list[str] = []
+    if not isinstance(data, Mapping):
+        raise ModelError(f"expected a table describing an arm, got {type(data).__name__}")
+    unknown_keys(data, _ARM_KEYS, "arm", problems)
+    name = data.get("name", "arm")
+    links = []
+    raw_links = data.get("links", [])
+    if not isinstance(raw_links, list):
+        problems.append("links: expected an array of tables ([[arm.links]])")
+        raw_links = []
+    for k, raw in enumerate(raw_links):
+        where = f"links[{k}]"
+        if not isinstance(raw, Mapping):
+            problems.append(f"{where}: expected a table, got {raw!r}")
+            continue
+        unknown_keys(raw, _LINK_KEYS, where, problems)
+        for req in ("name", "joint"):
+            if req not in raw:
+                problems.append(f"{where}: missing required key {req!r}")
+        joint_raw = raw.get("joint", {})
+        if not isinstance(joint_raw, Mapping):
+            problems.append(f"{where}.joint: expected a table, got {joint_raw!r}")
+            joint_raw = {}
+        unknown_keys(joint_raw, _JOINT_KEYS, f"{where}.joint", problems)
+        joint = Joint(
+            name=joint_raw.get("name", f"{raw.get('name', f'link{k}')}_joint"),
+            type=joint_raw.get("type", "revolute"),
+            axis=tuple(joint_raw.get("axis", (0.0, 0.0, 1.0))),
+            origin=Origin(tuple(joint_raw.get("xyz", (0.0, 0.0, 0.0))), tuple(joint_raw.get("rpy", (0.0, 0.0, 0.0)))),
+        )
+        inertia_raw = raw.get("inertia", {})
+        if not isinstance(inertia_raw, Mapping):
+            problems.append(f"{where}.inertia: expected a table, got {inertia_raw!r}")
+            inertia_raw = {}
+        unknown_keys(inertia_raw, _INERTIA_KEYS, f"{where}.inertia", problems)
+        planar = inertia_raw.get("planar", set(inertia_raw) <= {"izz", "about", "planar"} and "izz" in inertia_raw)
+        inertia = Inertia(**{k2: v for k2, v in inertia_raw.items() if k2 != "planar"}, planar=bool(planar))
+        links.append(Link(name=raw.get("name", f"link{k}"), joint=joint, mass=raw.get("mass", 0.0),
+                          com=tuple(raw.get("com", (0.0, 0.0, 0.0))), inertia=inertia))
+    coords = []
+    for k, raw in enumerate(data.get("coordinates", [])):
+        unknown_keys(raw, _COORD_KEYS, f"coordinates[{k}]", problems)
+        if "name" not in raw:
+            problems.append(f"coordinates[{k}]: missing required key 'name'")
+        coords.append(Coordinate(raw.get("name", f"q{k}"), raw.get("viscous", 0.0), raw.get("coulomb", 0.0)))
+    rotors = []
+    for k, raw in enumerate(data.get("rotors", [])):
+        unknown_keys(raw, _ROTOR_KEYS, f"rotors[{k}]", problems)
+        for req in ("name", "inertia", "coordinate"):
+            if req not in raw:
+                problems.append(f"rotors[{k}]: missing required key {req!r}")
+        rotors.append(Rotor(raw.get("name", f"rotor{k}"), raw.get("inertia", 0.0), raw.get("coordinate", ""),
+                            raw.get("ratio", 1.0)))
+    base = _origin(data.get("base"), "base", problems)
+    tool = _origin(data.get("tool"), "tool", problems)
+    kwargs = dict(name=name, links=tuple(links), coordinates=tuple(coords), joint_map=data.get("joint_map"),
+                  rotors=tuple(rotors), gravity=tuple(data.get("gravity", (0.0, 0.0, -9.81))), base=base, tool=tool)
+    try:
+        desc = ArmDescription(**kwargs)
+    except ModelError as err:
+        raise ModelError(problems + list(err.problems), context=f"arm description {name!r}") from None
+    except (TypeError, ValueError) as err:  # malformed shapes that the dataclasses cannot even hold
+        raise ModelError(problems + [str(err)], context=f"arm description {name!r}") from None
+    if problems:
+        raise ModelError(problems, context=f"arm description {name!r}")
+    return desc
+
+
+def read_toml(path) -> dict:
+    """A model file's TOML as a dict; a missing or malformed file is a ModelError."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ModelError(f"model file {str(path)!r} does not exist", context="model file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ModelError(f"{path}: not valid TOML: {err}", context="model file") from None
+
+
+def load_arm(path: str) -> ArmDescription:
+    """Read an arm from a TOML model file with an ``[arm]`` table (see the README for the format)."""
+    data = read_toml(path)
+    if "arm" not in data:
+        raise ModelError(f"{path}: expected an [arm] table, found tables {sorted(data) or 'none'}", context="model file")
+    return arm_from_dict(data["arm"])

@@ -1,0 +1,291 @@
+"""A study's execution: one run -> one table row (never raising for a diverging or failing simulation), the
+table on disk (a row file per finished run, the CSV appended a row at a time, resumable), and the backends: this
+process, the local pool of :func:`coopsym.runs.runner.run_pool`, or a Dask cluster.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import os
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .. import __version__
+from ..errors import ConfigError, SimulationDiverged
+from ..io import append_line, atomic_write_text
+from ..lyapunov import cac_lyapunov_checks
+from ..report.study import write_report
+from ..runs import setup_run, simulate
+from ..runs.runner import run_pool
+from .plan import RunSpec, Study
+from .statistics import summary_statistics
+
+# --------------------------------------------------------------------------------------------- one run
+def _lyapunov_metric(setup, result, check_id: str) -> tuple[float, str]:
+    """(max_residual, note) of check ``check_id`` in the CAC run's Lyapunov report; NaN and why for the others
+    (the AFC's and HIC's need a Theta* fit and a second, monitored run; FL and none have no Lyapunov function)."""
+    controller = setup.config.controller
+    if controller in ("afc", "hic"):
+        return math.nan, (f"{check_id}: the {controller.upper()}'s Lyapunov analysis needs a Theta* fit and a second, "
+                          f"monitored run (coopsym.lyapunov.analyse / coopsym lyapunov), not done per study run")
+    if controller != "cac":
+        return math.nan, f"{check_id}: no Lyapunov checks for controller {controller!r} in coopsym.lyapunov"
+    try:
+        report = cac_lyapunov_checks(setup, result)
+    except Exception as err:  # noqa: BLE001 - a failed check is a note on the row, not the end of the study
+        return math.nan, f"{check_id}: the {controller} Lyapunov report failed: {type(err).__name__}: {err}"
+    if check_id not in report.ids:
+        return math.nan, f"{check_id}: no such check for {controller}; ids: {', '.join(report.ids)}"
+    c = report[check_id]
+    return float(c.max_residual), ""
+
+
+def execute(spec: RunSpec) -> dict:
+    """Run one study run and return its table row (never raises for a diverging or failing simulation).
+
+    Setups are memoized in this process (:func:`coopsym.runs.setup.setup_run`), so a worker builds or loads each
+    compiled loop once for all the runs it is given."""
+    start = _time.perf_counter()
+    row = {"id": spec.id, "controller": spec.controller, "point": spec.point, "draw": spec.draw, "seed": spec.seed,
+           **dict(spec.values), "status": "ok", "error": "", "note": "", "key": spec.key}
+    result = setup = None
+    try:
+        setup = setup_run(spec.config)
+        result = simulate(setup)
+    except SimulationDiverged as err:
+        result = err.result
+        row["status"] = "diverged"
+        row["error"] = str(err).split(";")[0]
+    except Exception as err:  # noqa: BLE001 - recorded in the row; the study goes on
+        row["status"] = "error"
+        row["error"] = f"{type(err).__name__}: {err}"
+    notes = []
+    for m in spec.metrics:
+        value = math.nan
+        if result is not None and result.summary:
+            if m.startswith("lyap."):
+                value, note = (_lyapunov_metric(setup, result, m) if row["status"] == "ok"
+                               else (math.nan, f"{m}: not evaluated on a {row['status']} run"))
+                if note:
+                    notes.append(note)
+            else:
+                v = result.summary.get(m)
+                value = math.nan if v is None else float(v)
+        row[m] = value
+    if spec.save_path is not None and result is not None:
+        result.save(spec.save_path)
+    row["note"] = "; ".join(notes)
+    row["wall_time_s"] = _time.perf_counter() - start
+    return row
+
+
+# ------------------------------------------------------------------------------------------ the table
+def columns(study: Study) -> list[str]:
+    return ["id", "controller", "point", "draw", "seed", *study.parameter_names, "status", *study.metrics,
+            "wall_time_s", "error", "note", "key"]
+
+
+def _csv_value(v) -> str:
+    if isinstance(v, float):
+        return repr(v)  # shortest round-trip form: the CSV holds the exact doubles
+    return "" if v is None else str(v)
+
+
+def csv_line(study: Study, row: dict) -> str:
+    """One row of the table, as a CSV line."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([_csv_value(row.get(c)) for c in columns(study)])
+    return buf.getvalue()
+
+
+def table_csv(study: Study, rows: list[dict]) -> str:
+    buf = io.StringIO()
+    cols = columns(study)
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(cols)
+    for r in sorted(rows, key=lambda r: (study.controllers.index(r["controller"]), r["id"])):
+        writer.writerow([_csv_value(r.get(c)) for c in cols])
+    return buf.getvalue()
+
+
+def read_table(path: str | os.PathLike) -> list[dict]:
+    """The rows of a study's ``results.csv`` (numbers as floats, empty cells as None)."""
+    out = []
+    with open(path, newline="", encoding="utf-8") as fh:
+        for r in csv.DictReader(fh):
+            row = {}
+            for k, v in r.items():
+                if k in ("id", "controller", "status", "error", "note", "key"):
+                    row[k] = v
+                elif v == "":
+                    row[k] = None
+                else:
+                    row[k] = float(v)
+            out.append(row)
+    return out
+
+
+@dataclass(frozen=True)
+class StudyOutcome:
+    """What :func:`run_study` did: the rows (all runs, done before or now), how many ran now, the output folder."""
+
+    study: Study
+    rows: tuple[dict, ...]
+    ran: int
+    skipped: int
+    out: Path
+    wall_s: float
+
+
+class _Recorder:
+    """Writes each finished run at once: its row file (atomically), then its line appended to the CSV (which
+    :func:`run_study` rewrites sorted, atomically, when the batch ends)."""
+
+    def __init__(self, study: Study, out: Path, rows: dict[str, dict], bar):
+        self.study, self.out, self.rows, self.bar = study, out, rows, bar
+        self.failed = sum(1 for r in rows.values() if r["status"] != "ok")
+        atomic_write_text(out / "results.csv", table_csv(study, list(rows.values())))
+
+    def record(self, row: dict) -> None:
+        atomic_write_text(self.out / "rows" / f"{row['id']}.json", json.dumps(row, default=_json_number) + "\n")
+        self.rows[row["id"]] = row
+        append_line(self.out / "results.csv", csv_line(self.study, row))
+        if row["status"] != "ok":
+            self.failed += 1
+        self.bar.set_postfix(failed=self.failed, refresh=False)
+        self.bar.update()
+
+
+def _json_number(obj):
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    raise TypeError(f"not JSON-serializable: {type(obj).__name__}")
+
+
+def _error_row(spec: RunSpec, message: str) -> dict:
+    return {"id": spec.id, "controller": spec.controller, "point": spec.point, "draw": spec.draw, "seed": spec.seed,
+            **dict(spec.values), "status": "error", "error": message, "note": "", "key": spec.key,
+            **{m: math.nan for m in spec.metrics}, "wall_time_s": math.nan}
+
+
+def _load_done(study: Study, out: Path, fresh: bool) -> dict[str, dict]:
+    """The rows already on disk for this study (none with ``fresh``); a plan that no longer matches them is refused."""
+    rows_dir, runs_dir = out / "rows", out / "runs"
+    marker = out / "study.json"
+    if fresh:
+        for p in [*rows_dir.glob("*.json"), *runs_dir.glob("*.json"), *runs_dir.glob("*.npz")]:
+            p.unlink()
+        for p in (out / "results.csv", marker):
+            if p.exists():
+                p.unlink()
+        return {}
+    done: dict[str, dict] = {}
+    for p in sorted(rows_dir.glob("*.json")):
+        row = json.loads(p.read_text())
+        done[row["id"]] = row
+    if not done:
+        return {}
+    plan = {r.id: r.key for r in study.runs}
+    stale = [i for i, row in done.items() if plan.get(i) != row["key"]]
+    previous = json.loads(marker.read_text()) if marker.exists() else {}
+    changed_metrics = previous.get("metrics") not in (None, list(study.metrics))
+    if stale or changed_metrics:
+        what = []
+        if stale:
+            what.append(f"{len(stale)} finished run(s) (e.g. {', '.join(sorted(stale)[:3])}) no longer match the "
+                        f"study's runs (a changed base, gains, parameter or seed, or fewer runs)")
+        if changed_metrics:
+            what.append(f"the metrics changed from {previous.get('metrics')} to {list(study.metrics)}")
+        raise ConfigError(f"{out} holds results of a different study: {'; '.join(what)}. Run with --fresh to "
+                          f"discard them, or choose another --out")
+    return done
+
+
+def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = None, scheduler: str | None = None,
+              client=None, fresh: bool = False, save_runs: bool = False, progress: bool = True,
+              retries: int = 2, report: bool = True) -> StudyOutcome:
+    """Run every run of ``study`` not yet in ``out`` and write the table (and, with ``report``, the report).
+
+    Backends: local processes (``processes``, default all cores; 1 runs in this process) or a Dask cluster
+    (``scheduler`` address, or a ``client``). A run that diverges or raises is a row with its status and error. A
+    worker that dies has its runs retried: on Dask up to ``retries`` times per task (and the scheduler's own
+    rescheduling of tasks whose worker was lost), on the local pool by restarting the pool and resubmitting the
+    unfinished runs up to ``retries`` times; a run that exhausts them is recorded as an error."""
+    start = _time.perf_counter()
+    out = Path(out)
+    (out / "rows").mkdir(parents=True, exist_ok=True)
+    done = _load_done(study, out, fresh)
+    atomic_write_text(out / "study.json", json.dumps({
+        "name": study.name, "fingerprint": study.fingerprint, "metrics": list(study.metrics), "runs": len(study.runs),
+        "coopsym": __version__, "source": study.source}, indent=2, default=str) + "\n")
+    # Draw by draw, every controller in turn: an interrupted study has comparable partial results per controller.
+    order = sorted(study.runs, key=lambda r: (r.draw, r.point, study.controllers.index(r.controller)))
+    todo = [dataclasses.replace(r, save_path=str(out / "runs" / f"{r.id}.npz") if save_runs else None)
+            for r in order if r.id not in done]
+    bar = tqdm(total=len(todo), desc=f"{study.name} ({len(done)} done before)" if done else study.name, unit="run",
+               disable=not progress, smoothing=0.1)
+    recorder = _Recorder(study, out, dict(done), bar)
+    try:
+        if scheduler is not None or client is not None:
+            _run_dask(todo, recorder, scheduler, client, retries)
+        elif (processes or os.cpu_count() or 1) <= 1:
+            for spec in todo:
+                recorder.record(execute(spec))
+        else:
+            run_pool(execute, todo, lambda spec, row: recorder.record(row), processes=processes or os.cpu_count() or 1,
+                     retries=retries, error_row=_error_row)
+    finally:
+        bar.close()
+        atomic_write_text(out / "results.csv", table_csv(study, list(recorder.rows.values())))
+    rows = tuple(recorder.rows[r.id] for r in study.runs if r.id in recorder.rows)
+    outcome = StudyOutcome(study, rows, len(todo), len(done), out, _time.perf_counter() - start)
+    if report and len(rows) == len(study.runs):
+        write_report(outcome, summary_statistics(outcome.study, list(outcome.rows)))
+    return outcome
+
+
+def report_from_disk(study: Study, out: str | os.PathLike) -> StudyOutcome:
+    """Write the report from the runs already in ``out`` without running any (a partial study says so)."""
+    out = Path(out)
+    done = _load_done(study, out, fresh=False)
+    if not done:
+        raise ConfigError(f"{out}: no finished runs of study {study.name!r} to report on; run the study first")
+    rows = tuple(done[r.id] for r in study.runs if r.id in done)
+    atomic_write_text(out / "results.csv", table_csv(study, list(rows)))
+    outcome = StudyOutcome(study, rows, 0, len(rows), out, 0.0)
+    write_report(outcome, summary_statistics(outcome.study, list(outcome.rows)))
+    return outcome
+
+
+def _run_dask(todo: list[RunSpec], recorder: _Recorder, scheduler: str | None, client, retries: int) -> None:
+    from distributed import Client, as_completed  # an optional dependency: only Dask studies need it
+
+    own = client is None
+    if own:
+        client = Client(scheduler, timeout="30s")
+    try:
+        specs, futures = {}, []
+        for spec in todo:
+            fut = client.submit(execute, spec, key=f"coopsym-study-{spec.id}-{spec.key}", pure=False,
+                                retries=retries)
+            specs[fut.key] = spec
+            futures.append(fut)
+        for fut in as_completed(futures):
+            spec = specs[fut.key]
+            try:
+                recorder.record(fut.result())
+            except Exception as err:  # noqa: BLE001 - e.g. KilledWorker: the task's workers kept dying
+                recorder.record(_error_row(spec, f"{type(err).__name__}: {err}"))
+            fut.release()
+    finally:
+        if own:
+            client.close()
+
+
