@@ -218,8 +218,9 @@ def test_cli_lyapunov_rejects_labels_for_the_cac(tmp_path, capsys):
 def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     """reproduce's Lyapunov section: one row per analysed run, failing steps listed with their measured reason,
     and a second reproduce reads the analysis back instead of recomputing it."""
-    import coopsym.lyapunov as ly
-    from coopsym.report.reproduce import _lyapunov_markdown, lyapunov_cached
+    import coopsym.experiments as ex
+    from coopsym.experiments import lyapunov_cached
+    from coopsym.report.reproduce import _lyapunov_markdown
 
     runs = tmp_path / "runs"
     runs.mkdir()
@@ -235,6 +236,6 @@ def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("recomputed")
 
-    monkeypatch.setattr(ly, "analyse", boom)
+    monkeypatch.setattr(ex, "analyse", boom)
     again = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
     assert again == lyap

@@ -201,7 +201,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from .report.reproduce import reproduce
+    from .experiments import reproduce
 
     only = [x.strip() for x in args.only.split(",")] if args.only else None
     reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only)

@@ -1,13 +1,26 @@
-"""The thesis's experiments as data: every run of the report (an id, what it reproduces, its configuration), the
-robustness sweep, and the controllers' CPU time (measured in one process)."""
+"""The thesis's experiments: every run of the report as data (an id, what it reproduces, its configuration), the
+robustness sweep, the controllers' CPU time (measured in one process), and ``coopsym reproduce``, which runs (or
+loads from the cache of :mod:`coopsym.runs.runner`) all of them, analyses the Lyapunov runs and hands the results
+to :mod:`coopsym.report.reproduce` to render. The runs are cached by a hash of their configuration, so a rerun with
+nothing changed only reads files, and a changed gain reruns only the runs whose configuration it changes."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import sys
 import time as _time
 from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
+
+from .errors import ConfigError
+from .io import atomic_write_text
+from .lyapunov import analyse
+from .report.reproduce import save_lyapunov_figure, save_run_figures, write_report
 from .runs.config import SimulationConfig
+from .runs.runner import config_key, run_cached, run_many
 from .runs.setup import setup_run
 from .runs.simulate import initial_state
 
@@ -78,3 +91,72 @@ def controller_cpu_time(controllers=("afc", "hic"), *, duration: float = 5.0) ->
         out[c] = {"run_s": w, "controller_s": max(w - base, 0.0),
                   "per_sample_us": max(w - base, 0.0) / none.n_steps * 1e6}
     return out
+
+
+# ------------------------------------------------------------------------------ coopsym reproduce
+def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: int | None = None,
+              progress: bool = True, only: list[str] | None = None) -> Path:
+    """Run everything and write ``out``/REPORT.md; returns its path. With ``only`` (experiment ids), run just
+    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones."""
+    out = Path(out)
+    runs_dir = out / "runs"
+    experiments = thesis_experiments(quick=quick)
+    if only is not None:
+        valid = [e.id for e in experiments]
+        unknown = [x for x in only if x not in valid]
+        if unknown:
+            raise ConfigError(f"unknown experiment(s) {', '.join(unknown)}; valid: {', '.join(valid)}")
+        runs_dir.mkdir(parents=True, exist_ok=True)
+        chosen = [(e.config, e.id) for e in experiments if e.id in only]
+        for name, (summary, diverged) in run_many(chosen, str(runs_dir), processes=processes,
+                                                  progress=progress).items():
+            print(f"{name}: final position error {summary['final_position_error']:.3g} m, force error "
+                  f"{summary['final_force_error']:.3g} N" + (" (diverged)" if diverged else ""), file=sys.stderr)
+        return runs_dir
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    alphas = np.linspace(0.0, 2.5, 3 if quick else 6)
+    sweep = sweep_jobs(("cac", "afc", "hic"), alphas, duration=5.0 if quick else 30.0)
+    jobs = [(e.config, e.id) for e in experiments] + sweep
+    print(f"coopsym reproduce: {len(jobs)} runs ({'quick' if quick else 'full'}), cache {runs_dir}", file=sys.stderr)
+    summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
+    results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
+    sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
+    save_run_figures(out, experiments, results, sweep_rows)
+    lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
+            for key, cfg in lyapunov_runs(experiments)}
+    cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
+    data = {"quick": quick, "lyapunov": lyap, "experiments": {e.id: {"title": e.title, "figures": e.figures,
+                                                   "config_key": config_key(e.config),
+                                                   "summary": results[e.id].summary,
+                                                   "diverged": results[e.id].diverged} for e in experiments},
+            "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
+            "cpu": cpu}
+    path = write_report(out, data, experiments, results)
+    print(f"wrote {path}", file=sys.stderr)
+    return path
+
+
+def lyapunov_runs(experiments) -> list[tuple[str, object]]:
+    """The runs whose Lyapunov functions the report checks: each adaptive controller at alpha 0 and 1, and the HIC
+    with its fuzzy part at every sample (which isolates what the multi-rate hold does to (7.33)-(7.34))."""
+    by_id = {e.id: e.config for e in experiments}
+    out = [(k, by_id[k]) for k in ("cac_alpha0", "cac_alpha1", "afc_alpha0", "afc_alpha1", "hic_alpha0",
+                                   "hic_alpha1")]
+    base = by_id["hic_alpha0"]
+    out.append(("hic_alpha0_every1", dataclasses.replace(base, hic=dataclasses.replace(base.hic, afc_every=1))))
+    return out
+
+
+def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) -> dict:
+    """The Lyapunov analysis of ``config`` as a dict (checks, meta, fit), from ``cache`` when an earlier reproduce
+    analysed the same configuration; a fresh analysis also writes ``out_dir``/lyapunov_<key>.png."""
+    path = Path(cache) / f"lyap_{key}_{config_key(config)}.json"
+    if path.exists() and (Path(out_dir) / f"lyapunov_{key}.png").exists():
+        return json.loads(path.read_text())
+    print(f"coopsym reproduce: Lyapunov analysis of {key}", file=sys.stderr)
+    an = analyse(config, plain=plain)
+    save_lyapunov_figure(an.terms, out_dir, key)
+    data = {**an.report.to_dict(), "title": an.report.title,
+            "fit": [dict(q) for q in an.fit.quality] if an.fit else None}
+    atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
+    return data

@@ -1,24 +1,18 @@
-"""``coopsym reproduce``: run (or load) every experiment, then write reports/REPORT.md with its figures.
-
-The runs are cached by a hash of their configuration (``experiments.run_cached``), so a rerun with nothing
-changed only reads files, and a changed gain reruns only the runs whose configuration it changes. The report
-reads results; the one thing it measures itself is the controllers' CPU time, which must come from one run.
+"""REPORT.md and its figures, rendered from results: the summaries of every experiment and of the sweep, the
+Lyapunov analyses' check reports and the controllers' CPU time, all computed and handed over by
+:func:`coopsym.experiments.reproduce`. This module renders; it runs nothing.
 """
 from __future__ import annotations
 
-import dataclasses
 import datetime
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from ..experiments import controller_cpu_time, sweep_jobs, thesis_experiments
-from ..runs import (THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, config_key, run_cached, run_many,
-                    thesis_compliance)
+from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, thesis_compliance
 from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
@@ -42,86 +36,6 @@ def _fmt(x, digits=3):
     if isinstance(x, float) and (math.isnan(x) or math.isinf(x)):
         return str(x)
     return f"{x:.{digits}g}"
-
-
-def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: int | None = None,
-              progress: bool = True, only: list[str] | None = None) -> Path:
-    """Run everything and write ``out``/REPORT.md; returns its path. With ``only`` (experiment ids), run just
-    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones."""
-    from ..errors import ConfigError
-
-    out = Path(out)
-    runs_dir = out / "runs"
-    experiments = thesis_experiments(quick=quick)
-    if only is not None:
-        valid = [e.id for e in experiments]
-        unknown = [x for x in only if x not in valid]
-        if unknown:
-            raise ConfigError(f"unknown experiment(s) {', '.join(unknown)}; valid: {', '.join(valid)}")
-        runs_dir.mkdir(parents=True, exist_ok=True)
-        chosen = [(e.config, e.id) for e in experiments if e.id in only]
-        for name, (summary, diverged) in run_many(chosen, str(runs_dir), processes=processes,
-                                                  progress=progress).items():
-            print(f"{name}: final position error {summary['final_position_error']:.3g} m, force error "
-                  f"{summary['final_force_error']:.3g} N" + (" (diverged)" if diverged else ""), file=sys.stderr)
-        return runs_dir
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    alphas = np.linspace(0.0, 2.5, 3 if quick else 6)
-    sweep = sweep_jobs(("cac", "afc", "hic"), alphas, duration=5.0 if quick else 30.0)
-    jobs = [(e.config, e.id) for e in experiments] + sweep
-    print(f"coopsym reproduce: {len(jobs)} runs ({'quick' if quick else 'full'}), cache {runs_dir}", file=sys.stderr)
-    summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
-    results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
-    for e in experiments:
-        fig = simulation_figure(results[e.id], title=f"{e.title} {e.figures}")
-        fig.savefig(out / f"{e.id}.png", dpi=100)
-        plt.close(fig)
-    sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
-    _sweep_figure(sweep_rows).savefig(out / "robustness_sweep.png", dpi=110)
-    plt.close("all")
-    lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
-            for key, cfg in lyapunov_runs(experiments)}
-    cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
-    data = {"quick": quick, "lyapunov": lyap, "experiments": {e.id: {"title": e.title, "figures": e.figures,
-                                                   "config_key": config_key(e.config),
-                                                   "summary": results[e.id].summary,
-                                                   "diverged": results[e.id].diverged} for e in experiments},
-            "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
-            "cpu": cpu}
-    atomic_write_text(out / "reproduce.json", json.dumps(data, indent=2, default=str) + "\n")
-    path = atomic_write_text(out / "REPORT.md", markdown(data, experiments, results, out))
-    print(f"wrote {path}", file=sys.stderr)
-    return path
-
-
-def lyapunov_runs(experiments) -> list[tuple[str, object]]:
-    """The runs whose Lyapunov functions the report checks: each adaptive controller at alpha 0 and 1, and the HIC
-    with its fuzzy part at every sample (which isolates what the multi-rate hold does to (7.33)-(7.34))."""
-    by_id = {e.id: e.config for e in experiments}
-    out = [(k, by_id[k]) for k in ("cac_alpha0", "cac_alpha1", "afc_alpha0", "afc_alpha1", "hic_alpha0",
-                                   "hic_alpha1")]
-    base = by_id["hic_alpha0"]
-    out.append(("hic_alpha0_every1", dataclasses.replace(base, hic=dataclasses.replace(base.hic, afc_every=1))))
-    return out
-
-
-def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) -> dict:
-    """The Lyapunov analysis of ``config`` as a dict (checks, meta, fit), from ``cache`` when an earlier reproduce
-    analysed the same configuration; a fresh analysis also writes ``out_dir``/lyapunov_<key>.png."""
-    from ..lyapunov import analyse
-
-    path = Path(cache) / f"lyap_{key}_{config_key(config)}.json"
-    if path.exists() and (Path(out_dir) / f"lyapunov_{key}.png").exists():
-        return json.loads(path.read_text())
-    print(f"coopsym reproduce: Lyapunov analysis of {key}", file=sys.stderr)
-    an = analyse(config, plain=plain)
-    fig = lyapunov_figure(an.terms, title=f"{key}: V, dV/dt terms and eps_i")
-    fig.savefig(Path(out_dir) / f"lyapunov_{key}.png", dpi=100)
-    plt.close(fig)
-    data = {**an.report.to_dict(), "title": an.report.title,
-            "fit": [dict(q) for q in an.fit.quality] if an.fit else None}
-    atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
-    return data
 
 
 def _metrics(summary: dict) -> tuple[str, str, str]:
@@ -396,3 +310,28 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
                  f"{'at ' + _fmt(D[e.id]['time']) + ' s' if D[e.id] else 'no'} |")
     L.append("")
     return "\n".join(L)
+
+
+def save_run_figures(out: Path, experiments, results: dict[str, SimResult], sweep_rows) -> None:
+    """One figure per experiment (``<id>.png``) and the robustness sweep's (``robustness_sweep.png``)."""
+    for e in experiments:
+        fig = simulation_figure(results[e.id], title=f"{e.title} {e.figures}")
+        fig.savefig(out / f"{e.id}.png", dpi=100)
+        plt.close(fig)
+    _sweep_figure(sweep_rows).savefig(out / "robustness_sweep.png", dpi=110)
+    plt.close("all")
+
+
+def save_lyapunov_figure(terms, out: Path, key: str) -> Path:
+    """``lyapunov_<key>.png``: V, its derivative's terms and eps_i along the analysed run."""
+    path = Path(out) / f"lyapunov_{key}.png"
+    fig = lyapunov_figure(terms, title=f"{key}: V, dV/dt terms and eps_i")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_report(out: Path, data: dict, experiments, results: dict[str, SimResult]) -> Path:
+    """reproduce.json (``data``) and REPORT.md in ``out``; returns REPORT.md's path."""
+    atomic_write_text(out / "reproduce.json", json.dumps(data, indent=2, default=str) + "\n")
+    return atomic_write_text(out / "REPORT.md", markdown(data, experiments, results, out))
