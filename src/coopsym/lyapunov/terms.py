@@ -89,16 +89,29 @@ def _assemble(time, V_i, per_arm: list[dict], eps: list, targets: list, info: di
     return LyapunovTerms(time, V, V_i, terms, info)
 
 
+def _along(setup: RunSetup, res: SimResult, backend: str | None):
+    """What both controllers' terms start from: the run's context, every arm's signals and phi*."""
+    ctx = run_context(setup, res, backend=backend)
+    return ctx, arm_signals(ctx, res), phi_star_of(ctx.model, ctx.unknown)
+
+
+def _info(ctx, controller: str, phi_star: np.ndarray, **extra) -> dict:
+    """The terms' ``info``: controller, gains, the sliding surfaces' gammas and K_s, phi*, dt, alpha, c_i."""
+    sliding = [sliding_gains(g) for g in ctx.gains]
+    return {"controller": controller, "terms": list(CONTROLLER_TERMS[controller]), "gains": list(ctx.gains),
+            "gammas": [float(g["gamma"]) for g in sliding], "phi_star": phi_star.tolist(),
+            "unknown": list(ctx.unknown), "dt": float(np.median(np.diff(ctx.time))), "alpha": ctx.config.alpha,
+            "load_distribution": ctx.load.tolist(), "K_s": [list(map(float, g["K_s"])) for g in sliding], **extra}
+
+
 def cac_lyapunov_terms(setup: RunSetup, res: SimResult, *, backend: str | None = None) -> LyapunovTerms:
     """V, V_i and the derivative terms of the CAC's Lyapunov function along the run ``res`` made with ``setup``."""
     if setup.config.controller != "cac":
         raise ConfigError(f"cac_lyapunov_terms: the run's controller is {setup.config.controller!r}, not 'cac'; the "
                           f"AFC and HIC need a Theta* fit and a monitored run: use analyse (or fuzzy_lyapunov_terms)")
-    ctx = run_context(setup, res, backend=backend)
-    model, gains, unknown, load, time, cfg = ctx.model, ctx.gains, ctx.unknown, ctx.load, ctx.time, ctx.config
-    phi_star = phi_star_of(model, unknown)
-    arms = arm_signals(ctx, res)
-    V_i = np.zeros((model.m, time.size))
+    ctx, arms, phi_star = _along(setup, res, backend)
+    time, gains = ctx.time, ctx.gains
+    V_i = np.zeros((ctx.model.m, time.size))
     per_arm, eps, targets = [], [], []
     for i, (a, g) in enumerate(zip(arms, gains)):
         V_c, t_c = _common_terms(a, g)
@@ -108,11 +121,7 @@ def cac_lyapunov_terms(setup: RunSetup, res: SimResult, *, backend: str | None =
         per_arm.append({**t_c, **t_p, "Vdot_6": np.einsum("ni,ni->n", a.s, a.tau_d)})
         eps.append(a.tau_d)  # the CAC's model is exact: all it cannot explain is the disturbance
         targets.append(a.U_ref - a.tau_d)
-    info = {"controller": "cac", "terms": list(TERMS), "gains": gains,
-            "gammas": [float(g["gamma"]) for g in gains], "phi_star": phi_star.tolist(), "unknown": list(unknown),
-            "dt": float(np.median(np.diff(time))), "alpha": cfg.alpha, "load_distribution": load.tolist(),
-            "K_s": [list(map(float, g["K_s"])) for g in gains]}
-    return _assemble(time, V_i, per_arm, eps, targets, info)
+    return _assemble(time, V_i, per_arm, eps, targets, _info(ctx, "cac", phi_star))
 
 
 def fuzzy_lyapunov_terms(setup: RunSetup, res: SimResult, fit: FuzzyFit, *,
@@ -126,11 +135,9 @@ def fuzzy_lyapunov_terms(setup: RunSetup, res: SimResult, fit: FuzzyFit, *,
     if "theta_err_sq1" not in res.signals:
         raise ConfigError("fuzzy_lyapunov_terms: the run was not monitored (simulate with monitor=True and the "
                           "Theta* states of monitored_states)")
-    ctx = run_context(setup, res, backend=backend)
-    model, gains, unknown, load, time, cfg = ctx.model, ctx.gains, ctx.unknown, ctx.load, ctx.time, ctx.config
-    arms = arm_signals(ctx, res)
-    phi_star = phi_star_of(model, unknown)
-    V_i = np.zeros((model.m, time.size))
+    ctx, arms, phi_star = _along(setup, res, backend)
+    time, gains = ctx.time, ctx.gains
+    V_i = np.zeros((ctx.model.m, time.size))
     per_arm, eps, targets = [], [], []
     for i, (a, g) in enumerate(zip(arms, gains)):
         k = str(i + 1)
@@ -160,12 +167,8 @@ def fuzzy_lyapunov_terms(setup: RunSetup, res: SimResult, fit: FuzzyFit, *,
         per_arm.append(t)
         eps.append(w)
         targets.append(U)
-    sliding = [sliding_gains(g) for g in gains]
-    info = {"controller": controller, "terms": list(CONTROLLER_TERMS[controller]), "gains": gains,
-            "gammas": [float(g["gamma"]) for g in sliding], "phi_star": phi_star.tolist(), "unknown": list(unknown),
-            "dt": float(np.median(np.diff(time))), "alpha": cfg.alpha, "load_distribution": load.tolist(),
-            "K_s": [list(map(float, g["K_s"])) for g in sliding], "fit": [dict(q) for q in fit.quality],
-            "labels": fit.labels, "afc_every": int(gains[0].get("afc_every", 1)) if controller == "hic" else 1}
+    info = _info(ctx, controller, phi_star, fit=[dict(q) for q in fit.quality], labels=fit.labels,
+                 afc_every=int(gains[0]["afc_every"]) if controller == "hic" else 1)
     return _assemble(time, V_i, per_arm, eps, targets, info)
 
 
