@@ -18,7 +18,7 @@ import numpy as np
 
 from coopsym import __version__
 from coopsym.errors import SimulationDiverged
-from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, simulate, thesis_compliance
+from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, make_config, simulate, thesis_compliance
 from coopsym.io import atomic_write_text
 from coopsym.report.figures import plt, simulation_figure
 
@@ -45,7 +45,7 @@ def main() -> int:
 
     runs = {}
     for alpha in (0.0, 1.0):
-        res, _ = run(SimulationConfig(alpha=alpha, duration=duration))
+        res, _ = run(make_config(alpha=alpha, duration=duration))
         runs[alpha] = res
         fig = simulation_figure(res, title=f"CAC, alpha = {alpha:g}, rigid grasp (cf. Fig. 4.8-4.11)")
         fig.savefig(out / f"cac_alpha{alpha:g}.png", dpi=110)
@@ -61,7 +61,7 @@ def main() -> int:
         for j in range(qd.shape[1]):
             idx = np.flatnonzero(np.diff(np.sign(qd[:, j])) != 0)
             crossings += [(i, j + 1, float(res0.time[k])) for k in idx if res0.time[k] > 5.0]
-    bare, _ = run(SimulationConfig(alpha=0.0, duration=duration, friction=False))
+    bare, _ = run(make_config(alpha=0.0, duration=duration, friction=False))
     late = res0.time > 5.0
     data["coulomb_note"] = {
         "velocity_sign_changes_after_5s": crossings,
@@ -69,7 +69,7 @@ def main() -> int:
         "max_force_error_after_5s_without_friction_N": float(np.abs(bare["f_err1"][late, :2]).max()),
     }
 
-    compliant, t_div = run(SimulationConfig(plant="compliant", duration=duration))
+    compliant, t_div = run(make_config(grasp="compliant", duration=duration))
     data["compliant_kc300"] = {k: compliant.summary.get(k) for k in KEYS} | {"diverged_at": t_div}
     fig, axes = plt.subplots(2, 1, figsize=(7.0, 5.5), sharex=True)
     for res, lab in ((runs[0.0], "rigid grasp"), (compliant, "compliant grasp, k_c = 300 N/m")):
@@ -88,10 +88,10 @@ def main() -> int:
     plt.close(fig)
 
     conv_T = 3.0
-    rigid_short, _ = run(SimulationConfig(duration=conv_T))
+    rigid_short, _ = run(make_config(duration=conv_T))
     convergence = []
     for k_c in (1e3, 1e4, 1e5):
-        res, t_div = run(SimulationConfig(plant="compliant", k_c=k_c, duration=conv_T, substeps=4))
+        res, t_div = run(make_config(grasp="compliant", k_c=k_c, duration=conv_T, substeps=4))
         n = min(res.steps, rigid_short.steps)
         diff = float(np.abs(res["x"][:n, :2] - rigid_short["x"][:n, :2]).max())
         convergence.append({"k_c": k_c, "max_position_difference_m": diff, "diverged_at": t_div})

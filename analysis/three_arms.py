@@ -15,7 +15,7 @@ from pathlib import Path
 from coopsym.io import atomic_write_text
 from coopsym.models import thesis as th
 from coopsym.report.figures import plt, simulation_figure
-from coopsym.runs import SimulationConfig, simulate
+from coopsym.runs import make_config, simulate
 
 
 def main() -> int:
@@ -25,7 +25,7 @@ def main() -> int:
     args = p.parse_args()
     out = Path(args.out)
     # the built-in system "three_arms" (coopsym.runs.setup.BUILTIN_SYSTEMS): the thesis's trajectory and CAC
-    res = simulate(SimulationConfig(duration=args.duration, model="three_arms"))
+    res = simulate(make_config(duration=args.duration, model="three_arms"))
     fig = simulation_figure(res, title="Three thesis arms, one payload, decentralized CAC (alpha = 0)")
     fig.savefig(out / "three_arms.png", dpi=100)
     plt.close(fig)

@@ -27,7 +27,7 @@ import numpy as np
 
 from coopsym.io import atomic_write_text
 from coopsym.report.figures import plt
-from coopsym.runs import SimulationConfig, ik_for_grasps, setup_run, simulate, with_scenario
+from coopsym.runs import SimulationConfig, make_config, ik_for_grasps, setup_run, simulate, with_scenario
 from coopsym.symbolic.ik import check_nonsingular, sigma_ratio
 
 SYSTEM = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" / "data" / "two_ur5.toml"
@@ -35,7 +35,7 @@ SYSTEM = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" / "d
 
 def config(controller: str, duration: float, dt: float) -> SimulationConfig:
     """The run the system file's scenario describes (trajectory, initial pose, IK start, CAC and HIC gains)."""
-    return with_scenario(SimulationConfig(controller=controller, duration=duration, dt=dt, model=str(SYSTEM)))
+    return with_scenario(make_config(controller, duration=duration, dt=dt, model=str(SYSTEM)))
 
 
 def check_path(setup, samples: int = 41, duration: float = 8.0) -> dict:

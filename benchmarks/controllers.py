@@ -45,7 +45,7 @@ def main() -> int:
 
     out: dict = {"benchmark": "controllers", "duration_s": 30.0, "dt_s": 1e-3}
     for c in ("afc", "hic"):
-        cfg = ex.SimulationConfig(controller=c, duration=30.0)
+        cfg = ex.make_config(c, duration=30.0)
         t = time.perf_counter()
         loop = ex.compiled_loop(cfg)
         out[f"{c}_build_and_compile_s"] = time.perf_counter() - t
@@ -68,7 +68,7 @@ def main() -> int:
     jobs = experiments.sweep_jobs(("hic",), alphas)
     for procs in (1, 2):
         cache = tempfile.mkdtemp(prefix="coopsym_sweep_")
-        ex.compiled_loop(ex.SimulationConfig(controller="hic"))  # compiled once (on-disk cache) before timing
+        ex.compiled_loop(ex.make_config("hic"))  # compiled once (on-disk cache) before timing
         t = time.perf_counter()
         ex.run_many(jobs, cache, processes=procs, progress=False)
         out[f"sweep_wall_s_{procs}proc"] = time.perf_counter() - t

@@ -28,7 +28,7 @@ def main() -> int:
     part = thesis_partition()
     for thr in (None, 1e-4, 1e-3, 1e-2):
         gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=thr)
-        cfg = ex.SimulationConfig(controller="afc", duration=args.duration, afc=gains)
+        cfg = ex.make_config("afc", duration=args.duration, gains=gains)
         setup = ex.setup_run(cfg)
         loop = setup.loop
         X0 = ex.initial_state(setup)

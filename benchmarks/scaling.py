@@ -146,7 +146,7 @@ def arm_scaling(out: dict) -> None:
         qs = ex.ik_for_grasps(model, th.INITIAL_PAYLOAD_POSE, [np.array([1.0, -1.0, 0.5])] * m)
         X0 = ex.grasped_state(plant, th.INITIAL_PAYLOAD_POSE, np.zeros(3), qs)
         wall, (Zf, logs) = timed(lambda: loop.run(X0, 0.0), repeats=3)
-        res = ex.package(ex.setup_of_loop(ex.SimulationConfig(), loop, ex.THESIS_TRAJECTORY), Zf, logs, wall)
+        res = ex.package(ex.setup_of_loop(ex.make_config(), loop, ex.THESIS_TRAJECTORY), Zf, logs, wall)
         rows.append({"arms": m, "derive_s": derive_s, "compile_s": loop.compile_s, "sim_30s_wall_s": wall,
                      "final_position_error": res.summary["final_position_error"],
                      "diverged": res.diverged is not None})

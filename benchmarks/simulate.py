@@ -57,8 +57,8 @@ def _run(cache: str) -> dict:
     from coopsym.runs import setup as ex_setup
     from coopsym.codegen import _compiler_version, find_compiler
 
-    config = ex.SimulationConfig()
-    assert config.duration == DURATION and config.dt == 1e-3 and config.controller == "cac"
+    config = ex.make_config()
+    assert config.run.duration == DURATION and config.run.dt == 1e-3 and config.controller == "cac"
 
     # 1. cold: fresh cache directory, nothing memoized
     ex_setup.clear_memo()
@@ -83,7 +83,7 @@ def _run(cache: str) -> dict:
 
     # 3. compiled runs
     X0 = ex.initial_state(ex.setup_run(config))
-    log(f"[3/4] {REPEATS} compiled runs of {config.n_steps} samples ...")
+    log(f"[3/4] {REPEATS} compiled runs of {config.run.n_steps} samples ...")
     t = time.perf_counter()
     loop.run(X0, config.alpha)
     first_run = time.perf_counter() - t
@@ -100,7 +100,7 @@ def _run(cache: str) -> dict:
 
     # 4. CasADi virtual machine
     ex_setup.clear_memo()
-    vm_config = ex.SimulationConfig(backend="vm")
+    vm_config = ex.make_config(backend="vm")
     log(f"[4/4] {VM_REPEATS} VM runs ...")
     vm_loop = ex.compiled_loop(vm_config)
     assert vm_loop.backend == "vm"
@@ -123,8 +123,8 @@ def _run(cache: str) -> dict:
         "what": "30 s of the thesis system, CAC at 1 kHz, rigid grasp, RK4 1 substep, alpha = 0 "
                 "(SimulationConfig() defaults)",
         "duration_s": DURATION,
-        "dt_s": config.dt,
-        "steps": int(config.n_steps),
+        "dt_s": config.run.dt,
+        "steps": int(config.run.n_steps),
         "substeps": config.substeps,
         "repeats": REPEATS,
         "wall_compiled_s": wall,
@@ -134,7 +134,7 @@ def _run(cache: str) -> dict:
         "target_realtime_ratio": TARGET_REALTIME,
         "target_wall_s": DURATION / TARGET_REALTIME,
         "meets_realtime_target": DURATION / wall >= TARGET_REALTIME,
-        "us_per_step_compiled": wall / config.n_steps * 1e6,
+        "us_per_step_compiled": wall / config.run.n_steps * 1e6,
         "wall_vm_s": wall_vm,
         "wall_vm_runs_s": vm_walls,
         "realtime_ratio_vm": DURATION / wall_vm,

@@ -23,7 +23,7 @@ import pytest
 from coopsym import ConfigError
 from coopsym.control.feedback_linearization import fl_controller, stepped_reference
 from coopsym.models.thesis import DISTURBANCE, thesis_system
-from coopsym.runs import THESIS_TRAJECTORY, SimulationConfig, initial_state, package, setup_of_loop
+from coopsym.runs import THESIS_TRAJECTORY, make_config, initial_state, package, setup_of_loop
 from coopsym.sim.engine import build_loop
 from coopsym.symbolic.closed_chain import build_plant
 from coopsym.symbolic.cooperative import derive_cooperative
@@ -42,8 +42,7 @@ def _run(system, **kw):
     model, plant = system
     ctrl = fl_controller(model, THESIS_TRAJECTORY, DT, duration=DURATION, steps=STEPS, **kw)
     loop = build_loop(plant, ctrl, int(round(DURATION / DT)))
-    config = dataclasses.replace(SimulationConfig(), controller="fl", alpha=0.0, duration=DURATION, dt=DT,
-                                 adapt=False)
+    config = make_config("fl", duration=DURATION, dt=DT, adapt=False)
     setup = setup_of_loop(config, loop, THESIS_TRAJECTORY)
     Z, logs = loop.run(initial_state(setup), 0.0)
     return package(setup, Z, logs, 0.0)

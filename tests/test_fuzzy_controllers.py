@@ -2,17 +2,17 @@
 import numpy as np
 import pytest
 
-from coopsym.runs import SimulationConfig, compiled_loop, simulate
+from coopsym.runs import make_config, compiled_loop, simulate
 
 
 @pytest.fixture(scope="module")
 def afc():
-    return simulate(SimulationConfig(controller="afc", duration=3.0))
+    return simulate(make_config("afc", duration=3.0))
 
 
 @pytest.fixture(scope="module")
 def hic():
-    return simulate(SimulationConfig(controller="hic", duration=3.0))
+    return simulate(make_config("hic", duration=3.0))
 
 
 def test_afc_learns_and_reduces_the_error(afc):
@@ -24,7 +24,7 @@ def test_afc_learns_and_reduces_the_error(afc):
 
 
 def test_afc_state_has_the_thesis_size():
-    loop = compiled_loop(SimulationConfig(controller="afc", duration=3.0))
+    loop = compiled_loop(make_config("afc", duration=3.0))
     # three systems of 5^6 = 15,625 rules x 3 outputs per arm, plus the previous joint rates
     assert [s.size for s in loop.controller.initial_states] == [3 * 15625 * 3 + 3] * 2
     assert sum(s.size for s in loop.controller.initial_states) - 6 == 281250  # ~281,000 adapted parameters
@@ -45,5 +45,5 @@ def test_hic_tracks(hic):
 
 
 def test_frozen_afc_is_the_feedback_terms_only():
-    frozen = simulate(SimulationConfig(controller="afc", adapt=False, duration=1.0))
+    frozen = simulate(make_config("afc", adapt=False, duration=1.0))
     assert np.all(frozen["theta_norm1"] == 0.0) and np.all(frozen["U_fuzzy1"] == 0.0)

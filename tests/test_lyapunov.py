@@ -8,14 +8,14 @@ import pytest
 
 from coopsym.control.base import TheoremConditionWarning
 from coopsym.lyapunov import LyapunovTerms, cac_lyapunov_checks, cac_lyapunov_terms, lyapunov_checks, rise_intervals
-from coopsym.runs import SimulationConfig, setup_run, simulate
+from coopsym.runs import make_config, setup_run, simulate
 
 T = 3.0
 
 
 @pytest.fixture(scope="module")
 def setup0():
-    return setup_run(SimulationConfig(duration=T))
+    return setup_run(make_config(duration=T))
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_thesis_cac_passes_every_check(report0):
 
 
 def test_derivative_consistency_is_first_order_in_dt(report0):
-    fine_setup = setup_run(SimulationConfig(duration=T, dt=5e-4))
+    fine_setup = setup_run(make_config(duration=T, dt=5e-4))
     fine = cac_lyapunov_checks(fine_setup, simulate(fine_setup))
     r1 = report0["lyap.derivative_consistency"].max_residual
     r2 = fine["lyap.derivative_consistency"].max_residual
@@ -84,7 +84,7 @@ def test_derivative_consistency_fails_on_a_wrong_term(terms0):
 
 def test_unequal_gammas_break_the_cancellation():
     with pytest.warns(TheoremConditionWarning):
-        setup = setup_run(SimulationConfig(duration=T, arm_gamma=(2.0, 4.0)))
+        setup = setup_run(make_config(duration=T, arm_gamma=(2.0, 4.0)))
     rep = cac_lyapunov_checks(setup, simulate(setup))
     res = rep["lyap.internal_force_terms_cancel"]
     assert not res.passed and res.max_residual > 0.2, rep.table()  # measured 0.55
@@ -102,7 +102,7 @@ def test_corrupted_estimate_breaks_the_adaptation_check(setup0, run0):
 
 
 def test_disturbance_makes_V_rise_through_Vdot_6():
-    setup = setup_run(SimulationConfig(duration=T, alpha=1.0))
+    setup = setup_run(make_config(duration=T, alpha=1.0))
     lt = cac_lyapunov_terms(setup, simulate(setup))
     rep = lyapunov_checks(lt)
     res = rep["lyap.nonincreasing"]
@@ -137,7 +137,7 @@ def test_other_controllers_are_refused(run0):
     from coopsym.errors import ConfigError
 
     with pytest.raises(ConfigError, match="not 'cac'"):
-        cac_lyapunov_terms(setup_run(SimulationConfig(duration=T, controller="afc")), run0)
+        cac_lyapunov_terms(setup_run(make_config("afc", duration=T)), run0)
 
 
 def test_cli_lyapunov_json(tmp_path, capsys):

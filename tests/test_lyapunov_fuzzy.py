@@ -10,7 +10,7 @@ import pytest
 
 from coopsym.control.base import TheoremConditionWarning
 from coopsym.errors import ConfigError
-from coopsym.runs import THESIS_AFC_GAINS, THESIS_HIC_GAINS, SimulationConfig, compiled_loop, setup_run, simulate
+from coopsym.runs import THESIS_AFC_GAINS, THESIS_HIC_GAINS, make_config, compiled_loop, setup_run, simulate, with_options
 from coopsym.lyapunov import (analyse, arm_signals, check_adaptation_terms_vanish, fit_prediction, fit_theta_star,
                               fuzzy_lyapunov_terms, lyapunov_checks, monitored_states, run_context)
 from coopsym.symbolic.fuzzy import basis_numpy, partition
@@ -20,13 +20,11 @@ N_FIT = 600
 
 
 def afc(labels=3, **kw):
-    return SimulationConfig(controller="afc", duration=T, afc=dataclasses.replace(THESIS_AFC_GAINS, labels=labels),
-                            **kw)
+    return make_config("afc", duration=T, gains=dataclasses.replace(THESIS_AFC_GAINS, labels=labels), **kw)
 
 
 def hic(every=4, **kw):
-    return SimulationConfig(controller="hic", duration=T,
-                            hic=dataclasses.replace(THESIS_HIC_GAINS, labels=3, afc_every=every), **kw)
+    return make_config("hic", duration=T, gains=dataclasses.replace(THESIS_HIC_GAINS, labels=3, afc_every=every), **kw)
 
 
 @pytest.fixture(scope="module")
@@ -176,13 +174,13 @@ def test_skew_check_fails_with_viscous_friction_in_C(afc_analysis):
 
 
 def test_misuse_is_a_clear_error(afc_analysis):
-    cac_setup = setup_run(SimulationConfig(duration=0.1))
+    cac_setup = setup_run(make_config(duration=0.1))
     with pytest.raises(ConfigError, match="only the AFC and HIC"):
         fit_theta_star(cac_setup, simulate(cac_setup))
     with pytest.raises(ConfigError, match="not monitored"):
         fuzzy_lyapunov_terms(setup_run(afc()), afc_analysis.plain, afc_analysis.fit)
     with pytest.raises(ConfigError, match="monitor"):
-        simulate(SimulationConfig(duration=0.1, monitor=True))
+        simulate(make_config(duration=0.1, monitor=True))
     plain_ctrl = compiled_loop(afc()).controller
     with pytest.raises(ConfigError, match="monitor=True"):
         monitored_states(plain_ctrl, afc_analysis.fit)
@@ -224,8 +222,7 @@ def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
 
     runs = tmp_path / "runs"
     runs.mkdir()
-    configs = {"cac_alpha1": SimulationConfig(duration=1.0, alpha=1.0), "afc_alpha0": dataclasses.replace(afc(),
-                                                                                                      duration=1.0)}
+    configs = {"cac_alpha1": make_config(duration=1.0, alpha=1.0), "afc_alpha0": with_options(afc(), duration=1.0)}
     lyap = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
     assert (tmp_path / "lyapunov_afc_alpha0.png").exists()
     text = "\n".join(_lyapunov_markdown(lyap))

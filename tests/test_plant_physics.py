@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from coopsym.errors import SimulationDiverged
-from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, compiled_loop, initial_state, package, setup_run, simulate
+from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, make_config, compiled_loop, initial_state, package, setup_run, simulate
 from coopsym.sim.results import SimResult
 
 SUBSTEPS = (1, 2, 4)
@@ -35,7 +35,7 @@ def _orders(values):
 def _free(substeps: int, **kw) -> SimulationConfig:
     base = dict(controller="none", friction=False, start="moving", duration=2.0, dt=0.02, substeps=substeps)
     base.update(kw)
-    return SimulationConfig(**base)
+    return make_config(**base)
 
 
 # ------------------------------------------------------------------------------------------------------ (a)
@@ -102,7 +102,7 @@ def test_free_motion_fast_start_rk4_order_without_baumgarte():
 # ------------------------------------------------------------------------------------------------------ (b)
 @pytest.fixture(scope="module")
 def cac_rigid_5s():
-    return simulate(SimulationConfig(duration=5.0))
+    return simulate(make_config(duration=5.0))
 
 
 def test_cac_run_constraint_drift(cac_rigid_5s):
@@ -124,7 +124,7 @@ COMPLIANT_DURATION = 3.0
 
 @pytest.fixture(scope="module")
 def compliant_runs():
-    return {k_c: simulate(SimulationConfig(duration=COMPLIANT_DURATION, plant="compliant", k_c=k_c, substeps=s))
+    return {k_c: simulate(make_config(duration=COMPLIANT_DURATION, grasp="compliant", k_c=k_c, substeps=s))
             for k_c, s in COMPLIANT}
 
 
@@ -154,7 +154,7 @@ def test_compliant_grasp_converges_to_rigid(compliant_runs, cac_rigid_5s):
 # ------------------------------------------------------------------------------------------------------ (d)
 @pytest.fixture(scope="module")
 def thesis_30s():
-    return simulate(SimulationConfig()), simulate(SimulationConfig(plant="compliant"))
+    return simulate(make_config()), simulate(make_config(grasp="compliant"))
 
 
 def _steady(result: SimResult, window: float = 5.0):
@@ -192,12 +192,12 @@ def test_thesis_compliant_grasp_goals_conflict_at_steady_state(thesis_30s):
 # ------------------------------------------------------------------------------------------------------ (e)
 DIVERGING = {
     # alpha is a run-time input: this reuses the 5 s CAC loop; measured: diverges at t = 26 ms
-    "huge_alpha": (SimulationConfig(duration=5.0, alpha=1e4), 0.026),
+    "huge_alpha": (make_config(duration=5.0, alpha=1e4), 0.026),
     # absurd damping gain: the sampled velocity feedback is unstable at once; measured: t = 1 ms
-    "absurd_K_s": (SimulationConfig(duration=0.05, gains=dataclasses.replace(THESIS_CAC_GAINS, K_s=(1e7,) * 3)),
+    "absurd_K_s": (make_config(duration=0.05, gains=dataclasses.replace(THESIS_CAC_GAINS, K_s=(1e7,) * 3)),
                    0.001),
     # a grasp too stiff for one RK4 step per 1 ms sample (see COMPLIANT); measured: t = 8 ms
-    "stiff_grasp": (SimulationConfig(duration=COMPLIANT_DURATION, plant="compliant", k_c=1e5), 0.008),
+    "stiff_grasp": (make_config(duration=COMPLIANT_DURATION, grasp="compliant", k_c=1e5), 0.008),
 }
 
 
@@ -213,7 +213,7 @@ def test_divergence_is_reported(case, cac_rigid_5s):
     result = err.result
     assert isinstance(result, SimResult)
     assert result.diverged is not None and result.diverged["time"] == err.time
-    assert 1 <= result.steps < config.n_steps
+    assert 1 <= result.steps < config.run.n_steps
     assert result.time[-1] < err.time
     for name, values in result.signals.items():
         assert len(values) == result.steps, name

@@ -12,15 +12,15 @@ from coopsym.cli import _parse_range, main
 
 
 def test_config_key_tracks_every_setting():
-    base = ex.SimulationConfig(duration=1.0)
-    assert ex.config_key(base) == ex.config_key(ex.SimulationConfig(duration=1.0))
+    base = ex.make_config(duration=1.0)
+    assert ex.config_key(base) == ex.config_key(ex.make_config(duration=1.0))
     gains = dataclasses.replace(ex.THESIS_CAC_GAINS, gamma=3.0)
     assert ex.config_key(dataclasses.replace(base, gains=gains)) != ex.config_key(base)
-    assert ex.config_key(dataclasses.replace(base, alpha=0.5)) != ex.config_key(base)
+    assert ex.config_key(ex.with_options(base, alpha=0.5)) != ex.config_key(base)
 
 
 def test_run_cached_reads_back_without_simulating(tmp_path, monkeypatch):
-    cfg = ex.SimulationConfig(duration=0.5)
+    cfg = ex.make_config(duration=0.5)
     first = ex.run_cached(cfg, str(tmp_path), "cac")
     files = sorted(p.name for p in tmp_path.iterdir())
     assert len(files) == 2 and files[0].startswith("cac_")
@@ -32,7 +32,7 @@ def test_run_cached_reads_back_without_simulating(tmp_path, monkeypatch):
     again = ex.run_cached(cfg, str(tmp_path), "cac")
     assert again.summary["final_position_error"] == first.summary["final_position_error"]
     with pytest.raises(AssertionError, match="simulate called"):
-        ex.run_cached(dataclasses.replace(cfg, alpha=1.0), str(tmp_path), "cac")  # a new key: runs
+        ex.run_cached(ex.with_options(cfg, alpha=1.0), str(tmp_path), "cac")  # a new key: runs
 
 
 def test_experiment_registry_covers_the_thesis():
@@ -67,12 +67,12 @@ def test_reproduce_quick_end_to_end(tmp_path):
 
 
 def test_gain_overrides_and_unknown_names(capsys):
-    cfg = ex.with_gains(ex.SimulationConfig(), {"K_s": "30,30,5", "gamma": "3"})
+    cfg = ex.with_gains(ex.make_config(), {"K_s": "30,30,5", "gamma": "3"})
     assert cfg.gains.K_s == (30.0, 30.0, 5.0) and cfg.gains.gamma == 3.0
-    hic = ex.with_gains(ex.SimulationConfig(controller="hic"), {"cac.gamma": "4", "afc_every": "2"})
-    assert hic.hic.cac.gamma == 4.0 and hic.hic.afc_every == 2
+    hic = ex.with_gains(ex.make_config("hic"), {"cac.gamma": "4", "afc_every": "2"})
+    assert hic.gains.cac.gamma == 4.0 and hic.gains.afc_every == 2
     with pytest.raises(ConfigError) as exc:
-        ex.with_gains(ex.SimulationConfig(), {"Kp": "1", "gamma": "x"})
+        ex.with_gains(ex.make_config(), {"Kp": "1", "gamma": "x"})
     assert "unknown gain 'Kp' for cac; valid: gamma, K_s" in str(exc.value) and "cannot read 'x'" in str(exc.value)
     assert main(["simulate", "--duration", "0.2", "--gain", "Kd=3"]) == 2
     assert "unknown gain 'Kd'" in capsys.readouterr().err
@@ -88,10 +88,10 @@ def test_unequal_gammas_are_allowed_with_a_warning():
     from coopsym.control.base import TheoremConditionWarning
 
     with pytest.warns(TheoremConditionWarning, match="unequal gamma_i"):
-        result = ex.simulate(ex.SimulationConfig(duration=0.5, arm_gamma=(2.0, 3.0)))
+        result = ex.simulate(ex.make_config(duration=0.5, arm_gamma=(2.0, 3.0)))
     assert result.meta["controller"]["gains"][1]["gamma"] == 3.0
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", TheoremConditionWarning)
-        ex.simulate(ex.SimulationConfig(duration=0.5))  # the thesis's gains: no warning
+        ex.simulate(ex.make_config(duration=0.5))  # the thesis's gains: no warning

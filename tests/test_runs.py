@@ -13,7 +13,7 @@ from coopsym.errors import ConfigError
 from coopsym.lyapunov import check_gain_condition
 from coopsym.models import thesis as th
 from coopsym.report.reproduce import _metrics
-from coopsym.runs import THESIS_TRAJECTORY, SimulationConfig, disturbance_for, setup_run
+from coopsym.runs import THESIS_TRAJECTORY, make_config, disturbance_for, setup_run
 from coopsym.runs import setup as run_setup
 from coopsym.runs.simulate import desired_poses
 from coopsym.symbolic.closed_chain import PLANT_PARAMETERS, ClosedChainPlant, PlantParameter, build_plant
@@ -58,15 +58,15 @@ def test_parameter_roles_are_data_on_the_parameter_set(thesis_model):
 
 
 def test_configuration_checks_read_the_declaration():
-    problems = SimulationConfig(alpha=float("nan"), link_inertia_scale=-1.0, disturbance_omega=float("inf")).problems()
+    problems = make_config(alpha=float("nan"), link_inertia_scale=-1.0, disturbance_omega=float("inf")).problems()
     assert problems == ["alpha: must be a finite factor, got nan",
                         "link_inertia_scale: must be a finite factor > 0, got -1.0",
                         "disturbance_omega: must be finite [rad/s] or None (the model's), got inf"]
 
 
 def test_setup_is_memoized_and_shares_the_loop_across_run_time_parameters():
-    a = setup_run(SimulationConfig(duration=0.1))
-    b = setup_run(SimulationConfig(duration=0.1, alpha=1.0, payload_mass_scale=2.0))
+    a = setup_run(make_config(duration=0.1))
+    b = setup_run(make_config(duration=0.1, alpha=1.0, payload_mass_scale=2.0))
     assert a.loop is b.loop and a.model is b.model and a.trajectory is b.trajectory
     assert b.config.alpha == 1.0 and b.parameter_vector()[:2].tolist() == [1.0, 2.0]
 
@@ -115,3 +115,21 @@ def test_ik_does_not_write_into_the_model():
     arm = derive_arm(th.thesis_arm(1))
     solve_ik(arm, th.end_effector_pose(th.INITIAL_PAYLOAD_POSE, 1), q0=np.array([1.0, 2.0, 0.0]))
     assert "ik" not in arm._cache
+
+
+def test_the_configuration_says_what_it_holds():
+    """The controller is the type of its gains; plant and run options and run-time parameters are apart."""
+    from coopsym.control.hic import HICGains
+    from coopsym.runs import FLGains, NoController, PlantOptions, RunOptions, make_config, with_options
+
+    cfg = make_config("hic", duration=5.0, grasp="compliant", k_c=200.0, alpha=1.0)
+    assert isinstance(cfg.gains, HICGains) and cfg.controller == "hic"
+    assert cfg.plant == PlantOptions(grasp="compliant", k_c=200.0) and cfg.run == RunOptions(duration=5.0)
+    assert cfg.parameters == (("alpha", 1.0),) and cfg.alpha == 1.0 and cfg.parameter("friction_scale") == 1.0
+    assert make_config(alpha=0.0) == make_config()  # a parameter at its default is the default
+    assert make_config("fl", fl_model_scale=1.01).gains == FLGains(model_scale=1.01)
+    assert make_config("none").gains == NoController()
+    assert with_options(cfg, alpha=2.0).alpha == 2.0 and with_options(cfg, alpha=2.0).structural() == cfg.structural()
+    with pytest.raises(ConfigError, match="unknown option.*'plant_mass'"):
+        make_config(plant_mass=2.0)
+    assert cfg.to_dict()["plant"]["grasp"] == "compliant" and cfg.to_dict()["parameters"] == {"alpha": 1.0}

@@ -7,18 +7,18 @@ import pytest
 
 from coopsym import ConfigError
 from coopsym.cli import main
-from coopsym.runs import SimulationConfig, compiled_loop, simulate
+from coopsym.runs import make_config, compiled_loop, simulate
 from coopsym.sim.results import SimResult
 
 
 @pytest.fixture(scope="module")
 def cac0():
-    return simulate(SimulationConfig(alpha=0.0))
+    return simulate(make_config(alpha=0.0))
 
 
 @pytest.fixture(scope="module")
 def cac1():
-    return simulate(SimulationConfig(alpha=1.0))
+    return simulate(make_config(alpha=1.0))
 
 
 def test_cac_converges_without_disturbance(cac0):
@@ -47,12 +47,12 @@ def test_cac_does_not_converge_with_disturbance(cac0, cac1):
 def test_adaptation_moves_the_estimate_and_freezing_keeps_it(cac0):
     phi = cac0["phi_hat1"][:, 0]
     assert phi[0] == 0.0 and phi[-1] > 1.0  # kg, from phi^(0) = 0 towards 11.2
-    frozen = simulate(SimulationConfig(adapt=False, duration=2.0))
+    frozen = simulate(make_config(adapt=False, duration=2.0))
     assert np.all(frozen["phi_hat1"] == 0.0)
 
 
 def test_laws_are_decentralized():
-    loop = compiled_loop(SimulationConfig())
+    loop = compiled_loop(make_config())
     for i, law in enumerate(loop.controller.laws):
         assert law.name_in() == ["q", "qd", "t", "state"]
         assert law.size1_in(0) == loop.plant.layout.dofs[i]
@@ -73,7 +73,7 @@ def test_save_load_roundtrip(cac0, tmp_path):
     assert set(back.signals) == set(cac0.signals)
     assert np.array_equal(back["f_err2"], cac0["f_err2"])
     meta = json.loads(side.read_text())["meta"]
-    assert meta["config"]["alpha"] == 0.0 and meta["controller"]["gains"][0]["gamma"] == 2.0
+    assert meta["plant"]["parameters"]["alpha"] == 0.0 and meta["controller"]["gains"][0]["gamma"] == 2.0
     assert "git" in meta and meta["coopsym"]
     (tmp_path / "run.json").unlink()
     with pytest.raises(ConfigError, match="side by side"):
@@ -82,7 +82,7 @@ def test_save_load_roundtrip(cac0, tmp_path):
 
 def test_config_errors_list_every_problem():
     with pytest.raises(ConfigError) as exc:
-        simulate(SimulationConfig(controller="pid", plant="soft", duration=-1.0))
+        simulate(make_config("pid", grasp="soft", duration=-1.0))
     text = str(exc.value)
     assert "unknown 'pid'; valid: fl, cac, afc, hic, none" in text and "unknown 'soft'" in text and "duration" in text
 

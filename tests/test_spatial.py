@@ -291,7 +291,7 @@ def _run_ur5(ur5_pair, ctrl, duration):
     x0 = START + np.array([0.01, -0.01, -0.02, 0.0, 0.03, -0.03])
     X0 = ex.grasped_state(plant, x0, np.zeros(6), ex.ik_for_grasps(model, x0, [GUESS] * 2))
     Zf, logs = loop.run(X0, 0.0)
-    setup = ex.setup_of_loop(ex.SimulationConfig(duration=duration), loop, _trajectory(START, UR5_FINAL))
+    setup = ex.setup_of_loop(ex.make_config(duration=duration), loop, _trajectory(START, UR5_FINAL))
     return ex.package(setup, Zf, logs, 0.0)
 
 
@@ -363,7 +363,7 @@ def _run_redundant(redundant_pair, null_space, duration=4.0):
     loop = build_loop(plant, ctrl, int(round(duration / 1e-3)))
     qs = ex.ik_for_grasps(model, R_START, R_GUESSES)
     Zf, logs = loop.run(ex.grasped_state(plant, R_START, np.zeros(3), qs), 0.0)
-    return ex.package(ex.setup_of_loop(ex.SimulationConfig(duration=duration), loop, traj), Zf, logs, 0.0), qs
+    return ex.package(ex.setup_of_loop(ex.make_config(duration=duration), loop, traj), Zf, logs, 0.0), qs
 
 
 def test_redundant_arms_track_with_the_pseudo_inverse(redundant_pair):
@@ -433,7 +433,7 @@ def test_two_redundant_pandas_track_with_and_without_the_null_space_term():
     for ns in (None, NullSpace(gain=2.0, rest=tuple(guess))):
         loop = build_loop(plant, cac_controller(model, traj, gains, 1e-3, null_space=ns), 4000)
         Zf, logs = loop.run(ex.grasped_state(plant, x0, np.zeros(6), qs), 0.0)
-        runs.append(ex.package(ex.setup_of_loop(ex.SimulationConfig(duration=4.0), loop, traj), Zf, logs, 0.0))
+        runs.append(ex.package(ex.setup_of_loop(ex.make_config(duration=4.0), loop, traj), Zf, logs, 0.0))
     for res in runs:  # measured at 4 s: 1.8e-7 m, 5e-8 rad (free); 2.4e-7 m, 9e-7 rad (null-space term on)
         assert res.diverged is None
         assert res.summary["final_position_error"] < 1e-5 and res.summary["final_orientation_error"] < 1e-5

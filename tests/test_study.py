@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from coopsym.errors import ConfigError
-from coopsym.runs import SimulationConfig, compiled_loop, initial_state, setup_run, simulate
+from coopsym.runs import make_config, compiled_loop, initial_state, setup_run, simulate
 from coopsym.study import load_study, read_table, run_study, study_from_dict, summary_statistics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,11 +71,11 @@ def metrics_of(rows, names=("final_position_error", "final_force_error")):
 def test_nominal_parameters_reproduce_the_plant_before_them():
     """Runs at the nominal w equal, bit for bit, the same runs made at 334fc10, before the plant took w."""
     ref = json.loads((ROOT / "tests" / "data" / "nominal_plant_334fc10.json").read_text())["runs"]
-    configs = {"cac_a0": SimulationConfig(controller="cac", duration=2.0),
-               "cac_a1": SimulationConfig(controller="cac", duration=2.0, alpha=1.0),
-               "cac_compliant_a1": SimulationConfig(controller="cac", duration=2.0, alpha=1.0, plant="compliant"),
-               "none_a0.5": SimulationConfig(controller="none", duration=1.0, alpha=0.5),
-               "cac_vm_a1": SimulationConfig(controller="cac", duration=0.2, alpha=1.0, backend="vm")}
+    configs = {"cac_a0": make_config("cac", duration=2.0),
+               "cac_a1": make_config("cac", duration=2.0, alpha=1.0),
+               "cac_compliant_a1": make_config("cac", duration=2.0, alpha=1.0, grasp="compliant"),
+               "none_a0.5": make_config("none", duration=1.0, alpha=0.5),
+               "cac_vm_a1": make_config("cac", duration=0.2, alpha=1.0, backend="vm")}
     for name, cfg in configs.items():
         setup = setup_run(cfg)
         loop = setup.loop
@@ -92,21 +92,20 @@ def test_run_time_parameters_share_one_loop_and_change_only_the_plant():
     """A heavier payload in the plant, controller unchanged: the CAC (mass estimate starting at the nominal
     11.2 kg) tracks worse: larger mean and final position error over 2 s (checked: 0.5x 0.0271 m mean,
     1x 0.02712, 2x 0.02726; final 2x 8.8e-4 m against 7.8e-4 m)."""
-    nominal = simulate(SimulationConfig(duration=2.0))
-    heavy = simulate(SimulationConfig(duration=2.0, payload_mass_scale=2.0))
-    assert compiled_loop(SimulationConfig(duration=2.0)) is compiled_loop(SimulationConfig(duration=2.0,
-                                                                                          payload_mass_scale=2.0))
+    nominal = simulate(make_config(duration=2.0))
+    heavy = simulate(make_config(duration=2.0, payload_mass_scale=2.0))
+    assert compiled_loop(make_config(duration=2.0)) is compiled_loop(make_config(duration=2.0, payload_mass_scale=2.0))
     assert heavy.meta["controller"] == nominal.meta["controller"]  # the controller's model is the nominal one
     mean = [float(np.linalg.norm(r["x_err"][:, :2], axis=1).mean()) for r in (nominal, heavy)]
     assert mean[1] > mean[0]
     assert heavy.summary["final_position_error"] > nominal.summary["final_position_error"]
     # friction and the disturbance frequency reach the plant too
     for change in ({"friction_scale": 2.0}, {"link_inertia_scale": 2.0}, {"alpha": 1.0, "disturbance_omega": 20.0}):
-        other = simulate(SimulationConfig(duration=2.0, **change))
+        other = simulate(make_config(duration=2.0, **change))
         assert other.summary["final_position_error"] != nominal.summary["final_position_error"], change
     with pytest.raises(Exception, match="unknown run-time plant parameter"):
-        compiled_loop(SimulationConfig(duration=2.0)).plant.parameter_vector({"payload_mass": 2.0})
-    assert SimulationConfig(payload_mass_scale=0.0, friction_scale=-1.0).problems()[-2:] == [
+        compiled_loop(make_config(duration=2.0)).plant.parameter_vector({"payload_mass": 2.0})
+    assert make_config(payload_mass_scale=0.0, friction_scale=-1.0).problems()[-2:] == [
         "payload_mass_scale: must be a finite factor > 0, got 0.0", "friction_scale: must be a finite factor >= 0, "
         "got -1.0"]
 
@@ -191,7 +190,7 @@ def test_grid_expansion_is_the_cartesian_product():
     points = {tuple(sorted(r.values)) for r in s.runs if r.controller == "cac"}
     assert len(points) == 18
     assert sorted({dict(r.values)["dt"] for r in s.runs}) == pytest.approx([1e-3, 2e-3, 4e-3], rel=1e-12)
-    assert all(r.config.dt == dict(r.values)["dt"] and r.config.alpha == dict(r.values)["alpha"] for r in s.runs)
+    assert all(r.config.run.dt == dict(r.values)["dt"] and r.config.alpha == dict(r.values)["alpha"] for r in s.runs)
 
 
 # ---------------------------------------------------------------------------------------- running studies
@@ -211,7 +210,7 @@ def test_in_process_study_records_metrics_lyapunov_and_report(tmp_path):
     res = SimResult.load(tmp_path / "runs" / "cac-g1-d00001.npz")
     row = next(r for r in rows if r["id"] == "cac-g1-d00001")
     assert res.summary["final_position_error"] == row["final_position_error"]
-    assert res.meta["config"]["payload_mass_scale"] == row["payload_mass_scale"]
+    assert res.meta["config"]["parameters"]["payload_mass_scale"] == row["payload_mass_scale"]
     stats = json.loads((tmp_path / "summary.json").read_text())["controllers"]
     errs = np.array([r["final_position_error"] for r in cac])
     assert stats["cac"]["metrics"]["final_position_error"]["median"] == pytest.approx(float(np.median(errs)))
@@ -230,11 +229,11 @@ def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path,
 
     real = st.simulate
     study = study_from_dict(data)
-    lightest = min(r.config.payload_mass_scale for r in study.runs)
+    lightest = min(r.config.parameter("payload_mass_scale") for r in study.runs)
 
     def flaky(setup):
         config = setup.config
-        if config.controller == "none" and config.alpha == 1.0 and config.payload_mass_scale == lightest:
+        if config.controller == "none" and config.alpha == 1.0 and config.parameter("payload_mass_scale") == lightest:
             raise RuntimeError("injected failure")
         return real(setup)
 
@@ -246,7 +245,7 @@ def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path,
     assert all("diverged at t = 0.00" in r["error"] for r in rows.values() if r["controller"] == "cac")
     bad = [r for r in rows.values() if r["status"] == "error"]
     expected = [r.id for r in study.runs if r.controller == "none" and r.config.alpha == 1.0
-                and r.config.payload_mass_scale == lightest]
+                and r.config.parameter("payload_mass_scale") == lightest]
     assert len(expected) == 1 and sorted(r["id"] for r in bad) == sorted(expected)
     assert all(r["error"] == "RuntimeError: injected failure" for r in bad)
     assert sum(r["status"] == "ok" for r in rows.values()) == 6 - len(expected)

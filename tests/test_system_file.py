@@ -54,9 +54,9 @@ grasp = {{ offset = [0.1, 0.0] }}
 
 
 def test_simulate_a_system_file(capsys):
-    from coopsym.runs import SimulationConfig, simulate
+    from coopsym.runs import make_config, simulate
 
-    result = simulate(SimulationConfig(model=str(DATA / "thesis_system.toml"), duration=5.0))
+    result = simulate(make_config(model=str(DATA / "thesis_system.toml"), duration=5.0))
     assert result.summary["final_position_error"] < 1e-3 and result.summary["constraint_drift_max"] < 1e-9
     assert main(["simulate", "--model", str(DATA / "thesis_system.toml"), "--duration", "1", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["steps"] == 1000
@@ -75,7 +75,7 @@ def test_scenario_sets_trajectory_start_and_gains(tmp_path):
     starts, and its CAC gains what the controller uses."""
     import numpy as np
 
-    from coopsym.runs import SimulationConfig, simulate, with_scenario
+    from coopsym.runs import make_config, simulate, with_scenario
 
     path = _with_scenario(tmp_path, """
 [system.scenario]
@@ -83,9 +83,9 @@ trajectory = [[0.55, -0.15, 2.0, 0.1, 1.0], [0.1, -0.1, 2.0, 0.05, 1.0], [1.0, 0
 initial_pose = [0.5, 0.05, 1.0]
 cac = { K_s = [25.0, 25.0, 6.0] }
 """)
-    config = with_scenario(SimulationConfig(duration=2.0, model=str(path)))
+    config = with_scenario(make_config(duration=2.0, model=str(path)))
     assert config.gains.K_s == (25.0, 25.0, 6.0) and config.gains.gamma == 2.0  # the rest stays the thesis's
-    assert config.hic.cac.K_s == (25.0, 25.0, 6.0)
+    assert with_scenario(make_config("hic", model=str(path))).gains.cac.K_s == (25.0, 25.0, 6.0)
     res = simulate(config)
     np.testing.assert_allclose(res["x"][0], [0.5, 0.05, 1.0], atol=1e-9)
     t = res.time

@@ -11,7 +11,7 @@ GUESSES = [np.array(g) for g in th.THREE_ARM_IK_GUESS]
 
 @pytest.fixture(scope="module")
 def run():
-    setup = ex.setup_run(ex.SimulationConfig(duration=10.0, model="three_arms"))
+    setup = ex.setup_run(ex.make_config(duration=10.0, model="three_arms"))
     X0 = ex.initial_state(setup)
     assert np.abs(np.array(setup.plant.constraint(X0))).max() < 1e-12  # IK unwound to the same psi, not psi + 2 pi
     res = ex.simulate(setup)

@@ -161,20 +161,16 @@ def _cmd_derive(args: argparse.Namespace) -> int:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .errors import SimulationDiverged
-    from .runs import SimulationConfig, simulate
+    from .runs import make_config, simulate, with_gains, with_scenario
 
-    config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
-                              substeps=args.substeps, plant=args.plant, friction=not args.no_friction,
-                              start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
-                              adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
-                              arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
-                              model=args.model)
-    from .runs import with_scenario
-
+    config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
+                         substeps=args.substeps, grasp=args.plant, friction=not args.no_friction,
+                         start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
+                         adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
+                         arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
+                         model=args.model)
     config = with_scenario(config)
     if args.gain:
-        from .runs import with_gains
-
         config = with_gains(config, dict(_split_assignment(a) for a in args.gain))
     status = 0
     try:
@@ -261,16 +257,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_lyapunov(args: argparse.Namespace) -> int:
-    import dataclasses
-
-    from .runs import SimulationConfig, with_gains, with_scenario
+    from .runs import make_config, with_gains, with_scenario
     from .lyapunov import analyse
     from .report.figures import lyapunov_figure
 
-    config = SimulationConfig(controller=args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
-                              model=args.model,
-                              arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma
-                              else None)
+    config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt, model=args.model,
+                         arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None)
     config = with_scenario(config)
     assignments = dict(_split_assignment(a) for a in (args.gain or []))
     if args.labels is not None:

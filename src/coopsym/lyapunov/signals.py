@@ -63,7 +63,7 @@ def run_context(setup: RunSetup, res: SimResult, *, backend: str | None = None) 
         raise ConfigError("Lyapunov terms: need at least 3 samples")
     return RunContext(setup, tuple(dict(g) for g in gains), tuple(ctrl.get("unknown", ["payload.mass"])),
                       np.asarray(setup.description.load_distribution, float), time,
-                      backend or setup.config.backend)
+                      backend or setup.config.run.backend)
 
 
 def sliding_gains(g: dict) -> dict:

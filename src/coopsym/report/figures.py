@@ -56,9 +56,10 @@ def simulation_figure(result, *, title: str | None = None):
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=6, ncol=3, loc="upper right")
-    cfg = result.meta.get("config", {})
-    fig.suptitle(title or f"{cfg.get('controller', '?').upper()}, alpha = {cfg.get('alpha', '?')}, "
-                          f"{cfg.get('plant', '?')} grasp", fontsize=10)
+    cfg = result.meta["config"]
+    alpha = result.meta["plant"]["parameters"].get("alpha", 0.0)
+    fig.suptitle(title or f"{cfg['controller'].upper()}, alpha = {alpha:g}, {cfg['plant']['grasp']} grasp",
+                 fontsize=10)
     fig.tight_layout()
     return fig
 

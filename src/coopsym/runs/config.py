@@ -1,5 +1,11 @@
-"""What a run is: a :class:`SimulationConfig` names everything a run depends on (numbers and names only; nothing
-here reads a file or builds a model: :func:`coopsym.runs.setup.setup_run` does, once).
+"""What a run is: a :class:`SimulationConfig` names everything a run depends on, in four parts: the controller's
+typed gains (:class:`~coopsym.control.cac.CACGains`, :class:`~coopsym.control.afc.AFCGains`,
+:class:`~coopsym.control.hic.HICGains`, :class:`FLGains` or :class:`NoController`; the controller is their type),
+the plant's options (:class:`PlantOptions`, compiled in), the run's options (:class:`RunOptions`) and the run-time
+plant parameters (by name, as :data:`~coopsym.symbolic.closed_chain.PLANT_PARAMETERS` declares them: inputs of
+the compiled loop). Numbers and names only: nothing here reads a file or builds a model
+(:func:`coopsym.runs.setup.setup_run` does, once). :func:`make_config` and :func:`with_options` build one from
+flat names (the CLI's options, a study file's ``[base]`` table and parameters).
 
 Choices the thesis leaves open (THESIS.md §6), made here and reported with every result:
 
@@ -32,9 +38,9 @@ from ..errors import ConfigError
 from ..models import thesis as th
 from ..symbolic.closed_chain import PLANT_PARAMETERS
 
-CONTROLLERS = ("fl", "cac", "afc", "hic", "none")
 PLANTS = ("rigid", "compliant")
 STARTS = ("thesis", "moving")
+BACKENDS = ("c", "vm")
 
 THESIS_CAC_GAINS = CACGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), Gamma=(1e-4,), squeeze=10.0)
 # The AFC and HIC share the CAC's sliding-surface and coupling gains, so the comparison isolates what models the
@@ -43,88 +49,191 @@ THESIS_AFC_GAINS = AFCGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0,
                             squeeze=10.0)
 THESIS_HIC_GAINS = HICGains(cac=THESIS_CAC_GAINS, rates=(50.0, 50.0), afc_every=4, model_scale=0.5)
 
-@dataclass(frozen=True)
-class SimulationConfig:
-    """Everything a thesis-system run depends on (its JSON form is saved with every result)."""
 
-    controller: str = "cac"
-    alpha: float = 0.0
+@dataclass(frozen=True)
+class FLGains:
+    """Feedback linearization (Sec. 4.2): the outer loop's natural frequency ``omega`` [rad/s], the model's scale
+    (D^, C^, G^ = model_scale x nominal; experiment 2: 1.01) and the squeeze f_d fed forward [N]."""
+
+    omega: float = 3.6
+    model_scale: float = 1.0
+    squeeze: float = 10.0
+
+
+@dataclass(frozen=True)
+class NoController:
+    """Zero torque (the plant's own motion: its sanity check)."""
+
+
+THESIS_FL_GAINS = FLGains()
+# The controller a run uses is the type of its gains.
+CONTROLLER_OF = {CACGains: "cac", AFCGains: "afc", HICGains: "hic", FLGains: "fl", NoController: "none"}
+CONTROLLERS = ("fl", "cac", "afc", "hic", "none")
+THESIS_GAINS = {"cac": THESIS_CAC_GAINS, "afc": THESIS_AFC_GAINS, "hic": THESIS_HIC_GAINS, "fl": THESIS_FL_GAINS,
+                "none": NoController()}
+
+
+@dataclass(frozen=True)
+class PlantOptions:
+    """The plant (compiled into the loop): the grasp model (Assumption 3.1.1's rigid grasp or the compliant one),
+    the arms' friction on or off, the compliant grasp's stiffness ``k_c`` [N/m] and the rigid grasp's Baumgarte
+    rate [rad/s]."""
+
+    grasp: str = "rigid"
+    friction: bool = True
+    k_c: float = th.PAYLOAD["k_c"]
+    baumgarte: float = 50.0
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How the run is made: simulated time [s], the controller's sample period [s], RK4 steps per sample, the
+    initial state ('thesis': the payload at the thesis's initial pose at rest; 'moving': with x_d's initial
+    velocity) and the backend ('c': compiled C; 'vm': CasADi's virtual machine)."""
+
     duration: float = 30.0
     dt: float = 1e-3
     substeps: int = 1
-    plant: str = "rigid"
-    friction: bool = True
     start: str = "thesis"
-    gains: CACGains = THESIS_CAC_GAINS
-    afc: AFCGains = THESIS_AFC_GAINS
-    hic: HICGains = THESIS_HIC_GAINS
-    fl_omega: float = 3.6
-    fl_model_scale: float = 1.0
-    arm_gamma: tuple[float, ...] | None = None
-    model: str | None = None
-    adapt: bool = True
-    k_c: float = th.PAYLOAD["k_c"]
-    baumgarte: float = 50.0
     backend: str = "c"
-    monitor: bool = False  # AFC/HIC: carry Theta* and log the parameter-error signals (coopsym.lyapunov)
-    # The plant's run-time parameters besides alpha (PLANT_PARAMETERS): they change "reality" only, the controller
-    # keeps its nominal model; None for the disturbance frequency means the model's (10 rad/s for the thesis).
-    payload_mass_scale: float = 1.0
-    link_inertia_scale: float = 1.0
-    friction_scale: float = 1.0
-    disturbance_omega: float | None = None
-
-    def problems(self) -> list[str]:
-        out = []
-        if self.controller not in CONTROLLERS:
-            out.append(f"controller: unknown {self.controller!r}; valid: {', '.join(CONTROLLERS)}")
-        if self.plant not in PLANTS:
-            out.append(f"plant: unknown {self.plant!r}; valid: {', '.join(PLANTS)}")
-        if self.start not in STARTS:
-            out.append(f"start: unknown {self.start!r}; valid: {', '.join(STARTS)}")
-        if not (math.isfinite(self.duration) and self.duration > 0):
-            out.append(f"duration: must be > 0 s, got {self.duration}")
-        if not (math.isfinite(self.dt) and 0 < self.dt <= self.duration):
-            out.append(f"dt: must be in (0, duration], got {self.dt}")
-        if self.substeps < 1:
-            out.append(f"substeps: must be >= 1, got {self.substeps}")
-        if not (math.isfinite(self.k_c) and self.k_c > 0):
-            out.append(f"k_c: must be > 0 N/m, got {self.k_c}")
-        if self.backend not in ("c", "vm"):
-            out.append(f"backend: 'c' or 'vm', got {self.backend!r}")
-        out += [msg for p in self.runtime_parameters() if (msg := p.problem(getattr(self, p.name))) is not None]
-        return out
-
-    @staticmethod
-    def runtime_parameters():
-        """The declarations (:data:`~coopsym.symbolic.closed_chain.PLANT_PARAMETERS`) of the run-time plant
-        parameters this configuration holds, one field each."""
-        return PLANT_PARAMETERS
-
-    def plant_parameters(self) -> dict[str, float]:
-        """The run-time plant parameters this configuration sets (one whose default is the model's, only when
-        given)."""
-        return {p.name: float(getattr(self, p.name)) for p in PLANT_PARAMETERS if getattr(self, p.name) is not None}
 
     @property
     def n_steps(self) -> int:
         return int(round(self.duration / self.dt))
 
+
+_DECLARED = {p.name: p for p in PLANT_PARAMETERS}
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Everything a run depends on (its JSON form, :meth:`to_dict`, is saved with every result).
+
+    ``gains``: the controller's; ``model``: the system (None: the thesis's; a cooperative-system file; or a
+    built-in name, :data:`coopsym.runs.setup.BUILTIN_SYSTEMS`); ``arm_gamma``: a gamma per arm (else the gains');
+    ``adapt``: False freezes the adaptation (ablation); ``monitor``: the AFC/HIC carry Theta* and log the
+    parameter-error signals (:mod:`coopsym.lyapunov`); ``parameters``: the run-time plant parameters set, as
+    (name, value) pairs in declaration order (a dict is accepted), the rest nominal.
+    """
+
+    gains: CACGains | AFCGains | HICGains | FLGains | NoController = THESIS_CAC_GAINS
+    plant: PlantOptions = PlantOptions()
+    run: RunOptions = RunOptions()
+    model: str | None = None
+    arm_gamma: tuple[float, ...] | None = None
+    adapt: bool = True
+    monitor: bool = False
+    parameters: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        # canonical: declaration order, a value equal to its default left out (it is the default)
+        given = {k: v for k, v in dict(self.parameters).items() if k not in _DECLARED or v != _DECLARED[k].default}
+        order = [p.name for p in PLANT_PARAMETERS]
+        known = sorted((k for k in given if k in _DECLARED), key=order.index)
+        unknown = [k for k in given if k not in _DECLARED]
+        object.__setattr__(self, "parameters", tuple((k, given[k]) for k in known + unknown))
+
+    @property
+    def controller(self) -> str:
+        """The controller's name (``cac``, ``afc``, ``hic``, ``fl``, ``none``): the type of the gains."""
+        return CONTROLLER_OF.get(type(self.gains), "unknown")
+
+    def parameter(self, name: str) -> float | None:
+        """The run-time plant parameter ``name``: its value here, else its declared default."""
+        if name not in _DECLARED:
+            raise ConfigError(f"unknown run-time plant parameter {name!r}; valid: {', '.join(_DECLARED)}")
+        return dict(self.parameters).get(name, _DECLARED[name].default)
+
+    @property
+    def alpha(self) -> float:
+        """The disturbance amplitude alpha of (3.16)-(3.17)."""
+        return self.parameter("alpha")
+
+    def plant_parameters(self) -> dict[str, float]:
+        """The run-time plant parameters this configuration sets (a parameter set to None keeps its nominal)."""
+        return {k: float(v) for k, v in self.parameters if v is not None}
+
+    def problems(self) -> list[str]:
+        out = []
+        if type(self.gains) not in CONTROLLER_OF:
+            out.append(f"gains: expected CACGains, AFCGains, HICGains, FLGains or NoController, got "
+                       f"{type(self.gains).__name__}")
+        if self.plant.grasp not in PLANTS:
+            out.append(f"plant.grasp: unknown {self.plant.grasp!r}; valid: {', '.join(PLANTS)}")
+        if not (math.isfinite(self.plant.k_c) and self.plant.k_c > 0):
+            out.append(f"plant.k_c: must be > 0 N/m, got {self.plant.k_c}")
+        r = self.run
+        if r.start not in STARTS:
+            out.append(f"run.start: unknown {r.start!r}; valid: {', '.join(STARTS)}")
+        if not (math.isfinite(r.duration) and r.duration > 0):
+            out.append(f"run.duration: must be > 0 s, got {r.duration}")
+        if not (math.isfinite(r.dt) and 0 < r.dt <= r.duration):
+            out.append(f"run.dt: must be in (0, duration], got {r.dt}")
+        if r.substeps < 1:
+            out.append(f"run.substeps: must be >= 1, got {r.substeps}")
+        if r.backend not in BACKENDS:
+            out.append(f"run.backend: 'c' or 'vm', got {r.backend!r}")
+        for name, value in self.parameters:
+            if name not in _DECLARED:
+                out.append(f"parameters: unknown run-time plant parameter {name!r}; valid: {', '.join(_DECLARED)}")
+            elif (msg := _DECLARED[name].problem(value)) is not None:
+                out.append(msg)
+        if self.monitor and self.controller not in ("afc", "hic"):
+            out.append(f"monitor: only the AFC and HIC carry Theta* (controller {self.controller!r})")
+        return out
+
+    def structural(self) -> "SimulationConfig":
+        """This configuration without its run-time plant parameters: what a compiled loop depends on."""
+        return dataclasses.replace(self, parameters=())
+
     def to_dict(self) -> dict:
-        return asdict(self)
+        return {"controller": self.controller, "gains": asdict(self.gains), "plant": asdict(self.plant),
+                "run": asdict(self.run), "model": self.model, "arm_gamma": self.arm_gamma, "adapt": self.adapt,
+                "monitor": self.monitor, "parameters": dict(self.parameters)}
 
 
-GAIN_FIELDS = {"cac": "gains", "afc": "afc", "hic": "hic"}
+# ------------------------------------------------------------------------------------ configurations by name
+_TOP = ("model", "arm_gamma", "adapt", "monitor")
+_PLANT = tuple(f.name for f in dataclasses.fields(PlantOptions))
+_RUN = tuple(f.name for f in dataclasses.fields(RunOptions))
+_FL = {"fl_omega": "omega", "fl_model_scale": "model_scale"}  # FL's gains by flat name (no effect on the others)
+OPTION_NAMES = (*_TOP, *_PLANT, *_RUN, *_FL, *_DECLARED)
+
+
+def with_options(config: SimulationConfig, **names) -> SimulationConfig:
+    """``config`` with options changed by flat name: a field of :class:`PlantOptions` or :class:`RunOptions`,
+    ``model``, ``arm_gamma``, ``adapt``, ``monitor``, FL's ``fl_omega`` and ``fl_model_scale``, or a run-time plant
+    parameter (:data:`~coopsym.symbolic.closed_chain.PLANT_PARAMETERS`). Unknown names are one error."""
+    unknown = [k for k in names if k not in OPTION_NAMES]
+    if unknown:
+        raise ConfigError(f"unknown option(s) {', '.join(map(repr, unknown))}; valid: {', '.join(OPTION_NAMES)}")
+    rp = dataclasses.replace
+    pick = lambda group: {k: v for k, v in names.items() if k in group}  # noqa: E731
+    fl = {_FL[k]: v for k, v in pick(_FL).items()}
+    gains = rp(config.gains, **fl) if fl and isinstance(config.gains, FLGains) else config.gains
+    return rp(config, gains=gains, plant=rp(config.plant, **pick(_PLANT)), run=rp(config.run, **pick(_RUN)),
+              parameters=(*config.parameters, *pick(_DECLARED).items()), **pick(_TOP))
+
+
+def make_config(controller: str = "cac", *, gains=None, **names) -> SimulationConfig:
+    """A configuration of ``controller`` with the thesis's gains (or ``gains``) and options by flat name (see
+    :func:`with_options`), e.g. ``make_config("afc", duration=5.0, alpha=1.0, grasp="compliant")``."""
+    if controller not in THESIS_GAINS:  # every problem at once: the options' too
+        others = with_options(SimulationConfig(gains=NoController()), **names).problems()
+        raise ConfigError("invalid simulation configuration:\n" + "\n".join(
+            f"  - {p}" for p in [f"controller: unknown {controller!r}; valid: {', '.join(CONTROLLERS)}", *others]))
+    gains = THESIS_GAINS[controller] if gains is None else gains
+    if CONTROLLER_OF.get(type(gains)) != controller:
+        raise ConfigError(f"gains: {type(gains).__name__} are not the gains of controller {controller!r}")
+    return with_options(SimulationConfig(gains=gains), **names)
 
 
 def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> SimulationConfig:
-    """``config`` with the chosen controller's gains changed, e.g. {"K_s": "30,30,5", "gamma": "3"}; for the
-    HIC, ``cac.<name>`` reaches its CAC part. Unknown names are one error that lists the valid ones."""
-    field_name = GAIN_FIELDS.get(config.controller)
-    if field_name is None:
-        raise ConfigError(f"controller {config.controller!r} has no adjustable gains here; gains exist for "
-                          f"{', '.join(GAIN_FIELDS)}")
-    gains = getattr(config, field_name)
+    """``config`` with its controller's gains changed, e.g. {"K_s": "30,30,5", "gamma": "3"}; for the HIC,
+    ``cac.<name>`` reaches its CAC part. Unknown names are one error that lists the valid ones."""
+    gains = config.gains
+    if isinstance(gains, NoController):
+        raise ConfigError(f"controller {config.controller!r} has no gains; gains exist for cac, afc, hic, fl")
 
     def parse(value: str, current):
         if isinstance(current, tuple):
@@ -133,14 +242,15 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
             return int(value)
         return None if value.lower() == "none" else float(value)
 
+    hic = isinstance(gains, HICGains)
     problems, updates, nested = [], {}, {}
     valid = [f.name for f in dataclasses.fields(gains)]
     for name, value in assignments.items():
-        target, key = (nested, name[4:]) if name.startswith("cac.") and config.controller == "hic" else (updates, name)
+        target, key = (nested, name[4:]) if name.startswith("cac.") and hic else (updates, name)
         pool = [f.name for f in dataclasses.fields(gains.cac)] if target is nested else valid
         if key not in pool:
             problems.append(f"unknown gain {name!r} for {config.controller}; valid: {', '.join(pool)}"
-                            + (" (and cac.<name> for the CAC part)" if config.controller == "hic" else ""))
+                            + (" (and cac.<name> for the CAC part)" if hic else ""))
             continue
         current = getattr(gains.cac if target is nested else gains, key)
         try:
@@ -151,6 +261,4 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
         raise ConfigError("invalid gains:\n" + "\n".join(f"  - {p}" for p in problems))
     if nested:
         updates["cac"] = dataclasses.replace(gains.cac, **nested)
-    return dataclasses.replace(config, **{field_name: dataclasses.replace(gains, **updates)})
-
-
+    return dataclasses.replace(config, gains=dataclasses.replace(gains, **updates))

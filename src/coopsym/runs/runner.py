@@ -25,10 +25,7 @@ from .simulate import simulate
 
 def config_key(config: SimulationConfig) -> str:
     """A hash of everything a run depends on (the configuration and coopsym's version)."""
-    # Run-time plant parameters at their defaults are left out, so keys made before those fields existed still hold.
-    defaults = {p.name: p.default for p in config.runtime_parameters() if p.name != "alpha"}
-    fields = {k: v for k, v in config.to_dict().items() if not (k in defaults and v == defaults[k])}
-    text = json.dumps({"config": fields, "coopsym": __version__}, sort_keys=True, default=str)
+    text = json.dumps({"config": config.to_dict(), "coopsym": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

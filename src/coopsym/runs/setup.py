@@ -17,11 +17,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..control.afc import afc_controller
+from ..control.afc import AFCGains, afc_controller
 from ..control.base import DecentralizedController, zero_controller
-from ..control.cac import cac_controller
+from ..control.cac import CACGains, cac_controller
 from ..control.feedback_linearization import fl_controller
-from ..control.hic import hic_controller
+from ..control.hic import HICGains, hic_controller
 from ..control.reference import ExponentialTrajectory
 from ..errors import ConfigError
 from ..models import thesis as th
@@ -30,7 +30,7 @@ from ..sim.engine import CompiledLoop, build_loop
 from ..symbolic.bodies import Coordinate
 from ..symbolic.closed_chain import ClosedChainPlant, Compliance, Disturbance, build_plant
 from ..symbolic.cooperative import CooperativeDescription, CooperativeModel, derive_cooperative
-from .config import SimulationConfig
+from .config import FLGains, SimulationConfig
 
 THESIS_TRAJECTORY = ExponentialTrajectory(th.TRAJECTORY)
 
@@ -127,18 +127,20 @@ def thesis_compliance(k_c: float = th.PAYLOAD["k_c"]) -> Compliance:
 
 
 def with_scenario(config: SimulationConfig) -> SimulationConfig:
-    """``config`` with the CAC and HIC gains that its system's scenario gives (the rest unchanged)."""
+    """``config`` with the CAC or HIC gains that its system's scenario gives (the HIC's CAC part from the CAC
+    table); other controllers, and a system without a scenario, unchanged."""
     _, sc = resolve_system(config.model)
-    if sc is None:
+    gains = config.gains
+    if sc is None or not isinstance(gains, (CACGains, HICGains)):
         return config
     rp = dataclasses.replace
     try:
-        gains = rp(config.gains, **sc.cac) if sc.cac else config.gains
-        hic_table = {k: v for k, v in (sc.hic or {}).items() if k != "structure"}
-        hic = rp(config.hic, cac=gains, **hic_table)
+        if isinstance(gains, CACGains):
+            return rp(config, gains=rp(gains, **sc.cac) if sc.cac else gains)
+        cac = rp(gains.cac, **sc.cac) if sc.cac else gains.cac
+        return rp(config, gains=rp(gains, cac=cac, **{k: v for k, v in (sc.hic or {}).items() if k != "structure"}))
     except TypeError as err:
         raise ConfigError(f"{config.model}: [system.scenario] gains: {err}") from None
-    return rp(config, gains=gains, hic=hic)
 
 
 def hic_structure(scenario: Scenario | None, model: CooperativeModel) -> str:
@@ -151,49 +153,40 @@ def hic_structure(scenario: Scenario | None, model: CooperativeModel) -> str:
 def make_controller(config: SimulationConfig, model: CooperativeModel, trajectory: ExponentialTrajectory,
                     scenario: Scenario | None, dofs) -> DecentralizedController:
     """The controller ``config`` names, on ``model`` (decentralized: one law per arm)."""
-    c, dt = config.controller, config.dt
+    gains, dt = config.gains, config.run.dt
     rp = dataclasses.replace
 
-    def arms(gains, set_gamma):  # per-arm gains when arm_gamma gives each arm its own gamma
+    def arms(set_gamma):  # per-arm gains when arm_gamma gives each arm its own gamma
         if config.arm_gamma is None:
             return gains
         if len(config.arm_gamma) != model.m:
             raise ConfigError(f"arm_gamma: expected {model.m} values (one per arm), got {len(config.arm_gamma)}")
         return tuple(set_gamma(gains, g) for g in config.arm_gamma)
 
-    if c == "cac":
-        return cac_controller(model, trajectory, arms(config.gains, lambda g, v: rp(g, gamma=v)), dt,
-                              adapt=config.adapt)
-    if c == "afc":
-        return afc_controller(model, trajectory, arms(config.afc, lambda g, v: rp(g, gamma=v)), dt,
-                              adapt=config.adapt, monitor=config.monitor)
-    if c == "hic":
-        gains = arms(config.hic, lambda g, v: rp(g, cac=rp(g.cac, gamma=v)))
-        return hic_controller(model, trajectory, gains, dt, adapt=config.adapt, monitor=config.monitor,
-                              structure=hic_structure(scenario, model))
-    if c == "fl":
-        return fl_controller(model, trajectory, dt, omega=config.fl_omega, model_scale=config.fl_model_scale,
-                             duration=config.duration, squeeze=config.gains.squeeze)
+    if isinstance(gains, CACGains):
+        return cac_controller(model, trajectory, arms(lambda g, v: rp(g, gamma=v)), dt, adapt=config.adapt)
+    if isinstance(gains, AFCGains):
+        return afc_controller(model, trajectory, arms(lambda g, v: rp(g, gamma=v)), dt, adapt=config.adapt,
+                              monitor=config.monitor)
+    if isinstance(gains, HICGains):
+        return hic_controller(model, trajectory, arms(lambda g, v: rp(g, cac=rp(g.cac, gamma=v))), dt,
+                              adapt=config.adapt, monitor=config.monitor, structure=hic_structure(scenario, model))
+    if isinstance(gains, FLGains):
+        return fl_controller(model, trajectory, dt, omega=gains.omega, model_scale=gains.model_scale,
+                             duration=config.run.duration, squeeze=gains.squeeze)
     return zero_controller(dofs, dt)
-
-
-def _structural(config: SimulationConfig) -> SimulationConfig:
-    """``config`` with the run-time plant parameters at their defaults: what the compiled loop depends on."""
-    return dataclasses.replace(config, **{p.name: p.default for p in config.runtime_parameters()})
 
 
 def setup_run(config: SimulationConfig) -> RunSetup:
     """The :class:`RunSetup` of ``config`` (checked: every problem at once), memoized per process on everything
     but the run-time plant parameters."""
     problems = config.problems()
-    if config.monitor and config.controller not in ("afc", "hic"):
-        problems.append(f"monitor: only the AFC and HIC carry Theta* (controller {config.controller!r})")
     if problems:
         raise ConfigError("invalid simulation configuration:\n" + "\n".join(f"  - {p}" for p in problems))
-    key = _structural(config)
+    key = config.structural()
     if key not in _SETUPS:
         desc, scenario = resolve_system(config.model)
-        if not config.friction:
+        if not config.plant.friction:
             desc = without_friction(desc)
         model = derive_cooperative(desc)
         traj = trajectory_of(scenario)
@@ -202,11 +195,12 @@ def setup_run(config: SimulationConfig) -> RunSetup:
                               f"thesis's planar trajectory (k0 = {traj.k0}); give the file a [system.scenario] with "
                               f"its trajectory and gains (see models/data/two_ur5.toml)")
         disturbance = disturbance_for(model, alpha=0.0)
-        compliance = thesis_compliance(config.k_c) if config.plant == "compliant" else None
-        plant = build_plant(model, grasp=config.plant, baumgarte=config.baumgarte, compliance=compliance,
+        options = config.plant
+        compliance = thesis_compliance(options.k_c) if options.grasp == "compliant" else None
+        plant = build_plant(model, grasp=options.grasp, baumgarte=options.baumgarte, compliance=compliance,
                             disturbance=disturbance)
         ctrl = make_controller(config, model, traj, scenario, plant.layout.dofs)
-        loop = build_loop(plant, ctrl, config.n_steps, substeps=config.substeps, backend=config.backend)
+        loop = build_loop(plant, ctrl, config.run.n_steps, substeps=config.run.substeps, backend=config.run.backend)
         _SETUPS[key] = RunSetup(key, desc, model, scenario, traj, disturbance, loop)
     setup = _SETUPS[key]
     if setup.disturbance is None:

@@ -29,7 +29,7 @@ def initial_state(setup: RunSetup) -> np.ndarray:
     IK through each grasp (any other system: the scenario's starts), rates qd_i = J_phi^+ xd0."""
     plant, sc, traj = setup.plant, setup.scenario, setup.trajectory
     pose = th.INITIAL_PAYLOAD_POSE if sc is None else np.asarray(sc.initial_pose or traj(0.0), float)
-    velocity = traj.velocity(0.0) if setup.config.start == "moving" else np.zeros(plant.layout.k0)
+    velocity = traj.velocity(0.0) if setup.config.run.start == "moving" else np.zeros(plant.layout.k0)
     if setup.config.model is None:
         qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(plant.model.m)]
     else:

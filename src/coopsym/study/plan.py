@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import itertools
 import json
@@ -19,18 +18,20 @@ import numpy as np
 
 from ..errors import ConfigError, ModelError
 from ..models.files import read_toml
-from ..runs import CONTROLLERS, GAIN_FIELDS, SimulationConfig, config_key, with_gains
+from ..runs import CONTROLLERS, config_key, make_config, with_gains, with_options
+from ..runs.config import OPTION_NAMES
 from ..symbolic.closed_chain import PLANT_PARAMETER_NAMES
 
 DISTRIBUTIONS = ("uniform", "normal", "log-uniform")
-# Structural SimulationConfig fields a study may vary: each value compiles its own loop.
+# Structural options a study may vary (flat names of coopsym.runs.config.with_options): each value compiles its
+# own loop. fl_omega and fl_model_scale are the FL's gains: no effect on the other controllers.
 RECOMPILING = ("dt", "duration", "substeps", "k_c", "baumgarte", "fl_omega", "fl_model_scale")
 SUMMARY_METRICS = ("final_position_error", "final_orientation_error", "final_force_error",
                    "max_abs_position_error_last_5s", "max_abs_force_error_last_5s", "settling_time_1mm",
                    "effort_total", "constraint_drift_max", "energy_drift_rel", "steps")
 REQUIRED_METRICS = ("final_position_error", "final_force_error")  # the statistics need them: always recorded
 STATUSES = ("ok", "diverged", "error")
-_BASE_EXCLUDED = ("controller", "gains", "afc", "hic", "arm_gamma")
+_BASE_EXCLUDED = ("arm_gamma",)
 _STUDY_KEYS = ("name", "controllers", "seed", "draws", "metrics", "converged_below")
 _GRID_KEYS = ("values", "low", "high", "num", "spacing")
 _RANDOM_KEYS = {"uniform": ("low", "high"), "normal": ("mean", "sigma", "low", "high"),
@@ -255,23 +256,18 @@ def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: st
         converged_below = 1e-3
 
     base = data.get("base", {})
-    fields = {f.name: f for f in dataclasses.fields(SimulationConfig)}
     if not isinstance(base, dict):
-        problems.append(f"base: expected a table of SimulationConfig fields, got {base!r}")
+        problems.append(f"base: expected a table of run options (coopsym.runs.config.with_options), got {base!r}")
         base = {}
-    valid_base = [n for n in fields if n not in _BASE_EXCLUDED]
+    valid_base = [n for n in OPTION_NAMES if n not in _BASE_EXCLUDED]
     for k in base:
-        if k not in fields or k in _BASE_EXCLUDED:
-            why = " (controllers are [study] controllers; gains are [gains.<controller>])" if k in fields else ""
+        if k not in valid_base:
+            why = (" (controllers are [study] controllers; gains are [gains.<controller>])"
+                   if k in ("controller", "gains", "afc", "hic") else "")
             problems.append(f"base: unknown key {k!r}{why}; valid: {', '.join(valid_base)}")
     base = {k: v for k, v in base.items() if k in valid_base}
     if isinstance(base.get("model"), str):
         base["model"] = str((Path(base_dir) / base["model"]).resolve())
-    try:
-        base_config = SimulationConfig(**base)
-    except TypeError as err:
-        problems.append(f"base: {err}")
-        base_config = SimulationConfig()
 
     gains = data.get("gains", {})
     configs = {}
@@ -279,16 +275,20 @@ def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: st
         problems.append(f"gains: expected tables [gains.<controller>], got {gains!r}")
         gains = {}
     for c in gains:
-        if c not in GAIN_FIELDS:
-            problems.append(f"gains: no adjustable gains for {c!r}; gains exist for {', '.join(GAIN_FIELDS)}")
+        if c not in ("cac", "afc", "hic", "fl"):
+            problems.append(f"gains: no adjustable gains for {c!r}; gains exist for cac, afc, hic, fl")
         elif c not in controllers:
             problems.append(f"gains.{c}: {c!r} is not one of study.controllers {controllers}")
     for c in controllers:
         if c not in CONTROLLERS:
             continue
-        cfg = dataclasses.replace(base_config, controller=c)
+        try:
+            cfg = make_config(c, **base)
+        except (TypeError, ConfigError) as err:
+            problems.append(f"base: {err}")
+            continue
         table = gains.get(c, {})
-        if table and c in GAIN_FIELDS:
+        if table and c != "none":
             if not isinstance(table, dict):
                 problems.append(f"gains.{c}: expected a table of gains, got {table!r}")
             else:
@@ -345,7 +345,7 @@ def _expand(name, controllers, configs, grid, random, draws, seed, metrics, prob
         for gi, point in enumerate(points):
             for k in range(draws):
                 values = tuple(zip([p.name for p in grid], point)) + tuple(zip([p.name for p in random], drawn[k]))
-                cfg = dataclasses.replace(configs[c], **dict(values))
+                cfg = with_options(configs[c], **dict(values))
                 for p in cfg.problems():
                     problems.append(f"run {c} at {dict(values)}: {p}")
                 # ids name the index on each grid axis and the draw, so a study extended by more draws or by
