@@ -11,6 +11,11 @@ Prints ONE JSON object (progress on stderr):
   cluster is started, and its workers warmed by one run each, before the clock starts (a cluster outlives studies).
 * ``dask_over_pool``: pool_2 runs/s over dask_2 runs/s (> 1: Dask's per-task overhead costs that factor).
 * ``run_s``: one run's simulation wall time (from the rows), to set the rates against.
+* ``overhead_per_run_s``: pool_1's wall time per run minus ``run_s``: what a study adds to the compiled loop's call
+  per run in one process (initial state, packaging, summary, the row file and CSV line).
+* ``speedup_2_over_1``: pool_2 runs/s over pool_1 runs/s.
+
+``--no-dask`` leaves the Dask cluster out.
 """
 from __future__ import annotations
 
@@ -50,9 +55,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=40)
     ap.add_argument("--duration", type=float, default=5.0)
+    ap.add_argument("--no-dask", action="store_true")
     args = ap.parse_args()
-    from distributed import Client, LocalCluster
-
     from coopsym.study import study_from_dict
 
     study = study_from_dict(batch(args.runs, args.duration))
@@ -60,11 +64,19 @@ def main() -> None:
     timed(study_from_dict(batch(1, args.duration)), processes=1)
     out = {"runs": args.runs, "duration_s": args.duration, "cpu_count": os.cpu_count(),
            "loadavg_1min_at_start": os.getloadavg()[0], "platform": platform.platform(), "runs_per_s": {}}
+    rows = {}
     for name, procs in (("pool_1", 1), ("pool_2", 2)):
-        wall, rows = timed(study, processes=procs)
+        wall, rows[name] = timed(study, processes=procs)
         out["runs_per_s"][name] = args.runs / wall
         log(f"{name}: {wall:.2f} s")
-    out["run_s"] = float(np.median([r["wall_time_s"] for r in rows]))
+    out["run_s"] = float(np.median([r["wall_time_s"] for r in rows["pool_1"]]))
+    out["overhead_per_run_s"] = 1.0 / out["runs_per_s"]["pool_1"] - out["run_s"]
+    out["speedup_2_over_1"] = out["runs_per_s"]["pool_2"] / out["runs_per_s"]["pool_1"]
+    if args.no_dask:
+        print(json.dumps(out, indent=2))
+        return
+    from distributed import Client, LocalCluster
+
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None) as cluster, Client(cluster) as client:
         timed(study_from_dict(batch(4, args.duration)), client=client)  # each worker imports and loads the loop

@@ -133,3 +133,13 @@ def test_the_configuration_says_what_it_holds():
     with pytest.raises(ConfigError, match="unknown option.*'plant_mass'"):
         make_config(plant_mass=2.0)
     assert cfg.to_dict()["plant"]["grasp"] == "compliant" and cfg.to_dict()["parameters"] == {"alpha": 1.0}
+
+
+def test_table_3_2_has_one_source_the_arm_file():
+    """ARM (the thesis's symbols) is read from the shipped arm file, and holds Table 3.2 as printed."""
+    assert th.ARM == {"I1": 1.1, "I2": 0.3, "I3": 0.01, "m1*": 30.0, "m2*": 15.0, "m3*": 5.0, "I_col": 0.57,
+                      "l1": 0.425, "l2": 0.375, "r2": 0.165, "VV": 1.2, "VS": 0.01}
+    assert th.thesis_arm(2).base.xyz == (1.0, 0.0, 0.0) and th.thesis_arm(2).links == th.thesis_arm(1).links
+    # the trajectory (4.26) and the disturbance (3.16)-(3.17) live there too
+    assert th.desired_payload_pose(0.0) == pytest.approx([0.7, 0.5 / 3 ** 0.5 - 0.2 + 0.2 / 3 ** 0.5, np.pi / 3])
+    assert THESIS_TRAJECTORY.components == th.TRAJECTORY and th.DISTURBANCE.omega == 10.0

@@ -1,8 +1,10 @@
 """The thesis's system (Sec. 3.5): two identical 3-DOF planar arms and a bar-shaped payload.
 
-This module holds the thesis's data (Tables 3.1 and 3.2), the arm described *from physics* as links and joints
-(:func:`thesis_arm`), and — kept apart, in plain numpy — the matrices and kinematics exactly *as printed*, so
-the audit (:mod:`coopsym.models.audit`) can compare the two.
+This module holds the thesis's numbers in one place: Table 3.1 (the payload), Table 3.2 (the arm, described *from
+physics* as links and joints in its one source, the shipped ``data/thesis_arm.toml``, read by :func:`thesis_arm`
+and under the thesis's symbols in :data:`ARM`), the bases and grasps, the desired trajectory (4.26) and the
+disturbance (3.16)-(3.17); and — kept apart, in plain numpy — the matrices and kinematics exactly *as printed*,
+so the audit (:mod:`coopsym.models.audit`) can compare the two.
 
 The arm (Table 3.2, the matrices after it)
 -----------------------------------------
@@ -20,27 +22,41 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import ModelError
-from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+from ..symbolic.bodies import ArmDescription, Origin
 from ..symbolic.closed_chain import Disturbance
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription
+from .files import load_arm
 
 # Table 3.1 — the payload.
 PAYLOAD = {"m": 11.2, "d": 0.24, "k_c": 300.0}
 PAYLOAD["I_c"] = PAYLOAD["m"] * PAYLOAD["d"] ** 2 / 12.0
 
-# Table 3.2 — each arm.
-ARM = {
-    "I1": 1.1, "I2": 0.3, "I3": 0.01,
-    "m1*": 30.0, "m2*": 15.0, "m3*": 5.0,
-    "I_col": 0.57,
-    "l1": 0.425, "l2": 0.375, "r2": 0.165,
-    "VV": 1.2, "VS": 0.01,
-}
+# Table 3.2 — each arm: its one source is the shipped arm file (models/data/thesis_arm.toml, arm 1); ARM holds its
+# numbers under the thesis's symbols, for the printed matrices below.
+ARM_FILE = Path(__file__).resolve().parent / "data" / "thesis_arm.toml"
+_ARM1 = load_arm(ARM_FILE)
+
+
+def _table_3_2(arm: ArmDescription) -> dict[str, float]:
+    """Table 3.2's symbols, read from the arm description (viscous and Coulomb friction: the same on each joint)."""
+    link = {k.name: k for k in arm.links}
+    return {
+        "I1": link["link1"].inertia.izz, "I2": link["link2"].inertia.izz, "I3": link["link3"].inertia.izz,
+        "m1*": link["link1"].mass, "m2*": link["link2"].mass, "m3*": link["link3"].mass,
+        "I_col": arm.rotors[0].inertia,
+        "l1": link["link2"].joint.origin.xyz[0], "l2": link["link3"].joint.origin.xyz[0],
+        "r2": link["link2"].com[0],
+        "VV": arm.coordinates[0].viscous, "VS": arm.coordinates[0].coulomb,
+    }
+
+
+ARM = _table_3_2(_ARM1)
 
 BASES = ((0.0, 0.0), (1.0, 0.0))  # (X_i(base), Y_i(base)), Sec. 3.5
 
@@ -55,33 +71,16 @@ PARAMETER_NAMES = {
 }
 
 # theta (relative joint angles) = JOINT_MAP @ q (absolute q1, q2; relative wrist q3).
-JOINT_MAP = ((1.0, 0.0, 0.0), (-1.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+JOINT_MAP = _ARM1.joint_map
 
 
 def thesis_arm(index: int = 1, *, name: str | None = None) -> ArmDescription:
-    """Arm ``index`` (1 or 2) of Sec. 3.5, built from Table 3.2's physical parameters."""
+    """Arm ``index`` (1 or 2) of Sec. 3.5: the arm file's description (Table 3.2's physical parameters) at the
+    arm's base."""
     if index not in (1, 2):
         raise ModelError(f"the thesis has arms 1 and 2, got {index}", context="thesis model")
-    p = ARM
     bx, by = BASES[index - 1]
-    links = (
-        Link("link1", Joint("j1", "revolute", (0, 0, 1)), mass=p["m1*"], com=(0.0, 0.0, 0.0),
-             inertia=Inertia.planar_z(p["I1"], about="joint")),
-        Link("link2", Joint("j2", "revolute", (0, 0, 1), Origin((p["l1"], 0.0, 0.0))), mass=p["m2*"],
-             com=(p["r2"], 0.0, 0.0), inertia=Inertia.planar_z(p["I2"], about="com")),
-        Link("link3", Joint("j3", "revolute", (0, 0, 1), Origin((p["l2"], 0.0, 0.0))), mass=p["m3*"],
-             com=(0.0, 0.0, 0.0), inertia=Inertia.planar_z(p["I3"], about="com")),
-    )
-    coords = tuple(Coordinate(f"q{j}", viscous=p["VV"], coulomb=p["VS"]) for j in (1, 2, 3))
-    return ArmDescription(
-        name=name or f"thesis_arm{index}",
-        links=links,
-        coordinates=coords,
-        joint_map=JOINT_MAP,
-        rotors=(Rotor("column", p["I_col"], "q2"),),
-        gravity=(0.0, 0.0, 0.0),
-        base=Origin((bx, by, 0.0)),
-    )
+    return dataclasses.replace(_ARM1, name=name or f"thesis_arm{index}", base=Origin((bx, by, 0.0)))
 
 
 # ------------------------------------------------------------------------- what the thesis printed (numpy)

@@ -8,6 +8,7 @@ a compiled loop, so a sweep over alpha reuses one loop per controller.
 from __future__ import annotations
 
 import concurrent.futures
+import functools
 from concurrent.futures.process import BrokenProcessPool
 import hashlib
 import json
@@ -23,8 +24,10 @@ from ..sim.results import SimResult
 from .config import SimulationConfig
 from .simulate import simulate
 
+@functools.lru_cache(maxsize=4096)
 def config_key(config: SimulationConfig) -> str:
-    """A hash of everything a run depends on (the configuration and coopsym's version)."""
+    """A hash of everything a run depends on (the configuration and coopsym's version); memoized (a study asks for
+    each run's key several times)."""
     text = json.dumps({"config": config.to_dict(), "coopsym": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
