@@ -8,7 +8,8 @@ from coopsym import ConfigError
 from coopsym import experiments
 from coopsym import runs as ex
 from coopsym.runs import runner
-from coopsym.cli import _parse_range, main
+from coopsym.cli import main
+from coopsym.cli.commands import _parse_range
 
 
 def test_config_key_tracks_every_setting():

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from ..codegen import numeric
 from ..checks import ArmFunctions, CheckReport, CheckResult, check_regressor_identity, check_skew, result, sample_states
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from ..symbolic.lagrange import derive_arm
@@ -116,8 +117,7 @@ def initial_configuration() -> dict:
 
 
 def numeric_link_frames(arm: int, q: np.ndarray) -> list[np.ndarray]:
-    from ..codegen import numeric
-
+    """Every link frame of the derived arm ``arm`` at q (the audit's drawing of the configuration)."""
     fn = numeric(derive_arm(th.thesis_arm(arm)).function("link_frames"), backend="vm")
     out = fn(q)
     return list(out) if isinstance(out, tuple) else [out]

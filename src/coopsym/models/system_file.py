@@ -58,6 +58,7 @@ from typing import Any, Mapping
 from ..errors import CoopsymError, ModelError
 from ..symbolic.bodies import Origin
 from .files import arm_from_dict, load_arm, read_toml, unknown_keys
+from .urdf import example_robot_data_dir
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
 
@@ -111,8 +112,6 @@ def _model_path(text: str, folder: Path) -> Path:
     """An arm file's path: relative to the system file, or ``example-robot-data:<path in its robots folder>``."""
     if not text.startswith(EXAMPLE_ROBOT_DATA):
         return folder / text
-    from .urdf import example_robot_data_dir
-
     robots = example_robot_data_dir()
     if robots is None:
         raise ModelError(f"{text}: example-robot-data is not installed (pip install example-robot-data)",

@@ -1,0 +1,313 @@
+"""The commands behind ``coopsym <command>``: each reads its arguments, calls its stage and prints or writes
+the result.
+
+Each command imports its stage on its first line, not at the top: importing every stage costs 2.7 s (measured:
+coopsym.experiments, coopsym.study, coopsym.report.figures, coopsym.models.audit), which ``coopsym --help`` and a
+``coopsym check`` should not pay.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError, CoopsymError
+from ..io import atomic_write
+
+BUILTIN_MODELS = ("thesis",)
+
+
+def _load_model(spec: str):
+    from ..models import thesis
+    from ..models.files import load_arm
+
+    if spec == "thesis":
+        return thesis.thesis_arm(1)
+    if spec.lower().endswith(".urdf"):  # untrusted XML: hardened parser, names sanitized, chain chosen automatically
+        from ..models.urdf import load_urdf
+
+        return load_urdf(spec)
+    if spec.endswith(".toml") or Path(spec).exists():
+        return load_arm(spec)
+    raise CoopsymError(f"unknown model {spec!r}: expected one of {', '.join(BUILTIN_MODELS)} or a path to a "
+                       f".toml or .urdf model file")
+
+
+def _cmd_audit(args: argparse.Namespace) -> int:
+    from ..io import atomic_write_text
+    from ..models.audit import audit_thesis
+    from ..report.figures import thesis_configuration_figure
+    from ..report.markdown import audit_markdown
+
+    report = audit_thesis(samples=args.samples, seed=args.seed)
+    if args.out:
+        out = Path(args.out)
+        atomic_write_text(out / "audit.json", report.to_json(indent=2) + "\n")
+        atomic_write_text(out / "AUDIT.md", audit_markdown(report))
+        _save_figure(thesis_configuration_figure(report.meta["initial_configuration"]),
+                     out / "thesis_configuration.png")
+        print(f"wrote {out / 'AUDIT.md'}, {out / 'audit.json'} and {out / 'thesis_configuration.png'}",
+              file=sys.stderr)
+    print(report.to_json(indent=2) if args.json else report.table())
+    return 0
+
+
+def _save_figure(fig, path: Path) -> None:
+    """Save atomically (:func:`coopsym.io.atomic_write`) and close the figure."""
+    import matplotlib.pyplot as plt
+
+    try:
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=120))
+    finally:
+        plt.close(fig)
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from ..checks import arm_checks
+    from ..symbolic.lagrange import derive_arm
+
+    if args.model.endswith(".toml"):
+        from ..models.system_file import is_system_file
+
+        if is_system_file(args.model):
+            return _check_system(args)
+    model = derive_arm(_load_model(args.model))
+    report = arm_checks(model, samples=args.samples, seed=args.seed)
+    if args.model != "thesis":
+        print(report.to_json(indent=2) if args.json else report.table())
+        return 0 if report.all_passed else 1
+    # The thesis: arm 1's checks and the cooperative system's, in one report; a '*.printed_form' failure is a
+    # finding about the thesis's text and leaves the exit status at 0.
+    from ..checks import CheckReport
+    from ..coop_checks import cooperative_checks, required_checks_passed
+    from ..models.thesis import thesis_system
+    from ..symbolic.cooperative import derive_cooperative
+
+    coop = cooperative_checks(derive_cooperative(thesis_system()), samples=args.samples, seed=args.seed)
+    report = CheckReport(f"{report.title}; {coop.title}", report.checks + coop.checks,
+                         {"arm": report.meta, "cooperative": coop.meta})
+    print(report.to_json(indent=2) if args.json else report.table())
+    return 0 if required_checks_passed(report) else 1
+
+
+def _check_system(args: argparse.Namespace) -> int:
+    """A cooperative system file: every arm's checks (ids arm1.*, arm2.*, ...) and the cooperative ones."""
+    from ..checks import CheckReport, arm_checks
+    from ..coop_checks import cooperative_checks, required_checks_passed
+    from ..models.system_file import load_system
+    from ..symbolic.cooperative import derive_cooperative
+
+    model = derive_cooperative(load_system(args.model))
+    checks, meta = (), {}
+    for i, dm in enumerate(model.arms):
+        rep = arm_checks(dm.arm, samples=args.samples, seed=args.seed, prefix=f"arm{i + 1}")
+        checks += rep.checks
+        meta[f"arm{i + 1}"] = rep.meta
+    coop = cooperative_checks(model, samples=args.samples, seed=args.seed)
+    report = CheckReport(f"checks of the {model.m}-arm system {args.model}", checks + coop.checks,
+                         {**meta, "cooperative": coop.meta})
+    print(report.to_json(indent=2) if args.json else report.table())
+    return 0 if required_checks_passed(report) else 1
+
+
+def _cmd_derive(args: argparse.Namespace) -> int:
+    import time
+
+    from ..codegen import generate_source
+    from ..io import atomic_write_text
+    from ..symbolic.lagrange import derive_arm
+    from ..symbolic.regressor import base_parameters
+
+    start = time.perf_counter()
+    model = derive_arm(_load_model(args.model), inertial=args.inertial)
+    derive_s = time.perf_counter() - start
+    bp = base_parameters(model)
+    summary = {
+        "model": model.name,
+        "dof": model.dof,
+        "inertial": model.inertial,
+        "pose": model.pose_kind,
+        "derive_s": derive_s,
+        "parameters": model.params.as_dict(),
+        "base_parameters": {"rank": bp.rank, "regrouping": bp.regrouping(), "no_effect": list(bp.no_effect)},
+    }
+    if args.c_source:
+        names = ("fk", "jacobian", "jacobian_dot", "mass_matrix", "coriolis", "gravity", "inverse_dynamics")
+        written = []
+        for name in names:
+            fn = model.function(name)
+            written.append(str(atomic_write_text(Path(args.c_source) / f"{fn.name()}.c", generate_source(fn))))
+        summary["c_source"] = written
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{model.name}: {model.dof} DOF, {model.pose_kind} pose, derived in {derive_s * 1e3:.1f} ms")
+        print(f"parameters ({model.inertial}): " + ", ".join(f"{k}={v:g}" for k, v in summary["parameters"].items()))
+        print(f"base parameters (rank {bp.rank}):")
+        for line in bp.regrouping():
+            print(f"  {line}")
+        if bp.no_effect:
+            print(f"no effect on the dynamics: {', '.join(bp.no_effect)}")
+        for path in summary.get("c_source", []):
+            print(f"wrote {path}")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ..errors import SimulationDiverged
+    from ..runs import make_config, simulate, with_gains, with_scenario
+
+    config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
+                         substeps=args.substeps, grasp=args.plant, friction=not args.no_friction,
+                         start="moving" if args.controller == "none" else "thesis", k_c=args.k_c,
+                         adapt=not args.frozen, backend=args.backend, fl_model_scale=args.fl_model_scale,
+                         arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None,
+                         model=args.model)
+    config = with_scenario(config)
+    if args.gain:
+        config = with_gains(config, dict(_split_assignment(a) for a in args.gain))
+    status = 0
+    try:
+        result = simulate(config)
+    except SimulationDiverged as err:
+        result, status = err.result, 3
+        print(f"coopsym: {err}", file=sys.stderr)
+    if args.out:
+        npz, side = result.save(args.out)
+        print(f"wrote {npz} and {side}", file=sys.stderr)
+    if args.plot:
+        from ..report.figures import simulation_figure
+
+        _save_figure(simulation_figure(result), Path(args.plot))
+        print(f"wrote {args.plot}", file=sys.stderr)
+    summary = dict(result.summary, diverged=result.diverged and {k: v for k, v in result.diverged.items()
+                                                                    if k != "last_state"})
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for key, value in summary.items():
+            print(f"{key:34s} {value}")
+    return status
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from ..experiments import reproduce
+
+    only = [x.strip() for x in args.only.split(",")] if args.only else None
+    reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only)
+    return 0
+
+
+def _parse_range(text: str, option: str = "--alpha") -> list[float]:
+    """'0:2.5:0.1' -> [0, 0.1, ..., 2.5]; '0,1,2' -> [0, 1, 2]."""
+
+    try:
+        if ":" in text:
+            a, b, step = (float(v) for v in text.split(":"))
+            if step <= 0 or b < a:
+                raise ValueError
+            n = int(round((b - a) / step))
+            return [round(a + k * step, 12) for k in range(n + 1)]
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"{option}: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list, got {text!r}") from None
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import csv
+    import io
+
+    from ..experiments import sweep_jobs
+    from ..runs import CONTROLLERS, run_many
+    from ..io import atomic_write_text
+    from ..report.figures import plt
+    from ..report.reproduce import _sweep_figure
+
+    controllers = [c.strip() for c in args.controller.split(",") if c.strip()]
+    bad = [c for c in controllers if c not in CONTROLLERS]
+    if bad:
+        raise ConfigError(f"--controller: unknown {', '.join(bad)}; valid: {', '.join(CONTROLLERS)}")
+    alphas = _parse_range(args.alpha)
+    jobs = sweep_jobs(controllers, alphas, duration=args.duration)
+    out = Path(args.out)
+    res = run_many(jobs, str(out / "runs"), processes=args.jobs, progress=not args.no_progress)
+    buf = io.StringIO()
+    keys = ("final_position_error", "final_force_error", "max_abs_position_error_last_5s",
+            "max_abs_force_error_last_5s", "effort_total", "wall_time_s")
+    writer = csv.writer(buf)
+    writer.writerow(["controller", "alpha", *keys, "diverged_at"])
+    rows = []
+    for cfg, name in jobs:
+        summary, diverged = res[name]
+        writer.writerow([cfg.controller, cfg.alpha, *[summary.get(k) for k in keys],
+                         diverged["time"] if diverged else ""])
+        rows.append((cfg.controller, cfg.alpha, summary, diverged))
+    atomic_write_text(out / "sweep.csv", buf.getvalue())
+    fig = _sweep_figure(rows)
+    _save_figure(fig, out / "sweep.png")
+    plt.close("all")
+    print(f"wrote {out / 'sweep.csv'} and {out / 'sweep.png'}", file=sys.stderr)
+    return 0
+
+
+def _cmd_lyapunov(args: argparse.Namespace) -> int:
+    from ..runs import make_config, with_gains, with_scenario
+    from ..lyapunov import analyse
+    from ..report.figures import lyapunov_figure
+
+    config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt, model=args.model,
+                         arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None)
+    config = with_scenario(config)
+    assignments = dict(_split_assignment(a) for a in (args.gain or []))
+    if args.labels is not None:
+        if args.controller == "cac":
+            raise ConfigError("--labels: the CAC has no fuzzy systems (use --controller afc or hic)")
+        assignments["labels"] = str(args.labels)
+    if assignments:
+        config = with_gains(config, assignments)
+    problems = config.problems()
+    if problems:
+        raise ConfigError("invalid configuration:\n" + "\n".join(f"  - {p}" for p in problems))
+    if args.controller != "cac":
+        print(f"coopsym: {args.controller.upper()}: a run to fit Theta*, then a monitored run that carries it",
+              file=sys.stderr)
+    analysis = analyse(config, n_fit=args.n_fit)
+    if analysis.result.diverged is not None:
+        print(f"coopsym: the run diverged at t = {analysis.result.diverged['time']:.4f} s; analysing the partial run",
+              file=sys.stderr)
+    out = Path(args.out)
+    stem = f"lyapunov_{args.controller}_alpha{args.alpha:g}"
+    figure = out / f"{stem}.png"
+    _save_figure(lyapunov_figure(analysis.terms, title=f"{args.controller.upper()}, alpha = {args.alpha:g}: V, "
+                                                     f"dV/dt terms and eps_i"), figure)
+    from ..io import atomic_write_text
+
+    atomic_write_text(out / f"{stem}.json", analysis.report.to_json(indent=2))
+    print(f"wrote {figure} and {out / (stem + '.json')}", file=sys.stderr)
+    print(analysis.report.to_json(indent=2) if args.json else analysis.report.table())
+    return 0
+
+
+def _split_assignment(text: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise ConfigError(f"--gain {text!r}: expected NAME=VALUE, e.g. K_s=30,30,5")
+    name, value = text.split("=", 1)
+    return name.strip(), value.strip()
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from ..study import load_study, report_from_disk, run_study
+
+    study = load_study(args.study)
+    out = Path(args.out) if args.out else Path("reports") / "study" / study.name
+    if args.report_only:
+        outcome = report_from_disk(study, out)
+        print(f"report of {len(outcome.rows)} of {len(study.runs)} runs: {out / 'STUDY.md'}", file=sys.stderr)
+        return 0
+    outcome = run_study(study, out, processes=args.jobs, scheduler=args.scheduler, fresh=args.fresh,
+                        save_runs=args.save_runs, progress=not args.no_progress, retries=args.retries)
+    failed = sum(1 for r in outcome.rows if r["status"] != "ok")
+    print(f"{len(outcome.rows)} runs in {out / 'results.csv'} ({outcome.ran} now, {outcome.skipped} done before; "
+          f"{failed} diverged or failed); report {out / 'STUDY.md'}", file=sys.stderr)
+    return 0

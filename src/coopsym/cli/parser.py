@@ -1,0 +1,154 @@
+"""The ``coopsym`` argument parser: every command's options (the commands are :mod:`coopsym.cli.commands`)."""
+from __future__ import annotations
+
+import argparse
+
+from .. import __version__
+from .commands import BUILTIN_MODELS, _cmd_audit, _cmd_check, _cmd_derive, _cmd_lyapunov, _cmd_reproduce, _cmd_simulate, _cmd_study, _cmd_sweep
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    """The options that say which run to make, shared by simulate and lyapunov."""
+    p.add_argument("--model", metavar="SYSTEM.toml",
+                   help="a cooperative-system file instead of the thesis's system (its [system.scenario] gives the "
+                        "trajectory, initial pose and gains, else the thesis's; joint angles by IK per grasp)")
+    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s] (default 0.001)")
+    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
+                                                        "cancellation: allowed, with a warning)")
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
+                   help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
+                        "(HIC: cac.K_s=... for its CAC part, afc_every=1; AFC/HIC: labels=3); repeatable")
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
+
+
+def _parallel(p: argparse.ArgumentParser) -> None:
+    """Options of the commands that run many simulations over local processes."""
+    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="coopsym",
+        description="Symbolic models, compiled simulation and proof-term checks for cooperative manipulators.",
+    )
+    parser.add_argument("--version", action="version", version=f"coopsym {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("audit", help="compare what the thesis printed with the model derived from physics",
+                       description="Audit the thesis's printed model (Sec. 3.5) against the derivation. Each "
+                                   "finding is a check with a stable id; exit status 0 when the audit ran.")
+    p.add_argument("target", choices=BUILTIN_MODELS, help="what to audit")
+    p.add_argument("--out", metavar="DIR", help="also write DIR/AUDIT.md and DIR/audit.json")
+    _common(p)
+    p.set_defaults(func=_cmd_audit)
+
+    p = sub.add_parser("check", help="property checks of an arm (M SPD, skew symmetry, Y phi, Jacobians)",
+                       description="Derive an arm and run its property checks at seeded random states. Exit "
+                                   "status 1 if a check fails.")
+    p.add_argument("model", help="'thesis', or a path to a .toml arm file, a .toml cooperative-system file "
+                                 "([system] table) or a .urdf robot")
+    _common(p)
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("derive", help="derive an arm: parameters, base parameters, generated C",
+                       description="Derive an arm's kinematics and dynamics and summarize them.")
+    p.add_argument("model", help="'thesis', or a path to a .toml model file or a .urdf robot")
+    p.add_argument("--inertial", choices=("physical", "barycentric"), default="physical",
+                   help="inertial parameterization (default physical)")
+    p.add_argument("--c-source", metavar="DIR", help="write the generated C of the main functions to DIR")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=_cmd_derive)
+
+    p = sub.add_parser("simulate", help="simulate the thesis system (closed chain, compiled loop)",
+                       description="Simulate the two thesis arms (or the system of --model) carrying the payload "
+                                   "along the desired trajectory of Sec. 3.5 (or the file's scenario), in one compiled "
+                                   "call. Prints the summary; exit status 3 "
+                                   "if the run diverged (the partial result is still saved).")
+    p.add_argument("--controller", choices=("fl", "cac", "afc", "hic", "none"), default="cac",
+                   help="fl (Sec. 4.2), cac (Sec. 4.3), afc (Ch. 6), hic (Ch. 7), or none (zero torque, chain "
+                        "started moving: the plant's sanity check)")
+    _run_options(p)
+    p.add_argument("--fl-model-scale", type=float, default=1.0,
+                   help="FL's model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01)")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per sample (default 1)")
+    p.add_argument("--plant", choices=("rigid", "compliant"), default="rigid", help="grasp model (default rigid)")
+    p.add_argument("--k-c", dest="k_c", type=float, default=300.0, help="compliant grasp stiffness [N/m]")
+    p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
+    p.add_argument("--frozen", action="store_true", help="freeze the adaptation at phi^(0) (ablation)")
+    p.add_argument("--backend", choices=("c", "vm"), default="c", help="compiled C (default) or the CasADi VM")
+    p.add_argument("--out", metavar="RUN.npz", help="save the result (.npz plus a .json sidecar)")
+    p.add_argument("--plot", metavar="FIG.png", help="plot pose errors, internal-force errors and torques")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="run every experiment of the thesis and write reports/REPORT.md",
+                       description="Run (or load from the cache under OUT/runs) every experiment of Chapters 4, 6 "
+                                   "and 7, the ablations and the compliant repeats, and write OUT/REPORT.md with "
+                                   "figures, the effort tables beside the thesis's, rule counts and CPU times.")
+    p.add_argument("--out", default="reports", help="output folder (default reports/)")
+    p.add_argument("--quick", action="store_true", help="5 s runs and a 3-point sweep (says so in the report)")
+    p.add_argument("--only", metavar="ID,...", help="run only these experiments (ids as in the report's Runs table) "
+                                                    "and skip the report")
+    _parallel(p)
+    p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("lyapunov", help="the Lyapunov function's derivative terms along a run, checked",
+                       description="Simulate, evaluate V and each term of its derivative along the trajectory "
+                                   "(CAC: the analogue of Theorem 4.3.1; AFC: Theorem 6.4.1, (6.17); HIC: Theorem "
+                                   "7.4.1, (7.32)-(7.34)) and check each proof step: derivative consistency, "
+                                   "cancellation of the internal-force terms, vanishing adaptation terms, the "
+                                   "neglected term eps_i, non-increase of V (with the term responsible for any "
+                                   "rise), the gain condition and skew symmetry along the run. For the AFC and HIC "
+                                   "Theta* is fitted along a first run and carried by a second, monitored one. "
+                                   "Writes a plot and the JSON report to OUT.")
+    p.add_argument("--controller", choices=("cac", "afc", "hic"), default="cac", help="the controller (default cac)")
+    _run_options(p)
+    p.add_argument("--labels", type=int, choices=(1, 2, 3, 5),
+                   help="AFC/HIC: fuzzy labels per input (5: the thesis; 3, 2: coarser; 1: every fuzzy system a "
+                        "constant, the coarsest partition)")
+    p.add_argument("--n-fit", type=int, default=1500, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
+    p.add_argument("--out", default="reports", help="folder for the plot and JSON (default reports/)")
+    p.add_argument("--json", action="store_true", help='print {"checks": [...]} as JSON')
+    p.set_defaults(func=_cmd_lyapunov)
+
+    p = sub.add_parser("sweep", help="robustness sweep over alpha, in parallel (CSV + plot)",
+                       description="Run each controller at each alpha over local processes; write OUT/sweep.csv "
+                                   "and OUT/sweep.png (Fig. 6.10/7.10 style).")
+    p.add_argument("--controller", default="cac,afc,hic", help="comma list (default cac,afc,hic)")
+    p.add_argument("--alpha", default="0:2.5:0.5", help="START:STOP:STEP or a comma list (default 0:2.5:0.5)")
+    p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
+    p.add_argument("--out", default="reports", help="output folder (default reports/)")
+    _parallel(p)
+    p.set_defaults(func=_cmd_sweep)
+
+    _add_study(sub)
+    return parser
+
+
+def _add_study(sub) -> None:
+    p = sub.add_parser("study", help="Monte-Carlo study over uncertain plant parameters (local pool or Dask)",
+                       description="Run a study file's runs (every controller x grid point x random draw) on local "
+                                   "processes or a Dask cluster. Every finished run is written at once "
+                                   "(OUT/rows/<id>.json and OUT/results.csv); running it again resumes. At the end: "
+                                   "OUT/summary.json, summary.md, figures and STUDY.md.")
+    p.add_argument("study", metavar="STUDY.toml", help="the study file (format: coopsym.study, README)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default reports/study/<name>)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask scheduler's workers instead of "
+                                                                  "local processes")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--resume", dest="fresh", action="store_false", help="skip the runs already in OUT (default)")
+    mode.add_argument("--fresh", dest="fresh", action="store_true", help="discard OUT's runs and start over")
+    p.add_argument("--save-runs", action="store_true", help="also save each run's result (OUT/runs/<id>.npz)")
+    p.add_argument("--report-only", action="store_true", help="write the report from the runs in OUT, run nothing "
+                                                              "(e.g. of a partial study)")
+    p.add_argument("--retries", type=int, default=2, help="times a run is retried after its worker died (default 2)")
+    _parallel(p)
+    p.set_defaults(func=_cmd_study, fresh=False)
