@@ -73,7 +73,6 @@ class CompiledLoop:
     runner: object
     build_s: float
     compile_s: float
-    model_file: str | None = None  # the cooperative-system file the loop was built from (None: the thesis)
 
     @property
     def dt(self) -> float:
