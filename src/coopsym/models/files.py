@@ -31,6 +31,18 @@ def unknown_keys(table: Mapping[str, Any], allowed: set[str], where: str, proble
         problems.append(f"{where}: unknown key(s) {', '.join(extra)}; valid keys are {', '.join(sorted(allowed))}")
 
 
+def table_entries(entries, where: str, allowed: set[str], problems: list[str]):
+    """(k, where[k], entry) for every table of the TOML array ``entries`` (``[[...]]``); an entry that is no table
+    is a problem (and skipped), so is every unknown key of one that is."""
+    for k, entry in enumerate(entries):
+        at = f"{where}[{k}]"
+        if not isinstance(entry, Mapping):
+            problems.append(f"{at}: expected a table, got {entry!r}")
+            continue
+        unknown_keys(entry, allowed, at, problems)
+        yield k, at, entry
+
+
 def _origin(table: Any, where: str, problems: list[str]) -> Origin:
     if table is None:
         return Origin()
@@ -57,12 +69,7 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
     if not isinstance(raw_links, list):
         problems.append("links: expected an array of tables ([[arm.links]])")
         raw_links = []
-    for k, raw in enumerate(raw_links):
-        where = f"links[{k}]"
-        if not isinstance(raw, Mapping):
-            problems.append(f"{where}: expected a table, got {raw!r}")
-            continue
-        unknown_keys(raw, _LINK_KEYS, where, problems)
+    for k, where, raw in table_entries(raw_links, "links", _LINK_KEYS, problems):
         for req in ("name", "joint"):
             if req not in raw:
                 problems.append(f"{where}: missing required key {req!r}")
@@ -87,17 +94,15 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
         links.append(Link(name=raw.get("name", f"link{k}"), joint=joint, mass=raw.get("mass", 0.0),
                           com=tuple(raw.get("com", (0.0, 0.0, 0.0))), inertia=inertia))
     coords = []
-    for k, raw in enumerate(data.get("coordinates", [])):
-        unknown_keys(raw, _COORD_KEYS, f"coordinates[{k}]", problems)
+    for k, where, raw in table_entries(data.get("coordinates", []), "coordinates", _COORD_KEYS, problems):
         if "name" not in raw:
-            problems.append(f"coordinates[{k}]: missing required key 'name'")
+            problems.append(f"{where}: missing required key 'name'")
         coords.append(Coordinate(raw.get("name", f"q{k}"), raw.get("viscous", 0.0), raw.get("coulomb", 0.0)))
     rotors = []
-    for k, raw in enumerate(data.get("rotors", [])):
-        unknown_keys(raw, _ROTOR_KEYS, f"rotors[{k}]", problems)
+    for k, where, raw in table_entries(data.get("rotors", []), "rotors", _ROTOR_KEYS, problems):
         for req in ("name", "inertia", "coordinate"):
             if req not in raw:
-                problems.append(f"rotors[{k}]: missing required key {req!r}")
+                problems.append(f"{where}: missing required key {req!r}")
         rotors.append(Rotor(raw.get("name", f"rotor{k}"), raw.get("inertia", 0.0), raw.get("coordinate", ""),
                             raw.get("ratio", 1.0)))
     base = _origin(data.get("base"), "base", problems)

@@ -57,7 +57,7 @@ from typing import Any, Mapping
 
 from ..errors import CoopsymError, ModelError
 from ..symbolic.bodies import Origin
-from .files import arm_from_dict, load_arm, read_toml, unknown_keys
+from .files import arm_from_dict, load_arm, read_toml, table_entries, unknown_keys
 from .urdf import example_robot_data_dir
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
@@ -155,12 +155,7 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
     kind = raw.get("kind", "planar") if isinstance(raw, Mapping) else "planar"
     kind = kind if kind in _GRASP_KEYS else "planar"  # an unknown kind is reported by the payload's validation
     arms, grasps = [], []
-    for k, entry in enumerate(entries):
-        where = f"system.arms[{k}]"
-        if not isinstance(entry, Mapping):
-            problems.append(f"{where}: expected a table, got {entry!r}")
-            continue
-        unknown_keys(entry, _ARM_ENTRY_KEYS, where, problems)
+    for _, where, entry in table_entries(entries, "system.arms", _ARM_ENTRY_KEYS, problems):
         arms.append(_arm(entry, where, folder, problems))
         grasps.append(_grasp(entry, where, problems, kind))
     payload = None
