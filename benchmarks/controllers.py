@@ -104,18 +104,13 @@ def timed_runs(loop, X0, reps: int, alpha: float = 0.0):
 
 
 def exact_mode_bitwise_equal() -> bool:
-    from coopsym import experiments as ex
-
     sys.path.insert(0, str(ROOT / "tests" / "data"))
     import make_fuzzy_loop_reference as R
 
     ref = np.load(ROOT / "tests" / "data" / "fuzzy_loop_a568ddb.npz")
     equal = True
     for name, spec in R.RUNS.items():
-        cfg = ex.SimulationConfig(**spec, fuzzy_kernel="exact")
-        loop = ex.compiled_loop(cfg)
-        Zf, logs = loop.run(ex.initial_state(loop, cfg.start), cfg.alpha,
-                            states=R.monitored_states(loop) if cfg.monitor else None)
+        loop, Zf, logs = R.run(spec, fuzzy_kernel="exact")
         same = logs.tobytes() == ref[f"{name}_logs"].tobytes() and R.digest(Zf) == str(ref[f"{name}_final_sha256"])
         log(f"exact mode, {name}: {'bit for bit equal' if same else 'DIFFERENT'}")
         equal = equal and same
@@ -123,7 +118,7 @@ def exact_mode_bitwise_equal() -> bool:
 
 
 def main() -> int:
-    from coopsym import experiments as ex
+    from coopsym import runs as ex
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--json", action="store_true", help="JSON only on stdout (the default output is JSON too)")
@@ -139,11 +134,12 @@ def main() -> int:
     for c, modes in (("none", ("casadi",)), ("cac", ("casadi",)), ("hic", ("casadi", "exact", "fast")),
                      ("afc", ("casadi", "exact", "fast"))):
         for mode in modes:
-            cfg = ex.SimulationConfig(controller=c, duration=T, fuzzy_kernel=mode)
+            cfg = ex.make_config(c, duration=T, fuzzy_kernel=mode)
             t = time.perf_counter()
-            loop = ex.compiled_loop(cfg)
+            setup = ex.setup_run(cfg)
+            loop = setup.loop
             build = time.perf_counter() - t
-            X0 = ex.initial_state(loop, "thesis")
+            X0 = ex.initial_state(setup)
             walls, cpus, _ = timed_runs(loop, X0, reps)
             key = f"{c}_{mode}"
             out["modes"][key] = {"wall_s": stat(walls), "cpu_s": stat(cpus), "build_and_compile_s": build,
@@ -166,7 +162,7 @@ def main() -> int:
                               for m in ("exact", "fast")}
 
     # compute bound of the AFC's kernel
-    loop = ex.compiled_loop(ex.SimulationConfig(controller="afc", duration=T, fuzzy_kernel="fast"))
+    loop = ex.compiled_loop(ex.make_config("afc", duration=T, fuzzy_kernel="fast"))
     n_params = sum(b.rows * b.cols for law in loop.controller.split for b in law.blocks)
     rate, bw = measured_bound(n_params)
     flops, nbytes = 6.0 * n_params, 16.0 * n_params
@@ -185,11 +181,12 @@ def main() -> int:
     ref_x = None
     for thr in THRESHOLDS:
         gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=thr or None)
-        cfg = ex.SimulationConfig(controller="afc", duration=T, afc=gains, fuzzy_kernel="fast")
-        loop = ex.compiled_loop(cfg)
+        cfg = ex.make_config("afc", duration=T, gains=gains, fuzzy_kernel="fast")
+        setup = ex.setup_run(cfg)
+        loop = setup.loop
         walls, cpus, (Zf, logs) = timed_runs(loop, X0, reps)
         fired, evaluations, visited = loop.runner.last_stats
-        res = ex.package(loop, cfg, Zf, logs, min(walls))
+        res = ex.package(setup, Zf, logs, min(walls))
         err = res.summary["final_position_error"]
         x = res["x"]
         if thr == 0.0:

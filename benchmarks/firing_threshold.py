@@ -19,7 +19,7 @@ import time
 
 
 def main() -> int:
-    from coopsym import experiments as ex
+    from coopsym import runs as ex
 
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--duration", type=float, default=5.0)
@@ -28,14 +28,15 @@ def main() -> int:
     out = {"benchmark": "firing_threshold", "duration_s": args.duration, "kernel": args.kernel, "runs": []}
     for thr in (None, 1e-6, 1e-3, 1e-2):
         gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=thr)
-        cfg = ex.SimulationConfig(controller="afc", duration=args.duration, afc=gains, fuzzy_kernel=args.kernel)
-        loop = ex.compiled_loop(cfg)
-        X0 = ex.initial_state(loop, "thesis")
+        cfg = ex.make_config("afc", duration=args.duration, gains=gains, fuzzy_kernel=args.kernel)
+        setup = ex.setup_run(cfg)
+        loop = setup.loop
+        X0 = ex.initial_state(setup)
         t, c = time.perf_counter(), time.process_time()
         Zf, logs = loop.run(X0, 0.0)
         wall, cpu = time.perf_counter() - t, time.process_time() - c
         fired, evaluations, visited = loop.runner.last_stats
-        res = ex.package(loop, cfg, Zf, logs, wall)
+        res = ex.package(setup, Zf, logs, wall)
         out["runs"].append({"threshold": thr, "wall_s": wall, "cpu_s": cpu,
                             "rules_fired_per_system_sample": fired / evaluations,
                             "rows_visited_per_system_sample": visited / evaluations,

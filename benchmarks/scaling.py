@@ -315,33 +315,23 @@ def two_ur5_compile(out: dict, cfg) -> None:
     with tempfile.TemporaryDirectory() as cold:
         os.environ["COOPSYM_CACHE"] = cold
         try:
-            sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "analysis"))
-            import two_ur5 as tu
-
-            from coopsym.control.cac import cac_controller
-            from coopsym.models.system_file import load_system
+            from coopsym import runs as ex
             from coopsym.sim.engine import build_loop
-            from coopsym.symbolic.closed_chain import build_plant
-            from coopsym.symbolic.cooperative import derive_cooperative
 
+            system = os.path.join(os.path.dirname(__file__), "..", "src", "coopsym", "models", "data",
+                                  "two_ur5.toml")
             t0 = time.perf_counter()
-            model = derive_cooperative(load_system(tu.SYSTEM))
-            plant = build_plant(model)
-            ctrl = cac_controller(model, tu.TRAJECTORY, tu.CAC_GAINS, 1e-3)
-            out["two_ur5_derive_s"] = time.perf_counter() - t0
-            loop = build_loop(plant, ctrl, 1000)
-            out["two_ur5_compile_s"] = loop.compile_s
-            out["two_ur5_arm_method"] = model.arms[0].arm.method
+            setup = ex.setup_run(ex.make_config("cac", model=system, duration=1.0))  # derive, build, compile
+            out["two_ur5_setup_s"] = time.perf_counter() - t0
+            out["two_ur5_compile_s"] = setup.loop.compile_s
+            out["two_ur5_arm_method"] = setup.model.arms[0].arm.method
             if cfg["flags"]:
-                from coopsym import experiments as ex
-
-                x0 = tu.TRAJECTORY(0.0) + tu.INITIAL_OFFSET
-                X0 = ex.grasped_state(plant, x0, np.zeros(6), ex.ik_for_grasps(model, x0, [tu.GUESS] * model.m))
+                X0 = ex.initial_state(setup)
                 levels = {}
                 for level in ("-O1", "-O2", "-O3"):
                     os.environ["COOPSYM_CFLAGS"] = level
                     os.environ["COOPSYM_CACHE"] = tempfile.mkdtemp(dir=cold)
-                    lp = build_loop(plant, ctrl, 1000)
+                    lp = build_loop(setup.plant, setup.controller, 1000)
                     levels[level] = {"compile_s": lp.compile_s, "run_1000_steps_s": timed(lambda: lp.run(X0, 0.0), 3)[0]}
                 out["two_ur5_flags"] = levels
             else:

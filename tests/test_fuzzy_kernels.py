@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coopsym import experiments as ex
+from coopsym import runs as ex
+from coopsym.errors import ConfigError
 from coopsym.sim import split_loop
 
 DATA = Path(__file__).parent / "data"
@@ -22,11 +23,7 @@ RTOL = 1e-9
 
 
 def run(name: str, kernel: str, **changes):
-    cfg = dataclasses.replace(ex.SimulationConfig(**R.RUNS[name]), fuzzy_kernel=kernel, **changes)
-    loop = ex.compiled_loop(cfg)
-    states = R.monitored_states(loop) if cfg.monitor else None
-    Zf, logs = loop.run(ex.initial_state(loop, cfg.start), cfg.alpha, states=states)
-    return loop, Zf, logs
+    return R.run(R.RUNS[name], fuzzy_kernel=kernel, **changes)
 
 
 def relative_error(a, b) -> float:
@@ -79,7 +76,7 @@ def test_sparse_firing_visits_few_rules_and_equals_the_dense_threshold():
     """Thresholded firing (w_r >= 1e-3, renormalized): the fast kernel's sparse walk against the exact mode's
     dense masked basis (CasADi), same run; and it visits a fraction of the 15,625 rules."""
     gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=1e-3)
-    cfg = dict(afc=gains, duration=0.5)
+    cfg = dict(gains=gains, duration=0.5)
     _, Z_dense, dense = run("afc_alpha1", "exact", **cfg)
     loop, Z_sparse, sparse = run("afc_alpha1", "fast", **cfg)
     assert relative_error(sparse, dense) < RTOL
@@ -98,5 +95,5 @@ def test_hic_held_samples_run_no_kernel():
 
 
 def test_unknown_kernel_is_refused():
-    with pytest.raises(Exception, match="kernel"):
-        ex.compiled_loop(ex.SimulationConfig(controller="afc", duration=0.01, fuzzy_kernel="turbo"))
+    with pytest.raises(ConfigError, match="fuzzy_kernel"):
+        ex.compiled_loop(ex.make_config("afc", duration=0.01, fuzzy_kernel="turbo"))

@@ -10,9 +10,9 @@ import pytest
 
 from coopsym.control.base import TheoremConditionWarning
 from coopsym.errors import ConfigError
-from coopsym.experiments import THESIS_AFC_GAINS, THESIS_HIC_GAINS, SimulationConfig, compiled_loop, simulate
-from coopsym.lyapunov import (analyse, check_adaptation_terms_vanish, fit_prediction, fit_theta_star,
-                              fuzzy_lyapunov_terms, lyapunov_checks, monitored_states)
+from coopsym.runs import THESIS_AFC_GAINS, THESIS_HIC_GAINS, make_config, compiled_loop, setup_run, simulate, with_options
+from coopsym.lyapunov import (analyse, arm_signals, check_adaptation_terms_vanish, fit_prediction, fit_theta_star,
+                              fuzzy_lyapunov_terms, lyapunov_checks, monitored_states, run_context)
 from coopsym.symbolic.fuzzy import basis_numpy, partition
 
 T = 2.0
@@ -20,13 +20,11 @@ N_FIT = 600
 
 
 def afc(labels=3, **kw):
-    return SimulationConfig(controller="afc", duration=T, afc=dataclasses.replace(THESIS_AFC_GAINS, labels=labels),
-                            **kw)
+    return make_config("afc", duration=T, gains=dataclasses.replace(THESIS_AFC_GAINS, labels=labels), **kw)
 
 
 def hic(every=4, **kw):
-    return SimulationConfig(controller="hic", duration=T,
-                            hic=dataclasses.replace(THESIS_HIC_GAINS, labels=3, afc_every=every), **kw)
+    return make_config("hic", duration=T, gains=dataclasses.replace(THESIS_HIC_GAINS, labels=3, afc_every=every), **kw)
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +72,8 @@ def test_fit_prediction_equals_theta_star_times_the_explicit_basis(afc_analysis)
     """The Gram-matrix prediction against Theta*^T xi(x) from the explicit 729-rule bases (basis_numpy)."""
     an = afc_analysis
     res = an.plain
-    preds = fit_prediction(an.fit, res, 0)
+    setup = setup_run(afc())
+    preds = fit_prediction(an.fit, res, 0, arm_signals(run_context(setup, res), res)[0])
     idx = np.arange(0, res.time.size, 97)
     q, qd = res["q1"][idx], res["qd1"][idx]
     part = partition(3)
@@ -168,19 +167,20 @@ def test_skew_check_fails_with_viscous_friction_in_C(afc_analysis):
     """The thesis folds viscous friction into Q_i: Ddot - 2(C + F_v) is not skew (its symmetric part is -4 F_v)."""
     from coopsym.lyapunov import check_skew_along_trajectory
 
-    assert check_skew_along_trajectory(afc_analysis.result).passed
-    bad = check_skew_along_trajectory(afc_analysis.result, include_viscous=True)
+    setup = afc_analysis.setup
+    assert check_skew_along_trajectory(setup, afc_analysis.result).passed
+    bad = check_skew_along_trajectory(setup, afc_analysis.result, include_viscous=True)
     assert not bad.passed and bad.max_residual > 1e-3
 
 
 def test_misuse_is_a_clear_error(afc_analysis):
-    cac = simulate(SimulationConfig(duration=0.1))
+    cac_setup = setup_run(make_config(duration=0.1))
     with pytest.raises(ConfigError, match="only the AFC and HIC"):
-        fit_theta_star(cac)
+        fit_theta_star(cac_setup, simulate(cac_setup))
     with pytest.raises(ConfigError, match="not monitored"):
-        fuzzy_lyapunov_terms(afc_analysis.plain, afc_analysis.fit)
+        fuzzy_lyapunov_terms(setup_run(afc()), afc_analysis.plain, afc_analysis.fit)
     with pytest.raises(ConfigError, match="monitor"):
-        simulate(SimulationConfig(duration=0.1, monitor=True))
+        simulate(make_config(duration=0.1, monitor=True))
     plain_ctrl = compiled_loop(afc()).controller
     with pytest.raises(ConfigError, match="monitor=True"):
         monitored_states(plain_ctrl, afc_analysis.fit)
@@ -216,13 +216,13 @@ def test_cli_lyapunov_rejects_labels_for_the_cac(tmp_path, capsys):
 def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     """reproduce's Lyapunov section: one row per analysed run, failing steps listed with their measured reason,
     and a second reproduce reads the analysis back instead of recomputing it."""
-    import coopsym.lyapunov as ly
-    from coopsym.report.reproduce import _lyapunov_markdown, lyapunov_cached
+    import coopsym.experiments as ex
+    from coopsym.experiments import lyapunov_cached
+    from coopsym.report.reproduce import _lyapunov_markdown
 
     runs = tmp_path / "runs"
     runs.mkdir()
-    configs = {"cac_alpha1": SimulationConfig(duration=1.0, alpha=1.0), "afc_alpha0": dataclasses.replace(afc(),
-                                                                                                      duration=1.0)}
+    configs = {"cac_alpha1": make_config(duration=1.0, alpha=1.0), "afc_alpha0": with_options(afc(), duration=1.0)}
     lyap = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
     assert (tmp_path / "lyapunov_afc_alpha0.png").exists()
     text = "\n".join(_lyapunov_markdown(lyap))
@@ -233,6 +233,6 @@ def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("recomputed")
 
-    monkeypatch.setattr(ly, "analyse", boom)
+    monkeypatch.setattr(ex, "analyse", boom)
     again = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
     assert again == lyap

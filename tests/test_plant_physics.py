@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from coopsym.errors import SimulationDiverged
-from coopsym.experiments import THESIS_CAC_GAINS, SimulationConfig, compiled_loop, initial_state, package, simulate
+from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, make_config, compiled_loop, initial_state, package, setup_run, simulate
 from coopsym.sim.results import SimResult
 
 SUBSTEPS = (1, 2, 4)
@@ -35,7 +35,7 @@ def _orders(values):
 def _free(substeps: int, **kw) -> SimulationConfig:
     base = dict(controller="none", friction=False, start="moving", duration=2.0, dt=0.02, substeps=substeps)
     base.update(kw)
-    return SimulationConfig(**base)
+    return make_config(**base)
 
 
 # ------------------------------------------------------------------------------------------------------ (a)
@@ -83,12 +83,13 @@ def test_free_motion_fast_start_rk4_order_without_baumgarte():
     drift, gdrift = [], []
     for s in SUBSTEPS:
         config = _free(s, baumgarte=0.0)
-        loop = compiled_loop(config)
-        X0 = initial_state(loop, "moving")
+        setup = setup_run(config)
+        loop = setup.loop
+        X0 = initial_state(setup)
         n_q = loop.plant.layout.n_q
         X0[n_q:] *= 10.0  # still consistent with the grasp: gd = J qd - xd0 is linear in the rates
         Z, logs = loop.run(X0, 0.0)
-        result = package(loop, config, Z, logs, 0.0)
+        result = package(setup, Z, logs, 0.0)
         assert result.diverged is None
         drift.append(result.summary["energy_drift_rel"])
         gdrift.append(result.summary["constraint_drift_max"])
@@ -101,7 +102,7 @@ def test_free_motion_fast_start_rk4_order_without_baumgarte():
 # ------------------------------------------------------------------------------------------------------ (b)
 @pytest.fixture(scope="module")
 def cac_rigid_5s():
-    return simulate(SimulationConfig(duration=5.0))
+    return simulate(make_config(duration=5.0))
 
 
 def test_cac_run_constraint_drift(cac_rigid_5s):
@@ -123,7 +124,7 @@ COMPLIANT_DURATION = 3.0
 
 @pytest.fixture(scope="module")
 def compliant_runs():
-    return {k_c: simulate(SimulationConfig(duration=COMPLIANT_DURATION, plant="compliant", k_c=k_c, substeps=s))
+    return {k_c: simulate(make_config(duration=COMPLIANT_DURATION, grasp="compliant", k_c=k_c, substeps=s))
             for k_c, s in COMPLIANT}
 
 
@@ -153,7 +154,7 @@ def test_compliant_grasp_converges_to_rigid(compliant_runs, cac_rigid_5s):
 # ------------------------------------------------------------------------------------------------------ (d)
 @pytest.fixture(scope="module")
 def thesis_30s():
-    return simulate(SimulationConfig()), simulate(SimulationConfig(plant="compliant"))
+    return simulate(make_config()), simulate(make_config(grasp="compliant"))
 
 
 def _steady(result: SimResult, window: float = 5.0):
@@ -191,12 +192,12 @@ def test_thesis_compliant_grasp_goals_conflict_at_steady_state(thesis_30s):
 # ------------------------------------------------------------------------------------------------------ (e)
 DIVERGING = {
     # alpha is a run-time input: this reuses the 5 s CAC loop; measured: diverges at t = 26 ms
-    "huge_alpha": (SimulationConfig(duration=5.0, alpha=1e4), 0.026),
+    "huge_alpha": (make_config(duration=5.0, alpha=1e4), 0.026),
     # absurd damping gain: the sampled velocity feedback is unstable at once; measured: t = 1 ms
-    "absurd_K_s": (SimulationConfig(duration=0.05, gains=dataclasses.replace(THESIS_CAC_GAINS, K_s=(1e7,) * 3)),
+    "absurd_K_s": (make_config(duration=0.05, gains=dataclasses.replace(THESIS_CAC_GAINS, K_s=(1e7,) * 3)),
                    0.001),
     # a grasp too stiff for one RK4 step per 1 ms sample (see COMPLIANT); measured: t = 8 ms
-    "stiff_grasp": (SimulationConfig(duration=COMPLIANT_DURATION, plant="compliant", k_c=1e5), 0.008),
+    "stiff_grasp": (make_config(duration=COMPLIANT_DURATION, grasp="compliant", k_c=1e5), 0.008),
 }
 
 
@@ -212,7 +213,7 @@ def test_divergence_is_reported(case, cac_rigid_5s):
     result = err.result
     assert isinstance(result, SimResult)
     assert result.diverged is not None and result.diverged["time"] == err.time
-    assert 1 <= result.steps < config.n_steps
+    assert 1 <= result.steps < config.run.n_steps
     assert result.time[-1] < err.time
     for name, values in result.signals.items():
         assert len(values) == result.steps, name
@@ -228,8 +229,9 @@ def test_divergence_keeps_the_last_finite_state():
     """The engine freezes the loop state at the last finite X_n (the step from it produced the bad state); the
     partial result keeps samples 0..n, ``last_state`` is X_n and ``time`` is t_(n+1), when the bad state arose."""
     config = DIVERGING["huge_alpha"][0]
-    loop = compiled_loop(config)
-    Z_final, logs = loop.run(initial_state(loop, config.start), config.alpha)
+    setup = setup_run(config)
+    loop = setup.loop
+    Z_final, logs = loop.run(initial_state(setup), config.alpha)
     n_x = loop.layout.n_x
     n = int(np.argmax(logs[:, loop.layout.log_slices()["diverged"]][:, 0] > 0))
     assert n > 0 and np.isfinite(logs[n]).all()

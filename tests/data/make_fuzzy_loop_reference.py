@@ -47,15 +47,17 @@ def _star_size(name: str, size: int) -> int:
     return 3 * 125 * 3 + L * 3
 
 
-def run(spec: dict):
-    from coopsym import experiments as ex
+def run(spec: dict, **options):
+    """One run of ``spec`` (``options``: more flat options, e.g. fuzzy_kernel='exact', or gains=...). Written for
+    the a568ddb API (``SimulationConfig(**spec)``); ported to ``coopsym.runs`` since, with the same runs."""
+    from coopsym import runs as ex
 
-    cfg = ex.SimulationConfig(**spec)
-    loop = ex.compiled_loop(cfg)
-    X0 = ex.initial_state(loop, cfg.start)
-    states = monitored_states(loop) if cfg.monitor else None
-    Zf, logs = loop.run(X0, cfg.alpha, states=states)
-    return loop, Zf, logs
+    spec = dict(spec, **options)
+    cfg = ex.make_config(spec.pop("controller"), **spec)
+    setup = ex.setup_run(cfg)
+    states = monitored_states(setup.loop) if cfg.monitor else None
+    Zf, logs = setup.loop.run(ex.initial_state(setup), setup.parameter_vector(), states=states)
+    return setup.loop, Zf, logs
 
 
 def small_mask(loop) -> np.ndarray:

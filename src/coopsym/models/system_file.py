@@ -57,7 +57,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import CoopsymError, ModelError
-from ..symbolic.bodies import Origin, arm_from_dict, load_arm, read_toml, unknown_keys
+from ..symbolic.bodies import Origin
+from .files import arm_from_dict, load_arm, read_toml, table_entries, unknown_keys
+from .urdf import example_robot_data_dir
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
 
@@ -116,8 +118,6 @@ def _model_path(text: str, folder: Path) -> Path:
     """An arm file's path: relative to the system file, or ``example-robot-data:<path in its robots folder>``."""
     if not text.startswith(EXAMPLE_ROBOT_DATA):
         return folder / text
-    from .urdf import example_robot_data_dir
-
     robots = example_robot_data_dir()
     if robots is None:
         raise ModelError(f"{text}: example-robot-data is not installed: pip install 'coopsym[robots]' "
@@ -162,12 +162,7 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
     kind = raw.get("kind", "planar") if isinstance(raw, Mapping) else "planar"
     kind = kind if kind in _GRASP_KEYS else "planar"  # an unknown kind is reported by the payload's validation
     arms, grasps = [], []
-    for k, entry in enumerate(entries):
-        where = f"system.arms[{k}]"
-        if not isinstance(entry, Mapping):
-            problems.append(f"{where}: expected a table, got {entry!r}")
-            continue
-        unknown_keys(entry, _ARM_ENTRY_KEYS, where, problems)
+    for _, where, entry in table_entries(entries, "system.arms", _ARM_ENTRY_KEYS, problems):
         arms.append(_arm(entry, where, folder, problems))
         grasps.append(_grasp(entry, where, problems, kind))
     payload = None
@@ -280,11 +275,17 @@ def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
     return Scenario(traj, pose, guess, tables.get("cac"), tables.get("hic"))
 
 
-def load_scenario(path: str | Path) -> Scenario | None:
-    """The file's ``[system.scenario]`` (None when it has none)."""
+def load_system_and_scenario(path: str | Path) -> tuple[CooperativeDescription, Scenario | None]:
+    """The file's system and its ``[system.scenario]`` (None when it has none), the file read and parsed once."""
     path = Path(path)
     data = read_toml(path)
-    raw = data.get("system", {}).get("scenario")
-    if raw is None:
-        return None
-    return scenario_from_dict(raw, system_from_dict(data["system"], path.parent))
+    if "system" not in data:
+        raise CoopsymError(f"{path}: expected a [system] table")
+    desc = system_from_dict(data["system"], path.parent)
+    raw = data["system"].get("scenario")
+    return desc, (None if raw is None else scenario_from_dict(raw, desc))
+
+
+def load_scenario(path: str | Path) -> Scenario | None:
+    """The file's ``[system.scenario]`` (None when it has none)."""
+    return load_system_and_scenario(path)[1]

@@ -1,8 +1,10 @@
 """The thesis's system (Sec. 3.5): two identical 3-DOF planar arms and a bar-shaped payload.
 
-This module holds the thesis's data (Tables 3.1 and 3.2), the arm described *from physics* as links and joints
-(:func:`thesis_arm`), and — kept apart, in plain numpy — the matrices and kinematics exactly *as printed*, so
-the audit (:mod:`coopsym.models.audit`) can compare the two.
+This module holds the thesis's numbers in one place: Table 3.1 (the payload), Table 3.2 (the arm, described *from
+physics* as links and joints in its one source, the shipped ``data/thesis_arm.toml``, read by :func:`thesis_arm`
+and under the thesis's symbols in :data:`ARM`), the bases and grasps, the desired trajectory (4.26) and the
+disturbance (3.16)-(3.17); and — kept apart, in plain numpy — the matrices and kinematics exactly *as printed*,
+so the audit (:mod:`coopsym.models.audit`) can compare the two.
 
 The arm (Table 3.2, the matrices after it)
 -----------------------------------------
@@ -18,27 +20,43 @@ The arm (Table 3.2, the matrices after it)
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import ModelError
-from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+from ..symbolic.bodies import ArmDescription, Origin
+from ..symbolic.closed_chain import Disturbance
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription
+from .files import load_arm
 
 # Table 3.1 — the payload.
 PAYLOAD = {"m": 11.2, "d": 0.24, "k_c": 300.0}
 PAYLOAD["I_c"] = PAYLOAD["m"] * PAYLOAD["d"] ** 2 / 12.0
 
-# Table 3.2 — each arm.
-ARM = {
-    "I1": 1.1, "I2": 0.3, "I3": 0.01,
-    "m1*": 30.0, "m2*": 15.0, "m3*": 5.0,
-    "I_col": 0.57,
-    "l1": 0.425, "l2": 0.375, "r2": 0.165,
-    "VV": 1.2, "VS": 0.01,
-}
+# Table 3.2 — each arm: its one source is the shipped arm file (models/data/thesis_arm.toml, arm 1); ARM holds its
+# numbers under the thesis's symbols, for the printed matrices below.
+ARM_FILE = Path(__file__).resolve().parent / "data" / "thesis_arm.toml"
+_ARM1 = load_arm(ARM_FILE)
+
+
+def _table_3_2(arm: ArmDescription) -> dict[str, float]:
+    """Table 3.2's symbols, read from the arm description (viscous and Coulomb friction: the same on each joint)."""
+    link = {k.name: k for k in arm.links}
+    return {
+        "I1": link["link1"].inertia.izz, "I2": link["link2"].inertia.izz, "I3": link["link3"].inertia.izz,
+        "m1*": link["link1"].mass, "m2*": link["link2"].mass, "m3*": link["link3"].mass,
+        "I_col": arm.rotors[0].inertia,
+        "l1": link["link2"].joint.origin.xyz[0], "l2": link["link3"].joint.origin.xyz[0],
+        "r2": link["link2"].com[0],
+        "VV": arm.coordinates[0].viscous, "VS": arm.coordinates[0].coulomb,
+    }
+
+
+ARM = _table_3_2(_ARM1)
 
 BASES = ((0.0, 0.0), (1.0, 0.0))  # (X_i(base), Y_i(base)), Sec. 3.5
 
@@ -53,33 +71,16 @@ PARAMETER_NAMES = {
 }
 
 # theta (relative joint angles) = JOINT_MAP @ q (absolute q1, q2; relative wrist q3).
-JOINT_MAP = ((1.0, 0.0, 0.0), (-1.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+JOINT_MAP = _ARM1.joint_map
 
 
 def thesis_arm(index: int = 1, *, name: str | None = None) -> ArmDescription:
-    """Arm ``index`` (1 or 2) of Sec. 3.5, built from Table 3.2's physical parameters."""
+    """Arm ``index`` (1 or 2) of Sec. 3.5: the arm file's description (Table 3.2's physical parameters) at the
+    arm's base."""
     if index not in (1, 2):
         raise ModelError(f"the thesis has arms 1 and 2, got {index}", context="thesis model")
-    p = ARM
     bx, by = BASES[index - 1]
-    links = (
-        Link("link1", Joint("j1", "revolute", (0, 0, 1)), mass=p["m1*"], com=(0.0, 0.0, 0.0),
-             inertia=Inertia.planar_z(p["I1"], about="joint")),
-        Link("link2", Joint("j2", "revolute", (0, 0, 1), Origin((p["l1"], 0.0, 0.0))), mass=p["m2*"],
-             com=(p["r2"], 0.0, 0.0), inertia=Inertia.planar_z(p["I2"], about="com")),
-        Link("link3", Joint("j3", "revolute", (0, 0, 1), Origin((p["l2"], 0.0, 0.0))), mass=p["m3*"],
-             com=(0.0, 0.0, 0.0), inertia=Inertia.planar_z(p["I3"], about="com")),
-    )
-    coords = tuple(Coordinate(f"q{j}", viscous=p["VV"], coulomb=p["VS"]) for j in (1, 2, 3))
-    return ArmDescription(
-        name=name or f"thesis_arm{index}",
-        links=links,
-        coordinates=coords,
-        joint_map=JOINT_MAP,
-        rotors=(Rotor("column", p["I_col"], "q2"),),
-        gravity=(0.0, 0.0, 0.0),
-        base=Origin((bx, by, 0.0)),
-    )
+    return dataclasses.replace(_ARM1, name=name or f"thesis_arm{index}", base=Origin((bx, by, 0.0)))
 
 
 # ------------------------------------------------------------------------- what the thesis printed (numpy)
@@ -157,11 +158,23 @@ GRASP_OFFSETS = ((-PAYLOAD["d"] / 2, 0.0, 0.0), (PAYLOAD["d"] / 2, 0.0, math.pi)
 INITIAL_PAYLOAD_POSE = np.array([0.6, 0.6 / math.sqrt(3) - 0.2, math.pi / 3 - 0.1])
 
 
+# (4.26): the desired payload pose, each coordinate a + b e^(-t/tau_b) + c e^(-t/tau_c); rows (a, b, tau_b, c,
+# tau_c) for x_d [m], y_d [m], psi_d [rad] (the form ``control.reference.ExponentialTrajectory`` reads).
+_S3 = math.sqrt(3.0)
+TRAJECTORY = (
+    (0.4, -0.2, 6.6, 0.5, 6.8),
+    (0.4 / _S3 - 0.2, -0.2 / _S3, 6.6, 0.5 / _S3, 6.8),
+    (math.pi / 3, 0.0, 1.0, 0.0, 1.0),
+)
+
+# (3.16)-(3.17): tau_d_i = alpha * signs[i] * (F_r qd_i + rho sin(omega t) + lambda), per joint.
+DISTURBANCE = Disturbance(friction=(0.15, 0.06, 0.015), rho=(0.1, 0.1, 0.05), omega=10.0, lam=(0.2, 0.1, 0.1),
+                          signs=(1.0, -1.0))
+
+
 def desired_payload_pose(t: float) -> np.ndarray:
-    """The desired payload pose (x_d, y_d, psi_d) of Sec. 3.5 at time t [s]."""
-    e1, e2 = math.exp(-t / 6.6), math.exp(-t / 6.8)
-    s3 = math.sqrt(3.0)
-    return np.array([0.4 - 0.2 * e1 + 0.5 * e2, 0.4 / s3 - 0.2 - 0.2 / s3 * e1 + 0.5 / s3 * e2, math.pi / 3])
+    """The desired payload pose (x_d, y_d, psi_d) of Sec. 3.5 at time t [s] (:data:`TRAJECTORY`)."""
+    return np.array([a + b * math.exp(-t / tb) + c * math.exp(-t / tc) for a, b, tb, c, tc in TRAJECTORY])
 
 
 def end_effector_pose(payload_pose: np.ndarray, index: int) -> np.ndarray:
@@ -191,6 +204,7 @@ def thesis_system() -> CooperativeDescription:
 # end effector pointing at the centre, so the radial squeezes f_d cancel (sum_i f_d_i = 0) and c_i = I/3.
 THREE_ARM_BASES = ((0.0, 0.0), (1.0, 0.0), (0.55, 0.75))
 THREE_ARM_GRASP_ANGLES = (math.radians(160.0), math.radians(40.0), math.radians(-80.0))
+THREE_ARM_IK_GUESS = ((1.0, 0.0, 0.0), (1.5, 3.5, 0.0), (-1.0, -2.5, 0.0))  # elbow branches of the numeric IK
 
 
 def three_arm_system() -> CooperativeDescription:
@@ -199,8 +213,6 @@ def three_arm_system() -> CooperativeDescription:
     arms, grasps = [], []
     for k, ((bx, by), theta) in enumerate(zip(THREE_ARM_BASES, THREE_ARM_GRASP_ANGLES)):
         base = thesis_arm(1, name=f"three_arm{k + 1}")
-        import dataclasses
-
         arms.append(dataclasses.replace(base, base=Origin((bx, by, 0.0))))
         grasps.append(Grasp(r * math.cos(theta), r * math.sin(theta), theta + math.pi))
     c = ((1 / 3,) * 3,) * 3

@@ -74,7 +74,6 @@ class CompiledLoop:
     runner: object
     build_s: float
     compile_s: float
-    model_file: str | None = None  # the cooperative-system file the loop was built from (None: the thesis)
     kernel: str = "casadi"  # how the fuzzy parameters are stepped: "exact", "fast" or "casadi" (the whole law)
     io_step: ca.Function | None = None  # (X, S, t, w, d) -> (Z_next, log): a sample with a torque disturbance d
 
