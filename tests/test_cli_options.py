@@ -1,8 +1,9 @@
 """Options that do not apply to the chosen run are refused, and figure titles name every option that defines it."""
 import pytest
 
-import coopsym.cli as cli
+import coopsym.cli.commands as commands
 from coopsym.cli import build_parser, main
+from coopsym.cli.options import options_that_do_not_apply
 
 
 @pytest.mark.parametrize("argv, expected", [
@@ -31,14 +32,14 @@ def test_every_inapplicable_option_is_reported_at_once(capsys):
 def test_options_that_apply_are_accepted():
     args = build_parser().parse_args(["simulate", "--controller", "fl", "--fl-model-scale", "1.01", "--plant",
                                       "compliant", "--k-c", "100"])
-    assert cli._options_that_do_not_apply(args) == []
+    assert options_that_do_not_apply(args) == []
     args = build_parser().parse_args(["simulate", "--controller", "hic", "--frozen", "--gain", "cac.K_s=1,1,1"])
-    assert cli._options_that_do_not_apply(args) == []
+    assert options_that_do_not_apply(args) == []
 
 
 def test_plot_title_names_the_non_default_options(tmp_path, monkeypatch, capsys):
     titles = []
-    monkeypatch.setattr(cli, "_save_figure", lambda fig, path: titles.append(fig._suptitle.get_text()))
+    monkeypatch.setattr(commands, "_save_figure", lambda fig, path: titles.append(fig._suptitle.get_text()))
     assert main(["simulate", "--controller", "fl", "--fl-model-scale", "1.01", "--duration", "0.02",
                  "--plot", str(tmp_path / "f.png")]) == 0
     assert main(["simulate", "--controller", "fl", "--duration", "0.02", "--plot", str(tmp_path / "g.png")]) == 0

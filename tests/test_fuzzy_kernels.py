@@ -12,6 +12,7 @@ import pytest
 
 from coopsym import runs as ex
 from coopsym.errors import ConfigError
+from coopsym.runs import setup as runs_setup
 from coopsym.sim import split_loop
 
 DATA = Path(__file__).parent / "data"
@@ -66,7 +67,7 @@ def test_a_perturbed_kernel_is_caught(tmp_path, monkeypatch, marked, perturbed, 
     bad = tmp_path / "fuzzy_kernels.c"
     bad.write_text(source.replace(marked, perturbed))
     monkeypatch.setattr(split_loop, "_KERNEL_SOURCE", bad)
-    monkeypatch.setattr(ex, "_LOOPS", {})
+    monkeypatch.setattr(runs_setup, "_SETUPS", {})
     loop, Zf, logs = run(name, "exact")
     assert logs.tobytes() != REF[f"{name}_logs"].tobytes()
     assert R.digest(Zf) != str(REF[f"{name}_final_sha256"])

@@ -6,16 +6,16 @@ import numpy as np
 import pytest
 
 from coopsym.errors import ConfigError
-from coopsym.experiments import SimulationConfig, compiled_loop, initial_state
+from coopsym.runs import initial_state, make_config, setup_run
 from coopsym.linear.statespace import linearize_loop
 
 
 @pytest.fixture(scope="module")
 def operating_point():
-    config = SimulationConfig(controller="cac", duration=30.0)
-    loop = compiled_loop(config)
-    w = loop.plant.parameter_vector(0.0)
-    Z, _ = loop.run(initial_state(loop, config.start), w)
+    setup = setup_run(make_config("cac", duration=30.0))
+    loop = setup.loop
+    w = setup.parameter_vector()
+    Z, _ = loop.run(initial_state(setup), w)
     n_x = loop.layout.n_x
     return loop, Z[:n_x], Z[n_x:-1], 30.0, w
 
