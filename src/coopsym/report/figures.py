@@ -30,33 +30,117 @@ def thesis_configuration_figure(config: dict):
     return fig
 
 
+def _arms(result) -> int:
+    return sum(1 for k in result.signals if re.fullmatch(r"tau\d+", k))
+
+
+def _legend(ax, **kw) -> None:
+    ax.legend(fontsize=7.5, framealpha=0.85, **kw)
+
+
+def _plot_components(ax, result, name: str, cols, *, prefix: str = "", style: str = "-") -> None:
+    t, arr = result.time, np.asarray(result[name]).reshape(result.steps, -1)
+    comps, units = result.component_names(name), result.component_units(name)
+    for k in cols:
+        ax.plot(t, arr[:, k], style, lw=1.1, label=f"{prefix}{comps[k]} [{units[k]}]")
+
+
 def simulation_figure(result, *, title: str | None = None):
-    """Payload pose errors, internal-force errors and joint torques of a SimResult (Fig. 4.8-4.11 style)."""
+    """A SimResult drawn as the thesis draws its runs (Fig. 4.8-4.11, 6.4-6.9, 7.4-7.9 style), planar or spatial:
+    payload position error [m] and orientation error [rad] apart, each arm's internal-force error [N] and
+    internal-moment error [N m] apart, the error norms on a log scale (so converged residuals show), and the
+    joint torques [N m]. Components and units come from the result (``component_names``/``component_units``)."""
+    m = _arms(result)
+    k0 = result["x_err"].shape[1]
+    n_pos = 3 if k0 == 6 else 2
+    pos, rot = list(range(n_pos)), list(range(n_pos, k0))
+    fig, axes = plt.subplots(3, 2, figsize=(11.0, 8.6), sharex=True)
+    _plot_components(axes[0, 0], result, "x_err", pos)
+    axes[0, 0].set_ylabel("payload position error [m]")
+    _plot_components(axes[0, 1], result, "x_err", rot)
+    axes[0, 1].set_ylabel("payload orientation error [rad]")
+    for i in range(m):
+        _plot_components(axes[1, 0], result, f"f_err{i + 1}", pos, prefix=f"arm {i + 1}: ")
+        _plot_components(axes[1, 1], result, f"f_err{i + 1}", rot, prefix=f"arm {i + 1}: ")
+    axes[1, 0].set_ylabel("internal force error [N]")
+    axes[1, 1].set_ylabel("internal moment error [N m]" if len(rot) > 1 else "internal moment error [N m]")
     t = result.time
-    m = sum(1 for k in result.signals if re.fullmatch(r"tau\d+", k))
-    fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.0), sharex=True)
-    err = result["x_err"]
-    for j, (lab, unit) in enumerate((("x", "m"), ("y", "m"), ("psi", "rad"))):
-        axes[0].plot(t, err[:, j], label=f"{lab} error [{unit}]")
-    axes[0].set_ylabel("payload pose error\n[m, m, rad]")
+    tiny = 1e-16
+    err = np.asarray(result["x_err"])
+    ax = axes[2, 0]
+    ax.semilogy(t, np.maximum(np.linalg.norm(err[:, pos], axis=1), tiny), lw=1.1, label="|position error| [m]")
+    ax.semilogy(t, np.maximum(np.linalg.norm(err[:, rot], axis=1), tiny), lw=1.1, label="|orientation error| [rad]")
     for i in range(m):
-        f_err = result[f"f_err{i + 1}"]
-        for j, lab in enumerate(("x", "y")):
-            axes[1].plot(t, f_err[:, j], label=f"arm {i + 1}, f_{lab} error")
-    axes[1].set_ylabel("internal force error [N]")
+        f = np.asarray(result[f"f_err{i + 1}"])[:, pos]
+        ax.semilogy(t, np.maximum(np.linalg.norm(f, axis=1), tiny), "--", lw=1.0,
+                    label=f"arm {i + 1}: |force error| [N]")
+    ax.set_ylabel("error norms (log scale)")
     for i in range(m):
-        tau = result[f"tau{i + 1}"]
-        for j in range(tau.shape[1]):
-            axes[2].plot(t, tau[:, j], label=f"arm {i + 1}, joint {j + 1}")
-    axes[2].set_ylabel("torque [N m]")
-    axes[2].set_xlabel("time [s]")
-    for ax in axes:
+        _plot_components(axes[2, 1], result, f"tau{i + 1}", range(result[f"tau{i + 1}"].shape[1]),
+                         prefix=f"arm {i + 1}, ")
+    axes[2, 1].set_ylabel("joint torque [N m]")
+    for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6, ncol=3, loc="upper right")
-    cfg = result.meta["config"]
-    alpha = result.meta["plant"]["parameters"].get("alpha", 0.0)
-    fig.suptitle(title or f"{cfg['controller'].upper()}, alpha = {alpha:g}, {cfg['plant']['grasp']} grasp",
-                 fontsize=10)
+        _legend(ax, ncol=2 if len(ax.get_lines()) > 4 else 1, loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    cfg = result.meta.get("config", {})
+    fig.suptitle(title or f"{str(cfg.get('controller', '?')).upper()}, alpha = "
+                          f"{dict(cfg.get('parameters', {})).get('alpha', 0.0):g}, "
+                          f"{cfg.get('plant', {}).get('grasp', 'rigid')} grasp", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def tracking_figure(result, *, true_payload_mass: float | None = None, title: str | None = None):
+    """What the run did rather than its errors: the payload's path against x_d, the adapted payload-mass estimate
+    phi_hat against the true mass (when the controller adapts it), each arm's sliding variable |s_i| and the
+    disturbance torque tau_d (3.16)-(3.17)."""
+    m = _arms(result)
+    t = result.time
+    x, x_d = np.asarray(result["x"]), np.asarray(result["x_d"])
+    spatial = x.shape[1] == 6
+    fig, axes = plt.subplots(2, 2, figsize=(11.0, 7.4))
+    ax = axes[0, 0]
+    if spatial:
+        for k, comp in enumerate(result.component_names("x")[:3]):
+            line, = ax.plot(t, x[:, k], lw=1.2, label=f"{comp}")
+            ax.plot(t, x_d[:, k], "--", color=line.get_color(), lw=1.0, label=f"{comp}_d")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("payload position [m]")
+    else:
+        ax.plot(x[:, 0], x[:, 1], lw=1.5, label="payload centre x")
+        ax.plot(x_d[:, 0], x_d[:, 1], "--", color="grey", lw=1.2, label="desired x_d")
+        ax.plot(*x[0, :2], "o", color="tab:blue", ms=5, label="start")
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+    ax = axes[0, 1]
+    phi = [k for k in sorted(result.signals) if re.fullmatch(r"phi_hat\d+", k)]
+    for name in phi:
+        est = np.asarray(result[name]).reshape(result.steps, -1)
+        ax.plot(t, est[:, 0], lw=1.2, label=f"arm {name[7:]}: estimate [{result.units.get(name, '-')}]")
+    if true_payload_mass is not None and phi:
+        ax.axhline(true_payload_mass, color="k", ls="--", lw=1.0, label=f"true payload mass {true_payload_mass:g} kg")
+    ax.set_ylabel("adapted payload mass phi_hat [kg]" if phi else "no adapted payload mass in this run")
+    ax.set_xlabel("time [s]")
+    ax = axes[1, 0]
+    for i in range(m):
+        if f"s{i + 1}" in result.signals:
+            ax.semilogy(t, np.maximum(np.linalg.norm(result[f"s{i + 1}"], axis=1), 1e-16), lw=1.1,
+                        label=f"arm {i + 1}: |s| [{result.units.get(f's{i + 1}', '-')}]")
+    ax.set_ylabel("sliding variable |s_i| (log scale)")
+    ax.set_xlabel("time [s]")
+    ax = axes[1, 1]
+    for i in range(m):
+        _plot_components(ax, result, f"tau_d{i + 1}", range(result[f"tau_d{i + 1}"].shape[1]), prefix=f"arm {i + 1}, ")
+    ax.set_ylabel("disturbance tau_d [N m]")
+    ax.set_xlabel("time [s]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        if ax.get_lines():
+            _legend(ax, ncol=2 if len(ax.get_lines()) > 4 else 1, loc="best")
+    fig.suptitle(title or repr(result), fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -42,7 +42,7 @@ def run_cached(config: SimulationConfig, cache: str, name: str) -> SimResult:
         result = simulate(config)
     except SimulationDiverged as err:
         result = err.result
-    result.save(path)
+    result.save(path, compress=False)  # a cache: written fast, read back often
     return result
 
 

@@ -138,9 +138,13 @@ def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float)
     signals: dict = {}
     units: dict = {}
 
-    def put(name, arr, unit):
+    components: dict = {}
+
+    def put(name, arr, unit, comps=()):
         signals[name] = np.ascontiguousarray(arr)
         units[name] = unit
+        if comps:
+            components[name] = tuple(comps)
 
     F = logs[:, sl["F_ce"]].reshape(-1, m, k0)  # F_ce is k0 x m, column-major: arm i's wrench is contiguous
     desc = setup.description
@@ -148,26 +152,30 @@ def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float)
     f = internal_forces(F, c)
     x_d = desired_poses(setup.trajectory, time)
     pose_units, wrench_units = desc.payload.pose_units, desc.payload.wrench_units
-    put("x", X[:, L.x_slice], pose_units)
-    put("xd", X[:, L.xd_slice], "/s, ".join(pose_units.split(", ")) + "/s")
-    put("x_d", x_d, pose_units)
-    put("x_err", X[:, L.x_slice] - x_d, pose_units)
-    put("grasp_mismatch", logs[:, sl["g"]].reshape(-1, m, k0), pose_units)
+    pose, wrench = desc.payload.pose_components, desc.payload.wrench_components
+    put("x", X[:, L.x_slice], pose_units, pose)
+    put("xd", X[:, L.xd_slice], "/s, ".join(pose_units.split(", ")) + "/s", pose)
+    put("x_d", x_d, pose_units, pose)
+    put("x_err", X[:, L.x_slice] - x_d, pose_units, pose)
+    put("grasp_mismatch", logs[:, sl["g"]].reshape(-1, m, k0), pose_units,
+        [f"arm{j + 1}_{c}" for j in range(m) for c in pose])
     put("energy_T", logs[:, sl["T"]][:, 0], "J")
     put("energy_V", logs[:, sl["V"]][:, 0], "J")
     tau, tau_d = logs[:, sl["tau"]], logs[:, sl["tau_d"]]
     for i in range(m):
         k = str(i + 1)
-        put("q" + k, X[:, L.q_slices[i]], "rad")
-        put("qd" + k, X[:, L.qd_slices[i]], "rad/s")
-        put("tau" + k, tau[:, L.tau_slices[i]], "N m")
-        put("tau_d" + k, tau_d[:, L.tau_slices[i]], "N m")
-        put("F_ce" + k, F[:, i], wrench_units)
-        put("f" + k, f[:, i], wrench_units)
-        for name, size, unit in ctrl.log_signals[i]:
-            put(name + k, logs[:, sl[name + k]], unit)
+        coords = desc.arms[i].coordinate_names
+        put("q" + k, X[:, L.q_slices[i]], "rad", coords)
+        put("qd" + k, X[:, L.qd_slices[i]], "rad/s", coords)
+        put("tau" + k, tau[:, L.tau_slices[i]], "N m", coords)
+        put("tau_d" + k, tau_d[:, L.tau_slices[i]], "N m", coords)
+        put("F_ce" + k, F[:, i], wrench_units, wrench)
+        put("f" + k, f[:, i], wrench_units, wrench)
+        for name, size, unit in ctrl.log_signals[i]:  # a law's signal: in pose, wrench or joint coordinates
+            comps = {pose_units: pose, wrench_units: wrench}.get(unit, coords if size == len(coords) else ())
+            put(name + k, logs[:, sl[name + k]], unit, comps if size > 1 and len(comps) == size else ())
         f_d = signals.get("f_d" + k, np.zeros_like(f[:, i]))
-        put("f_err" + k, f[:, i] - f_d, wrench_units)
+        put("f_err" + k, f[:, i] - f_d, wrench_units, wrench)
     summary = summarize(time, signals, m, loop.dt) if logs.shape[0] else {}
     summary.update({"wall_time_s": wall, "steps": int(logs.shape[0]), "dt": loop.dt, "compile_s": loop.compile_s,
                     "build_s": loop.build_s, "backend": loop.backend})
@@ -182,4 +190,4 @@ def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float)
         "system": {"model": config.model or "thesis", "payload": asdict(desc.payload), "grasps": [asdict(g) for g in desc.grasps],
                    "load_distribution": c.tolist()},
         "coopsym": __version__, "git": git_revision()}
-    return SimResult(time, signals, units, meta, summary, diverged)
+    return SimResult(time, signals, units, meta, summary, diverged, components)

@@ -1,9 +1,12 @@
 """Simulation results: named signals with units, a summary, and open-format files.
 
 A :class:`SimResult` holds one array per signal, sampled at the controller's instants t_k (the state at the start
-of each sample and the torque held over it). Files: ``run.npz`` (the arrays, ``numpy.savez``, loaded with
-``allow_pickle=False``) and ``run.json`` beside it (units, every parameter and gain, versions, git revision,
-summary), both written atomically (temporary file, then rename). Nothing is ever pickled.
+of each sample and the torque held over it), each with a unit and the names of its components (``f_err1`` has
+``fx, fy, m_psi`` with units ``N, N, N m``; as columns ``f_err1.fx`` ...). Files: ``run.npz`` (the arrays,
+``numpy.savez_compressed`` by default, loaded with ``allow_pickle=False``) and ``run.json`` beside it (units,
+components, every parameter and gain, versions, git revision, summary), both written atomically (temporary file,
+then rename). Nothing is ever pickled. ``to_pandas()`` and ``to_timeresponse()`` hand the signals to pandas and
+python-control; ``plot()`` draws the run.
 """
 from __future__ import annotations
 
@@ -33,6 +36,8 @@ class SimResult:
     meta : dict, the configuration that made the run (JSON-serializable)
     summary : dict of scalar metrics (see :func:`summarize`)
     diverged : None, or {"time": t, "reason": ...} when the run stopped early
+    components : dict name -> tuple of component names (the columns of a (N, k) signal), e.g. ``x_err`` ->
+        ``('x', 'y', 'psi')``; a signal without an entry has components ``'0', '1', ...``
     """
 
     time: np.ndarray
@@ -41,6 +46,71 @@ class SimResult:
     meta: dict
     summary: dict = field(default_factory=dict)
     diverged: dict | None = None
+    components: dict = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        cfg = self.meta.get("config", {})
+        span = f"{self.time[-1]:g} s" if self.time.size else "no time"
+        err = self.summary.get("final_position_error")
+        tail = f", final position error {err:.3g} m" if isinstance(err, float) else ""
+        status = f"diverged at t = {self.diverged['time']:g} s" if self.diverged else "finished"
+        return (f"SimResult({cfg.get('controller', '?')}, {self.steps} samples over {span}, {len(self.signals)} "
+                f"signals{tail}, {status})")
+
+    def component_names(self, name: str) -> tuple[str, ...]:
+        """The names of signal ``name``'s components (its columns), e.g. ``('fx', 'fy', 'm_psi')``."""
+        arr = self[name]
+        width = int(np.prod(arr.shape[1:])) if arr.ndim > 1 else 1
+        names = tuple(self.components.get(name, ()))
+        return names if len(names) == width else tuple(str(k) for k in range(width)) if width > 1 else ("",)
+
+    def component_units(self, name: str) -> tuple[str, ...]:
+        """One unit per component: the signal's unit string split at commas when it lists one per component."""
+        comps = self.component_names(name)
+        parts = [u.strip() for u in self.units.get(name, "-").split(",")]
+        if len(comps) % len(parts) == 0:  # one unit per component, or per component of each arm's block
+            return tuple(parts * (len(comps) // len(parts)))
+        return (self.units.get(name, "-"),) * len(comps)
+
+    def columns(self, names=None) -> list[tuple[str, str, np.ndarray]]:
+        """(column name, unit, values (N,)) for every component of the signals ``names`` (default: all, sorted);
+        a column is named ``signal.component`` (``f_err1.fx``), or ``signal`` for a scalar signal."""
+        out = []
+        for name in (sorted(self.signals) if names is None else names):
+            arr = np.asarray(self[name]).reshape(self.steps, -1)
+            for k, (comp, unit) in enumerate(zip(self.component_names(name), self.component_units(name))):
+                out.append((f"{name}.{comp}" if comp else name, unit, arr[:, k]))
+        return out
+
+    def to_pandas(self, names=None):
+        """A ``pandas.DataFrame`` indexed by time [s], one column per component (:meth:`columns`); the units are
+        in ``df.attrs["units"]`` (column -> unit)."""
+        try:
+            import pandas as pd
+        except ModuleNotFoundError:
+            raise ConfigError("to_pandas needs pandas: pip install pandas") from None
+        cols = self.columns(names)
+        df = pd.DataFrame({c: v for c, _, v in cols}, index=pd.Index(self.time, name="time [s]"))
+        df.attrs["units"] = {c: u for c, u, _ in cols}
+        return df
+
+    def to_timeresponse(self, outputs=("x_err",)):
+        """A ``control.TimeResponseData`` with the components of the signals ``outputs`` as its outputs (default the
+        payload pose error), labelled ``signal_component`` (python-control's names take no dots)."""
+        import control
+
+        cols = self.columns(list(outputs))
+        return control.TimeResponseData(self.time, np.array([v for _, _, v in cols]),
+                                        output_labels=[c.replace(".", "_") for c, _, _ in cols],
+                                        title=repr(self), issiso=False)
+
+    def plot(self, *, title: str | None = None):
+        """The run's figure (pose errors, internal-force errors, torques; planar or spatial): returns the
+        matplotlib Figure. A convenience entry to :func:`coopsym.report.figures.simulation_figure`, where figures
+        live (imported here, on call, so that the results layer does not load matplotlib)."""
+        from ..report.figures import simulation_figure
+
+        return simulation_figure(self, title=title)
 
     def __getitem__(self, name: str) -> np.ndarray:
         if name == "time":
@@ -58,13 +128,17 @@ class SimResult:
     def steps(self) -> int:
         return int(self.time.size)
 
-    def save(self, path: str | os.PathLike) -> tuple[Path, Path]:
-        """Write ``path`` (.npz) and its JSON sidecar (same stem, .json), atomically."""
+    def save(self, path: str | os.PathLike, *, compress: bool = True) -> tuple[Path, Path]:
+        """Write ``path`` (.npz) and its JSON sidecar (same stem, .json), atomically. ``compress``: deflate the
+        arrays (about 40 % smaller for a 30 s run, and 1.7 s instead of 0.07 s to write: caches of many runs
+        write them plain)."""
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(".npz")
-        atomic_write(path, lambda tmp: np.savez(tmp, time=self.time, **self.signals))
-        side = {"units": self.units, "meta": self.meta, "summary": self.summary, "diverged": self.diverged,
+        writer = np.savez_compressed if compress else np.savez
+        atomic_write(path, lambda tmp: writer(tmp, time=self.time, **self.signals))
+        side = {"units": self.units, "components": {k: list(v) for k, v in self.components.items()},
+                "meta": self.meta, "summary": self.summary, "diverged": self.diverged,
                 "signals": sorted(self.signals)}
         sidecar = atomic_write_text(path.with_suffix(".json"), json.dumps(side, indent=2, default=_jsonable) + "\n")
         return path, sidecar
@@ -80,7 +154,8 @@ class SimResult:
             arrays = {k: data[k] for k in data.files}
         side = json.loads(sidecar.read_text())
         time = arrays.pop("time")
-        return cls(time, arrays, side["units"], side["meta"], side.get("summary", {}), side.get("diverged"))
+        return cls(time, arrays, side["units"], side["meta"], side.get("summary", {}), side.get("diverged"),
+                   {k: tuple(v) for k, v in side.get("components", {}).items()})
 
 
 def _jsonable(obj):
