@@ -30,6 +30,13 @@ def initial_state(setup: RunSetup) -> np.ndarray:
     plant, sc, traj = setup.plant, setup.scenario, setup.trajectory
     pose = th.INITIAL_PAYLOAD_POSE if sc is None else np.asarray(sc.initial_pose or traj(0.0), float)
     velocity = traj.velocity(0.0) if setup.config.run.start == "moving" else np.zeros(plant.layout.k0)
+    return state_at(setup, pose, velocity)
+
+
+def state_at(setup: RunSetup, pose, velocity) -> np.ndarray:
+    """Plant state with the payload at ``pose`` moving at ``velocity``, every arm holding it (joint angles as for
+    :func:`initial_state`: the printed IK for the thesis, numeric IK from the scenario's starts otherwise)."""
+    plant, sc = setup.plant, setup.scenario
     if setup.config.model is None:
         qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(plant.model.m)]
     else:

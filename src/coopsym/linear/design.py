@@ -1,0 +1,87 @@
+"""Gain design on the linearized error dynamics: the gains of the CAC, AFC or HIC scaled so that the slowest
+physical mode of the closed loop, linearized at rest on the final desired pose, sits at a chosen pole.
+
+The scaling is the one that scales time: with every closed-loop pole multiplied by k, rate gains (gamma [1/s], the
+sliding-surface gain K_s [N m s/rad]) scale as k and the stiffness-like K_i as k^2, while the squeeze, the
+adaptation rates and the fuzzy systems stay as given. The plant does not scale (its inertia, friction and the
+Baumgarte stabilization are fixed), so the poles move only approximately as k: the design solves for k with the
+measured linearization (scipy's ``brentq`` on the dominant pole's real part), one linearization per trial — the
+loops are built on CasADi's virtual machine, nothing is compiled.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..control.afc import AFCGains
+from ..control.cac import CACGains
+from ..control.hic import HICGains
+from ..errors import ConfigError
+from ..runs import SimulationConfig, setup_run, with_options
+from .closed_loop import linearize
+
+K_RANGE = (0.05, 20.0)
+
+
+def scaled_gains(gains, k: float):
+    """``gains`` (CAC, AFC or HIC) with gamma and K_s times k and K_i times k^2 (the HIC: its CAC part)."""
+    rp = dataclasses.replace
+    if isinstance(gains, HICGains):
+        return rp(gains, cac=scaled_gains(gains.cac, k))
+    if isinstance(gains, (CACGains, AFCGains)):
+        return rp(gains, gamma=gains.gamma * k, K_s=tuple(v * k for v in gains.K_s),
+                  K_i=tuple(v * k * k for v in gains.K_i))
+    raise ConfigError(f"gain design: the {type(gains).__name__} have no gamma, K_s, K_i to scale; design the CAC, "
+                      f"AFC or HIC")
+
+
+@dataclass(frozen=True)
+class GainDesign:
+    """The designed gains, the scale ``k`` applied to the given ones, the dominant pole reached [1/s] and the
+    physical poles before and after."""
+
+    gains: object
+    k: float
+    target: float
+    dominant: complex
+    poles_before: np.ndarray
+    poles_after: np.ndarray
+
+
+def dominant_pole(config: SimulationConfig) -> complex:
+    """The slowest physical pole [1/s] of ``config``'s closed loop linearized at rest (held adaptation)."""
+    trial = with_options(config, backend="vm", duration=config.run.dt)  # one sample: nothing runs, nothing compiles
+    return linearize(setup_run(trial), at="rest", hold_adaptation=True).dominant().s
+
+
+def design_gains(config: SimulationConfig, *, dominant: float) -> GainDesign:
+    """Scale the gains of ``config``'s controller so that the dominant (slowest physical) pole of the linearized
+    closed loop at rest has real part ``dominant`` [1/s] (< 0). Returns the gains and the poles reached."""
+    if not (np.isfinite(dominant) and dominant < 0):
+        raise ConfigError(f"design_gains(dominant=...): expected a negative pole [1/s], got {dominant!r}")
+    base = config.gains
+
+    def at(k: float) -> SimulationConfig:
+        return dataclasses.replace(config, gains=scaled_gains(base, k))
+
+    def miss(log_k: float) -> float:
+        return dominant_pole(at(float(np.exp(log_k)))).real - dominant
+
+    lo, hi = np.log(K_RANGE[0]), np.log(K_RANGE[1])
+    f_lo, f_hi = miss(lo), miss(hi)
+    if f_lo * f_hi > 0:
+        reach = sorted([f_lo + dominant, f_hi + dominant])
+        raise ConfigError(f"design_gains: a dominant pole at {dominant:g} 1/s is out of reach by scaling these "
+                          f"gains {K_RANGE[0]:g}-{K_RANGE[1]:g}x (reachable: {reach[1]:.3g} to {reach[0]:.3g} 1/s)")
+    k = float(np.exp(brentq(miss, lo, hi, xtol=1e-4)))
+
+    def physical(c: SimulationConfig) -> np.ndarray:
+        trial = with_options(c, backend="vm", duration=c.run.dt)
+        return linearize(setup_run(trial), at="rest", hold_adaptation=True).poles("physical")
+
+    designed = at(k)
+    return GainDesign(designed.gains, k, float(dominant), dominant_pole(designed), physical(config),
+                      physical(designed))
