@@ -91,3 +91,46 @@ def test_an_operating_point_of_the_wrong_size_is_refused(operating_point):
     loop, X, S, t, w = operating_point
     with pytest.raises(ConfigError, match="operating point"):
         linearize_loop(loop, X[:-1], S, t, w)
+
+
+def test_cli_linearize_json_prints_poles_and_shapes(capsys):
+    import json
+
+    from coopsym.cli import main
+
+    assert main(["linearize", "--controller", "cac", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["shapes"] == {"A": [20, 20], "B": [20, 6], "C": [9, 20], "D": [9, 6]}  # adaptation running
+    physical = sorted(p["s_real"] for p in data["poles"] if p["kind"] == "physical")
+    assert len(physical) == 6 and all(s < 0 for s in physical)
+    assert data["dominant"]["s_real"] == pytest.approx(max(physical))
+    assert main(["linearize", "--controller", "cac", "--adaptation", "held", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["shapes"]["A"] == [18, 18]
+
+
+def test_designed_gains_put_the_dominant_pole_where_asked_also_at_the_end_of_a_real_run():
+    from coopsym.linear.closed_loop import linearize
+    from coopsym.linear.design import design_gains
+
+    design = design_gains(make_config("cac"), dominant=-5.0)
+    assert design.dominant.real == pytest.approx(-5.0, abs=1e-3)
+    assert design.k > 1 and design.gains.K_i[0] == pytest.approx(100.0 * design.k ** 2)
+    # independent of the design's operating point (rest, phi_hat = 0): a 30 s run with the designed gains
+    # (compiled), linearized at its end with adaptation running
+    import dataclasses
+
+    end = linearize(setup_run(dataclasses.replace(make_config("cac", duration=30.0), gains=design.gains)))
+    before = linearize(setup_run(make_config("cac", duration=30.0)))
+    # measured: -4.07 (the run's end has phi_hat ~ 7 kg adapted and a slightly different pose): the design at rest
+    # moves the real loop most of the way, not exactly
+    assert end.dominant().s.real == pytest.approx(-5.0, rel=0.25)
+    assert end.dominant().s.real < 1.5 * before.dominant().s.real
+
+
+def test_design_refuses_what_scaling_cannot_reach():
+    from coopsym.linear.design import design_gains
+
+    with pytest.raises(ConfigError, match="out of reach"):
+        design_gains(make_config("cac"), dominant=-1e4)
+    with pytest.raises(ConfigError, match="negative pole"):
+        design_gains(make_config("cac"), dominant=1.0)

@@ -8,6 +8,7 @@ coopsym.experiments, coopsym.study, coopsym.report.figures, coopsym.models.audit
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -339,4 +340,46 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     sc = scene(setup.model, result, fps=args.fps, speed=args.speed, title=title)
     path = animate(sc, args.out, fps=args.fps)
     print(f"wrote {path} ({sc.frames} frames)", file=sys.stderr)
+    return 0
+
+
+def _cmd_linearize(args: argparse.Namespace) -> int:
+    from ..linear.closed_loop import linearize
+    from ..linear.design import design_gains
+    from ..linear.responses import responses
+    from ..runs import make_config, setup_run, with_gains, with_scenario
+
+    config = with_scenario(make_config(args.controller, alpha=args.alpha, duration=args.duration, model=args.model))
+    if args.gain:
+        config = with_gains(config, dict(_split_assignment(a) for a in args.gain))
+    design = None
+    if args.design_pole is not None:
+        design = design_gains(config, dominant=args.design_pole)
+        config = dataclasses.replace(config, gains=design.gains)
+    hold = {"held": True, "running": False, None: None}[args.adaptation]
+    lin = linearize(setup_run(config), at=args.at, hold_adaptation=hold)
+    sys_ = lin.to_statespace()
+    out = {"controller": config.controller, "at": args.at, "time_s": lin.time, "dt_s": lin.dt,
+           "adaptation_held": lin.adaptation_held, "shapes": lin.shapes(),
+           "states": list(lin.states), "inputs": list(lin.inputs), "outputs": list(lin.outputs),
+           "poles": [m.to_dict() for m in lin.modes()], "dominant": lin.dominant().to_dict(),
+           "gains": dataclasses.asdict(config.gains)}
+    if design is not None:
+        out["design"] = {"dominant_target": design.target, "k": design.k,
+                         "dominant_reached": [design.dominant.real, design.dominant.imag]}
+    if args.plot:
+        from ..report.figures import linear_response_figure
+
+        _save_figure(linear_response_figure(responses(lin), title=f"{config.controller.upper()} linearized at "
+                                                                   f"{args.at} (t = {lin.time:g} s)"), Path(args.plot))
+        print(f"wrote {args.plot}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{config.controller.upper()} closed loop linearized at {args.at} (t = {lin.time:g} s, dt = {lin.dt:g} s): "
+          f"{sys_.nstates} states, {sys_.ninputs} inputs (joint-torque disturbances), {sys_.noutputs} outputs "
+          f"(pose and internal-force errors); adaptation {'held' if lin.adaptation_held else 'running'}")
+    print(f"{'s [1/s]':>24s}  {'damping':>8s}  {'tau [s]':>9s}  kind")
+    for m in lin.modes():
+        print(f"{m.s.real:11.4g} {m.s.imag:+11.4g}j  {m.damping:8.3f}  {m.time_constant:9.4g}  {m.kind}")
     return 0

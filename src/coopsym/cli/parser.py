@@ -4,8 +4,8 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from .commands import (BUILTIN_MODELS, _cmd_animate, _cmd_audit, _cmd_check, _cmd_derive, _cmd_lyapunov, _cmd_reproduce,
-                       _cmd_simulate, _cmd_study, _cmd_sweep)
+from .commands import (BUILTIN_MODELS, _cmd_animate, _cmd_audit, _cmd_check, _cmd_derive, _cmd_linearize, _cmd_lyapunov,
+                       _cmd_reproduce, _cmd_simulate, _cmd_study, _cmd_sweep)
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
@@ -157,6 +157,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps", type=float, default=15.0, help="frames per second of the animation (default 15)")
     p.add_argument("--speed", type=float, default=1.0, help="play the run this many times faster than real time")
     p.set_defaults(func=_cmd_animate)
+
+    p = sub.add_parser("linearize", help="the closed loop linearized: poles, damping, responses (python-control)",
+                       description="Linearize one sample of the compiled closed loop (plant + controller) about the "
+                                   "state its run reached (--at end) or rest on the final desired pose (--at rest) "
+                                   "into a discrete control.StateSpace with the joint-torque disturbances as inputs "
+                                   "and the pose and internal-force errors as outputs; print its modes (poles as "
+                                   "s = ln z / dt, damping, time constant; physical, constraint (Baumgarte) or "
+                                   "adaptation). --design-pole first scales the gains so the dominant pole sits "
+                                   "there (gamma, K_s x k, K_i x k^2).")
+    p.add_argument("--controller", choices=("cac", "afc", "hic"), default="cac", help="the controller (default cac)")
+    p.add_argument("--model", metavar="SYSTEM.toml", help="a cooperative-system file instead of the thesis's system")
+    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude of the run (default 0)")
+    p.add_argument("--duration", type=float, default=30.0, help="the run's length [s]; --at end linearizes there")
+    p.add_argument("--at", choices=("end", "rest"), default="end", help="operating point (default end)")
+    p.add_argument("--adaptation", choices=("held", "running"), help="adapted parameters as constants or as states "
+                                                                     "(default: running for the CAC, held otherwise)")
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE", help="change a gain, as for simulate")
+    p.add_argument("--design-pole", type=float, metavar="P", help="design: scale the gains so the dominant physical "
+                                                                  "pole's real part is P [1/s] (< 0)")
+    p.add_argument("--plot", metavar="FIG.png", help="step and frequency responses, disturbance -> errors")
+    p.add_argument("--json", action="store_true", help="print poles, shapes and signal names as JSON")
+    p.set_defaults(func=_cmd_linearize)
     return parser
 
 

@@ -7,6 +7,10 @@ adaptation rates and the fuzzy systems stay as given. The plant does not scale (
 Baumgarte stabilization are fixed), so the poles move only approximately as k: the design solves for k with the
 measured linearization (scipy's ``brentq`` on the dominant pole's real part), one linearization per trial — the
 loops are built on CasADi's virtual machine, nothing is compiled.
+
+The design point is rest on the final desired pose with the controller's initial states (for the CAC phi_hat =
+0). Along a real run the loop differs: on the thesis's CAC a design for -5 1/s gives -4.07 1/s at the end of a 30 s
+run, where phi_hat has adapted to ~7 kg (tests/test_linear.py): check designed gains with ``linearize(setup)``.
 """
 from __future__ import annotations
 

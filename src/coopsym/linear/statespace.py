@@ -149,27 +149,32 @@ def linearize_loop(loop, X: np.ndarray, S: np.ndarray, t: float, w: np.ndarray, 
         raise ConfigError(f"operating point: expected X with {n_x} and S with {n_s} values, got {X.size} and {S.size}")
     if not hold_adaptation and n_s > 2000:
         raise ConfigError(f"the controller carries {n_s} adapted parameters: linearize with hold_adaptation=True")
-    Xs, Ss, ts, ws, ds = (ca.MX.sym(n, k) for n, k in (("X", n_x), ("S", n_s), ("t", 1), ("w", w.size), ("d", n_d)))
-    Z_next, log = loop.io_step(Xs, Ss, ts, ws, ds)
+    # Jacobians by forward-mode directional derivatives, one direction per state and input, in one call: the
+    # fuzzy laws' switch and 10^4-wide products make CasADi's full-Jacobian construction run out of memory.
+    Xs, ds = ca.MX.sym("X", n_x), ca.MX.sym("d", n_d)
+    Ss = ca.DM(S) if hold_adaptation else ca.MX.sym("S", n_s)
+    Z_next, log = loop.io_step(Xs, Ss, float(t), ca.DM(w), ds)
     sl = loop.layout.log_slices()
-    F = log[sl["F_ce"].start: sl["F_ce"].stop]
-    x_next = Z_next[:n_x] if hold_adaptation else Z_next[:n_x + n_s]
     state = Xs if hold_adaptation else ca.vertcat(Xs, Ss)
-    g = ca.vec(loop.plant.constraint(Xs))
-    qd = Xs[L.n_q:]
-    G_x = ca.jacobian(g, Xs)  # g depends on the positions only: its rate is G_q qd
+    n = n_x if hold_adaptation else n_x + n_s
+    sample = ca.Function("sample", [state, ds], [Z_next[:n], log[sl["F_ce"].start: sl["F_ce"].stop]])
+    x0, d0 = (X if hold_adaptation else np.concatenate([X, S])), np.zeros(n_d)
+    y0 = sample(x0, d0)
+    seeds = np.eye(n + n_d)
+    dx, dF = sample.forward(n + n_d)(x0, d0, *y0, seeds[:n], seeds[n:])
+    dx, dF = np.asarray(dx, float), np.asarray(dF, float)
+    A, B, JF, DF = dx[:, :n], dx[:, n:], dF[:, :n], dF[:, n:]
+    Xg = ca.SX.sym("X", n_x)
+    g = ca.vec(loop.plant.constraint(Xg))
+    G_x = ca.jacobian(g, Xg)  # g depends on the positions only: its rate is G_q qd
     # a compliant grasp has no constraint: its g is the springs' stretch, a physical coordinate
-    constraint = (ca.vertcat(G_x, ca.jacobian(ca.mtimes(G_x[:, :L.n_q], qd), Xs)) if loop.plant.grasp == "rigid"
-                  else ca.MX(0, n_x))
-    jac = ca.Function("linearization", [Xs, Ss, ts, ws, ds],
-                      [ca.jacobian(x_next, state), ca.jacobian(x_next, ds), ca.jacobian(F, state),
-                       ca.jacobian(F, ds), constraint])
-    A, B, JF, DF, G = (np.asarray(v, float) for v in jac(X, S, t, w, np.zeros(n_d)))
+    G_expr = (ca.vertcat(G_x, ca.jacobian(ca.mtimes(G_x[:, :L.n_q], Xg[L.n_q:]), Xg)) if loop.plant.grasp == "rigid"
+              else ca.SX(0, n_x))
+    G = np.asarray(ca.Function("constraint", [Xg], [G_expr])(X), float).reshape(-1, n_x)
     m, k0 = len(L.dofs), L.k0
     c = np.asarray(loop.plant.model.description.load_distribution, float)
     # F_ce is stacked arm by arm (k0 x m column-major); f_i = F_i - c_i sum_j F_j is linear in F: P F
     P = np.kron(np.eye(m), np.eye(k0)) - np.vstack([np.kron(np.ones((1, m)), np.diag(c[i])) for i in range(m)])
-    n = A.shape[0]
     C_pose = np.zeros((k0, n))
     C_pose[:, L.x_slice] = np.eye(k0)
     C = np.vstack([C_pose, P @ JF])

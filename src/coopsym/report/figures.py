@@ -35,7 +35,7 @@ def _arms(result) -> int:
 
 
 def _legend(ax, **kw) -> None:
-    ax.legend(fontsize=7.5, framealpha=0.85, **kw)
+    ax.legend(**{"fontsize": 7.5, "framealpha": 0.85, **kw})
 
 
 def _plot_components(ax, result, name: str, cols, *, prefix: str = "", style: str = "-") -> None:
@@ -165,5 +165,40 @@ def lyapunov_figure(terms, *, title: str = ""):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, ncol=4)
     fig.suptitle(title or "Lyapunov function and its derivative terms", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def linear_response_figure(resp, *, title: str = ""):
+    """Step responses and frequency-response gains of a linearized closed loop (:mod:`coopsym.linear.responses`):
+    from a unit torque step on each disturbance input to the payload position error [m], orientation error [rad]
+    and arm 1's internal-force error [N]; gains on log-log axes."""
+    out = list(resp.outputs)
+    groups = [("position error [m]", [k for k, n in enumerate(out) if n.startswith("x_err_")
+                                       and n.split("_")[-1] in ("x", "y", "z")]),
+              ("orientation error [rad]", [k for k, n in enumerate(out) if n.startswith("x_err_")
+                                           and n.split("_")[-1] not in ("x", "y", "z")]),
+              ("arm 1 internal-force error [N]", [k for k, n in enumerate(out) if n.startswith("f_err1_f")])]
+    fig, axes = plt.subplots(2, 3, figsize=(12.0, 6.8))
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for col, (label, rows) in enumerate(groups):
+        for j, name_in in enumerate(resp.inputs):
+            peak = max((np.abs(resp.step[k, j]).max() for k in rows), default=0.0)
+            k = max(rows, key=lambda r: np.abs(resp.step[r, j]).max()) if rows else None
+            if k is None or peak == 0:
+                continue
+            c = colours[j % len(colours)]
+            axes[0, col].plot(resp.time, resp.step[k, j], color=c, lw=1.1, label=f"{name_in} -> {out[k]}")
+            axes[1, col].loglog(resp.omega, np.maximum(resp.gain[k, j], 1e-16), color=c, lw=1.1,
+                                label=f"{name_in} -> {out[k]}")
+        axes[0, col].set_ylabel(f"step response: {label} per N m")
+        axes[0, col].set_xlabel("time [s]")
+        axes[1, col].set_ylabel(f"gain: {label} per N m")
+        axes[1, col].set_xlabel("frequency [rad/s]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3, which="both")
+        if ax.get_lines():
+            _legend(ax, loc="best", fontsize=6.5)
+    fig.suptitle(title or "Closed loop linearized: disturbance torque -> errors", fontsize=10)
     fig.tight_layout()
     return fig
