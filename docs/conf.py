@@ -24,7 +24,9 @@ nitpicky = False
 exclude_patterns = ["_build"]
 html_theme = "alabaster"
 html_static_path = []
-suppress_warnings = ["autosummary.import_cycle"]
+# ref.python: a short attribute name (s, G, qr_dot) that several classes have makes an ambiguous cross-reference
+# in autodoc's type descriptions; every one of them still links to a class that has it.
+suppress_warnings = ["autosummary.import_cycle", "ref.python"]
 
 # The gallery: one entry per analysis/*.py script, its docstring and the figures it writes, made at every build
 # (so a new script appears without editing the docs).

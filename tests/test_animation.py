@@ -10,7 +10,7 @@ from PIL import Image
 from coopsym.cli import main
 from coopsym.errors import ConfigError
 from coopsym.report.animation import animate, scene
-from coopsym.runs import make_config, setup_run, simulate
+from coopsym.runs import make_config, setup_run, simulate, with_scenario
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" / "data"
 
@@ -76,7 +76,7 @@ def test_two_ur5_animation_is_spatial(tmp_path):
     from coopsym.sim.results import SimResult
 
     res = SimResult.load(tmp_path / "ur5.npz")
-    sc = scene(setup_run(make_config("cac", model=path, duration=0.5)).model, res, fps=10)
+    sc = scene(setup_run(with_scenario(make_config("cac", model=path, duration=0.5))).model, res, fps=10)
     assert not sc.planar and len(sc.arms) == 2
     for i, arm in enumerate(sc.arms):
         assert np.abs(arm[:, -1] - sc.payload[:, 1 + i]).max() < 1e-6

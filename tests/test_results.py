@@ -6,7 +6,7 @@ import control
 import numpy as np
 import pytest
 
-from coopsym.runs import make_config, simulate
+from coopsym.runs import make_config, simulate, with_scenario
 from coopsym.sim.results import SimResult
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" / "data"
@@ -89,7 +89,7 @@ def test_spatial_figure_puts_z_with_the_positions_and_the_angles_apart():
 
 @pytest.mark.slow
 def test_two_ur5_run_plots_as_spatial(tmp_path):
-    res = simulate(make_config("cac", model=str(DATA / "two_ur5.toml"), duration=0.5))
+    res = simulate(with_scenario(make_config("cac", model=str(DATA / "two_ur5.toml"), duration=0.5)))
     fig = res.plot()
     assert legend_texts(fig.axes[0]) == ["x [m]", "y [m]", "z [m]"]
     assert legend_texts(fig.axes[1]) == ["roll [rad]", "pitch [rad]", "yaw [rad]"]

@@ -13,7 +13,7 @@ U* = D qr_ddot + C qr_dot + G + F_v qr_dot + F_c sgn(qd) is the full model's ref
     Vdot_i1 = -s^T (K_s + F_v) s - gamma_i x~^T K_i x~     (F_v: viscous friction, in the thesis's Q_i)
     Vdot_i2 = (J_phi s)^T f~_i = (x~dot + gamma_i x~)^T f~_i   (4.18); sum_i = 0 when all gamma_i are equal
     Vdot_i3 = phi~^T Gamma phi~dot + s^T Y phi~              CAC, and the HIC's partial model Y* = 0.5 Y (7.32)
-            = sum_k [Gamma^k tr(Theta~^k^T Theta^k_dot) + s^T Theta~^k^T xi^k]          AFC (6.17)
+    Vdot_i3 = sum_k [Gamma^k tr(Theta~^k^T Theta^k_dot) + s^T Theta~^k^T xi^k]          AFC (6.17)
     Vdot_i4 = Gamma^1 tr(Theta~^1^T Theta^1_dot) + s^T (tau^(f,1) - U^1*)             HIC (7.33): U^1 = sum_j U^1_j qr_ddot_j
     Vdot_i5 = Gamma^2 tr(Theta~^2^T Theta^2_dot) + s^T (tau^(f,2) - U^2*)             HIC (7.34)
     Vdot_i6 = s^T eps_i                                       eps_i: what the controller's structure cannot explain

@@ -7,7 +7,7 @@ disturbance (3.16)-(3.17); and — kept apart, in plain numpy — the matrices a
 so the audit (:mod:`coopsym.models.audit`) can compare the two.
 
 The arm (Table 3.2, the matrices after it)
------------------------------------------
+------------------------------------------
 * Generalized coordinates: q1, q2 absolute link angles (q2 is driven from the base through the transmission
   column, so the relative elbow angle is q2 - q1), q3 the wrist angle relative to link 2.
 * Link 1: rotates about the base axis; I1 is about that axis. Its mass m1* never enters the dynamics (the
