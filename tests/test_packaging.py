@@ -83,3 +83,42 @@ def test_importing_the_figures_leaves_the_users_backend_alone():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                           env=dict(env, MPLBACKEND="svg"))
     assert proc.stdout.strip().lower() == "svg"
+
+
+def test_git_revision_only_for_coopsyms_own_checkout(tmp_path):
+    from coopsym.sim.results import git_revision, source_checkout
+
+    assert source_checkout() == ROOT  # this checkout
+    assert git_revision() is not None
+    # an installed copy inside another project's repository: that repository's HEAD is not coopsym's
+    other = tmp_path / "other"
+    (other / "lib" / "site-packages" / "coopsym").mkdir(parents=True)
+    (other / ".git").mkdir()
+    (other / "pyproject.toml").write_text('[project]\nname = "other"\n')
+    assert source_checkout(other / "lib" / "site-packages" / "coopsym") is None
+    fake = tmp_path / "fake"
+    (fake / "src" / "coopsym").mkdir(parents=True)
+    (fake / ".git").mkdir()
+    (fake / "pyproject.toml").write_text('[project]\nname = "someone-else"\n')
+    assert source_checkout(fake / "src" / "coopsym") is None
+
+
+@pytest.mark.slow
+def test_a_plain_install_without_extras_simulates(tmp_path):
+    """`pip install .` in a fresh virtual environment, no extras: `coopsym simulate` works, and a Dask study says
+    which extra it needs."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    py = venv / "bin" / "python"
+    proc = subprocess.run([str(py), "-m", "pip", "install", "--quiet", str(ROOT)], capture_output=True, text=True,
+                          timeout=1200)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    env = {"PATH": f"{venv / 'bin'}:/usr/bin:/bin", "HOME": str(tmp_path), "COOPSYM_CACHE": str(tmp_path / "cache")}
+    run = subprocess.run([str(venv / "bin" / "coopsym"), "simulate", "--duration", "0.05", "--json"],
+                         capture_output=True, text=True, timeout=600, cwd=tmp_path, env=env)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "final_position_error" in run.stdout
+    study = subprocess.run([str(venv / "bin" / "coopsym"), "study", str(ROOT / "analysis" / "study_robustness.toml"),
+                            "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s")],
+                           capture_output=True, text=True, timeout=600, cwd=tmp_path, env=env)
+    assert study.returncode == 2 and "coopsym[cluster]" in study.stderr

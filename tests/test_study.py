@@ -464,3 +464,17 @@ def test_readme_and_shipped_study_files_are_valid():
     lows = {p.name: dict(p.args) for p in shipped.parameters}
     assert lows == {"payload_mass_scale": {"low": 0.5, "high": 2.0}, "friction_scale": {"low": 0.5, "high": 2.0},
                     "alpha": {"low": 0.0, "high": 2.5}}
+
+
+def test_a_dask_study_without_the_cluster_extra_says_which_to_install(tmp_path, monkeypatch, capsys):
+    import importlib.util
+
+    from coopsym.cli import main
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name, *a))
+    study = Path(__file__).resolve().parents[1] / "analysis" / "study_robustness.toml"
+    assert main(["study", str(study), "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'coopsym[cluster]'" in err and "Traceback" not in err
+    assert not (tmp_path / "s").exists()  # refused before anything was written

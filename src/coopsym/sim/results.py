@@ -168,9 +168,12 @@ def _jsonable(obj):
 
 @functools.lru_cache(maxsize=1)
 def git_revision() -> str | None:
-    """The checkout's commit (with '+dirty' when it has changes), or None outside a git checkout. Asked once per
-    process (two git subprocesses cost more than a short run's packaging)."""
-    root = Path(__file__).resolve().parents[3]
+    """coopsym's own commit (with '+dirty' when it has changes), or None when the package does not run from its
+    own checkout (an installed copy: its folder may sit inside somebody else's repository, whose HEAD is not
+    coopsym's revision). Asked once per process (two git subprocesses cost more than a short run's packaging)."""
+    root = source_checkout()
+    if root is None:
+        return None
     try:
         rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
                              timeout=10)
@@ -181,6 +184,20 @@ def git_revision() -> str | None:
         return rev.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return None
+
+
+def source_checkout(package_dir: Path | None = None) -> Path | None:
+    """The root of the coopsym checkout this package runs from (``src/coopsym`` under a folder whose
+    pyproject.toml names the project coopsym and which is a git work tree's top), else None."""
+    pkg = (package_dir or Path(__file__).resolve().parents[1]).resolve()
+    root = pkg.parents[1]
+    if pkg.parent.name != "src" or not (root / ".git").exists():
+        return None
+    try:
+        text = (root / "pyproject.toml").read_text(encoding="utf-8")
+    except OSError:
+        return None
+    return root if 'name = "coopsym"' in text else None
 
 
 def summarize(result_time: np.ndarray, signals: dict, m: int, dt: float, *, window: float = 5.0) -> dict:

@@ -208,6 +208,15 @@ def _load_done(study: Study, out: Path, fresh: bool) -> dict[str, dict]:
     return done
 
 
+def require_distributed() -> None:
+    """Dask studies need dask.distributed, an optional dependency (the ``cluster`` extra): a clear error if absent."""
+    import importlib.util
+
+    if importlib.util.find_spec("distributed") is None:
+        raise ConfigError("a study on a Dask scheduler needs dask.distributed: pip install 'coopsym[cluster]' "
+                          "(or run the study on local processes: leave out --scheduler)")
+
+
 def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = None, scheduler: str | None = None,
               client=None, fresh: bool = False, save_runs: bool = False, progress: bool = True,
               retries: int = 2, report: bool = True) -> StudyOutcome:
@@ -218,6 +227,8 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
     worker that dies has its runs retried: on Dask up to ``retries`` times per task (and the scheduler's own
     rescheduling of tasks whose worker was lost), on the local pool by restarting the pool and resubmitting the
     unfinished runs up to ``retries`` times; a run that exhausts them is recorded as an error."""
+    if scheduler is not None or client is not None:
+        require_distributed()
     start = _time.perf_counter()
     out = Path(out)
     (out / "rows").mkdir(parents=True, exist_ok=True)
@@ -265,7 +276,7 @@ def report_from_disk(study: Study, out: str | os.PathLike) -> StudyOutcome:
 
 
 def _run_dask(todo: list[RunSpec], recorder: _Recorder, scheduler: str | None, client, retries: int) -> None:
-    from distributed import Client, as_completed  # an optional dependency: only Dask studies need it
+    from distributed import Client, as_completed  # an optional dependency: run_study checked it is installed
 
     own = client is None
     if own:
