@@ -1,6 +1,5 @@
 """The closed loop's linearization: exact Jacobians of the sample map (checked against finite differences of the
 nonlinear map), the modes it classifies, and its step response against a small-amplitude nonlinear run."""
-import casadi as ca
 import control
 import numpy as np
 import pytest
@@ -66,25 +65,15 @@ def test_modes_poles_and_names(operating_point):
     assert np.allclose(np.sort_complex(np.log(control.poles(sys)) / sys.dt), np.sort_complex(held.poles()))
 
 
-def test_step_response_matches_a_small_amplitude_nonlinear_run(operating_point):
-    loop, X, S, t, w = operating_point
-    lin = linearize_loop(loop, X, S, t, w, hold_adaptation=False)
-    n_x, N, eps, joint = X.size, 2000, 1e-3, 1
-    Xs, Ss, ts, ds = ca.MX.sym("X", n_x), ca.MX.sym("S", S.size), ca.MX.sym("t"), ca.MX.sym("d", 6)
-    Z_next, log = loop.io_step(Xs, Ss, ts, ca.DM(w), ds)
-    sample = ca.Function("sample", [ca.vertcat(Xs, Ss), ts, ds], [Z_next[:n_x + S.size], log])
-    run = sample.mapaccum("run", N)  # N samples in one call
-    times = (t + loop.dt * np.arange(N)).reshape(1, -1)
-    u = np.zeros(6)
-    u[joint] = eps
-    x = loop.plant.layout.x_slice
-    sl = loop.layout.log_slices()["X"]
-    base, pert = (np.asarray(run(np.concatenate([X, S]), times, np.tile(d.reshape(-1, 1), (1, N)))[1])[sl][x]
-                  for d in (np.zeros(6), u))
-    nonlinear = (pert - base) / eps
-    linear = control.forced_response(lin.to_statespace(), T=np.arange(N) * loop.dt,
-                                     U=np.tile(np.eye(6)[joint].reshape(-1, 1), (1, N))).outputs[:3]
-    assert np.abs(nonlinear - linear).max() < 0.02 * np.abs(linear).max()  # measured 0.6 %
+def test_step_response_matches_a_small_amplitude_nonlinear_run():
+    from coopsym.linear.study import step_check
+
+    check = step_check(setup_run(make_config("cac", duration=30.0)), joint=1, amplitude=1e-3, duration=2.0)
+    assert check["linear_peak_per_Nm"] > 1e-3  # the step moves the payload
+    assert check["relative_deviation"] < 0.02  # measured 0.6 %
+    # a large step is no longer linear: the same check must see the difference grow
+    big = step_check(setup_run(make_config("cac", duration=30.0)), joint=1, amplitude=5.0, duration=2.0)
+    assert big["relative_deviation"] > 2 * check["relative_deviation"]
 
 
 def test_an_operating_point_of_the_wrong_size_is_refused(operating_point):

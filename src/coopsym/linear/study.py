@@ -1,0 +1,83 @@
+"""The linear analysis the report shows: the three adaptive controllers' closed loops linearized at the end of
+their 30 s runs (poles, damping, time constants), the linearization's step response against a small-amplitude
+nonlinear run, and what designed gains change (a sweep over the designed dominant pole, each design run on the
+nonlinear closed loop). Numeric: it runs setups and evaluates their generated functions; the report renders it."""
+from __future__ import annotations
+
+import dataclasses
+
+import casadi as ca
+import control
+import numpy as np
+
+from ..runs import initial_state, make_config, setup_run, simulate
+from .closed_loop import linearize
+from .design import design_gains
+
+DESIGNED_POLES = (-2.0, -3.5, -5.0, -8.0)
+
+
+def step_check(setup, *, joint: int = 1, amplitude: float = 1e-3, duration: float = 2.0) -> dict:
+    """The linearization at the end of ``setup``'s run against the nonlinear loop from the same state: a torque
+    step of ``amplitude`` [N m] on ``joint`` (of the stacked joints) held ``duration`` s, both loops run on the
+    engine's ``io_step`` (one mapaccum call); returns the largest deviation of the payload pose response relative
+    to the linear response's peak (``relative_deviation``), with the peak itself."""
+    loop = setup.loop
+    lin = linearize(setup, hold_adaptation=False)
+    w = setup.parameter_vector()
+    Z, _ = loop.run(initial_state(setup), w)
+    n_x, n_d = loop.layout.n_x, lin.B.shape[1]
+    X, S = Z[:n_x], Z[n_x:-1]
+    N = int(round(duration / loop.dt))
+    Xs, Ss, ts, ds = ca.MX.sym("X", n_x), ca.MX.sym("S", S.size), ca.MX.sym("t"), ca.MX.sym("d", n_d)
+    Z_next, log = loop.io_step(Xs, Ss, ts, ca.DM(w), ds)
+    run = ca.Function("sample", [ca.vertcat(Xs, Ss), ts, ds], [Z_next[:n_x + S.size], log]).mapaccum("run", N)
+    times = (lin.time + loop.dt * np.arange(N)).reshape(1, -1)
+    u = np.zeros(n_d)
+    u[joint] = amplitude
+    x, sl = loop.plant.layout.x_slice, loop.layout.log_slices()["X"]
+    base, pert = (np.asarray(run(np.concatenate([X, S]), times, np.tile(d.reshape(-1, 1), (1, N)))[1])[sl][x]
+                  for d in (np.zeros(n_d), u))
+    nonlinear = (pert - base) / amplitude
+    k0 = nonlinear.shape[0]
+    linear = control.forced_response(lin.to_statespace(), T=np.arange(N) * loop.dt,
+                                     U=np.tile(np.eye(n_d)[joint].reshape(-1, 1), (1, N))).outputs[:k0]
+    peak = float(np.abs(linear).max())
+    return {"joint": lin.inputs[joint], "amplitude_Nm": amplitude, "duration_s": duration,
+            "linear_peak_per_Nm": peak, "relative_deviation": float(np.abs(nonlinear - linear).max() / peak)}
+
+
+def _modes(lin) -> list[dict]:
+    return [m.to_dict() for m in lin.modes() if m.kind == "physical"]
+
+
+def linear_study(*, duration: float = 30.0, designed_poles=DESIGNED_POLES) -> dict:
+    """Everything the report's linear-analysis section shows, as plain data (JSON-serializable)."""
+    out: dict = {"duration_s": duration, "controllers": {}, "design": []}
+    for c in ("cac", "afc", "hic"):
+        setup = setup_run(make_config(c, duration=duration))
+        lin = linearize(setup)
+        kinds = [m.kind for m in lin.modes()]
+        out["controllers"][c] = {"physical": _modes(lin), "dominant": lin.dominant().to_dict(),
+                                 "constraint_modes": kinds.count("constraint"),
+                                 "adaptation_modes": kinds.count("adaptation"),
+                                 "adaptation_held": lin.adaptation_held, "shapes": lin.shapes(),
+                                 "gains": dataclasses.asdict(setup.config.gains)}
+    out["step_check"] = step_check(setup_run(make_config("cac", duration=duration)))
+    base = make_config("cac", duration=duration)
+    rows = [("given", base)]
+    for p in designed_poles:
+        rows.append((p, dataclasses.replace(base, gains=design_gains(base, dominant=p).gains)))
+    for label, cfg in rows:
+        row = {"designed_pole": label, "gains": dataclasses.asdict(cfg.gains)}
+        setup = setup_run(cfg)
+        row["dominant_at_end"] = linearize(setup).dominant().to_dict()
+        for alpha in (0.0, 1.0):
+            res = simulate(dataclasses.replace(cfg, parameters=(("alpha", alpha),)))
+            s = res.summary
+            row[f"alpha{alpha:g}"] = {k: s.get(k) for k in ("settling_time_1mm", "final_position_error",
+                                                             "final_force_error", "max_abs_position_error_last_5s",
+                                                             "max_abs_force_error_last_5s", "effort_total")}
+            row[f"alpha{alpha:g}"]["diverged"] = res.diverged is not None
+        out["design"].append(row)
+    return out
