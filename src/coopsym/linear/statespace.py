@@ -1,4 +1,5 @@
-"""The closed loop linearized about an operating point, as a discrete state-space model.
+"""The closed loop linearized about an operating point, as a discrete state-space model (numeric: the Jacobians
+come from :func:`coopsym.sim.linearization.sample_jacobians`).
 
 One controller sample (period dt) of the compiled loop maps the plant state X_k, the controller states S_k and a
 joint-torque disturbance d_k (added to every arm's torque, as tau_d in (3.4)) to X_{k+1}, S_{k+1}
@@ -19,11 +20,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import control
 import numpy as np
 
 from ..errors import ConfigError
+from ..sim.linearization import sample_jacobians
 
 KINDS = ("physical", "constraint", "adaptation")
 CONSTRAINT_RATIO = 1e-3
@@ -149,28 +150,8 @@ def linearize_loop(loop, X: np.ndarray, S: np.ndarray, t: float, w: np.ndarray, 
         raise ConfigError(f"operating point: expected X with {n_x} and S with {n_s} values, got {X.size} and {S.size}")
     if not hold_adaptation and n_s > 2000:
         raise ConfigError(f"the controller carries {n_s} adapted parameters: linearize with hold_adaptation=True")
-    # Jacobians by forward-mode directional derivatives, one direction per state and input, in one call: the
-    # fuzzy laws' switch and 10^4-wide products make CasADi's full-Jacobian construction run out of memory.
-    Xs, ds = ca.MX.sym("X", n_x), ca.MX.sym("d", n_d)
-    Ss = ca.DM(S) if hold_adaptation else ca.MX.sym("S", n_s)
-    Z_next, log = loop.io_step(Xs, Ss, float(t), ca.DM(w), ds)
-    sl = loop.layout.log_slices()
-    state = Xs if hold_adaptation else ca.vertcat(Xs, Ss)
-    n = n_x if hold_adaptation else n_x + n_s
-    sample = ca.Function("sample", [state, ds], [Z_next[:n], log[sl["F_ce"].start: sl["F_ce"].stop]])
-    x0, d0 = (X if hold_adaptation else np.concatenate([X, S])), np.zeros(n_d)
-    y0 = sample(x0, d0)
-    seeds = np.eye(n + n_d)
-    dx, dF = sample.forward(n + n_d)(x0, d0, *y0, seeds[:n], seeds[n:])
-    dx, dF = np.asarray(dx, float), np.asarray(dF, float)
-    A, B, JF, DF = dx[:, :n], dx[:, n:], dF[:, :n], dF[:, n:]
-    Xg = ca.SX.sym("X", n_x)
-    g = ca.vec(loop.plant.constraint(Xg))
-    G_x = ca.jacobian(g, Xg)  # g depends on the positions only: its rate is G_q qd
-    # a compliant grasp has no constraint: its g is the springs' stretch, a physical coordinate
-    G_expr = (ca.vertcat(G_x, ca.jacobian(ca.mtimes(G_x[:, :L.n_q], Xg[L.n_q:]), Xg)) if loop.plant.grasp == "rigid"
-              else ca.SX(0, n_x))
-    G = np.asarray(ca.Function("constraint", [Xg], [G_expr])(X), float).reshape(-1, n_x)
+    A, B, JF, DF, G = sample_jacobians(loop, X, S, t, w, hold_adaptation=hold_adaptation)
+    n = A.shape[0]
     m, k0 = len(L.dofs), L.k0
     c = np.asarray(loop.plant.model.description.load_distribution, float)
     # F_ce is stacked arm by arm (k0 x m column-major); f_i = F_i - c_i sum_j F_j is linear in F: P F

@@ -6,11 +6,11 @@ from __future__ import annotations
 
 import dataclasses
 
-import casadi as ca
 import control
 import numpy as np
 
 from ..runs import initial_state, make_config, setup_run, simulate
+from ..sim.linearization import disturbed_run
 from .closed_loop import linearize
 from .design import design_gains
 
@@ -29,15 +29,10 @@ def step_check(setup, *, joint: int = 1, amplitude: float = 1e-3, duration: floa
     n_x, n_d = loop.layout.n_x, lin.B.shape[1]
     X, S = Z[:n_x], Z[n_x:-1]
     N = int(round(duration / loop.dt))
-    Xs, Ss, ts, ds = ca.MX.sym("X", n_x), ca.MX.sym("S", S.size), ca.MX.sym("t"), ca.MX.sym("d", n_d)
-    Z_next, log = loop.io_step(Xs, Ss, ts, ca.DM(w), ds)
-    run = ca.Function("sample", [ca.vertcat(Xs, Ss), ts, ds], [Z_next[:n_x + S.size], log]).mapaccum("run", N)
-    times = (lin.time + loop.dt * np.arange(N)).reshape(1, -1)
     u = np.zeros(n_d)
     u[joint] = amplitude
     x, sl = loop.plant.layout.x_slice, loop.layout.log_slices()["X"]
-    base, pert = (np.asarray(run(np.concatenate([X, S]), times, np.tile(d.reshape(-1, 1), (1, N)))[1])[sl][x]
-                  for d in (np.zeros(n_d), u))
+    base, pert = (disturbed_run(loop, X, S, lin.time, w, d, N)[sl][x] for d in (np.zeros(n_d), u))
     nonlinear = (pert - base) / amplitude
     k0 = nonlinear.shape[0]
     linear = control.forced_response(lin.to_statespace(), T=np.arange(N) * loop.dt,
