@@ -123,3 +123,19 @@ def test_design_refuses_what_scaling_cannot_reach():
         design_gains(make_config("cac"), dominant=-1e4)
     with pytest.raises(ConfigError, match="negative pole"):
         design_gains(make_config("cac"), dominant=1.0)
+
+
+@pytest.mark.slow
+def test_the_report_section_shows_the_study():
+    from coopsym.linear.study import linear_study
+    from coopsym.report.linear import linear_markdown
+
+    data = linear_study(duration=5.0, designed_poles=(-5.0,))
+    text = "\n".join(linear_markdown(data))
+    assert text.startswith("## Linear analysis of the closed loop") and "How the gains were chosen" in text
+    for c in ("CAC", "AFC", "HIC"):
+        assert f"| {c} | " in text
+    assert "| as given | 1 (2) |" in text and "| -5 | " in text
+    designed = data["design"][1]
+    assert designed["gains"]["gamma"] > 2.0 and designed["alpha0"]["settling_time_1mm"] is not None
+    assert 0 < data["step_check"]["relative_deviation"] < 0.05

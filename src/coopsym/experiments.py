@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .io import atomic_write_text
+from .linear.study import linear_study
 from .lyapunov import analyse
 from .report.reproduce import save_lyapunov_figure, save_run_figures, write_report
 from .runs.config import SimulationConfig, make_config
@@ -123,12 +124,13 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
             for key, cfg in lyapunov_runs(experiments)}
     cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
+    linear = linear_study(duration=5.0 if quick else 30.0)  # ~35 s: linearizations, designs, their runs
     data = {"quick": quick, "lyapunov": lyap, "experiments": {e.id: {"title": e.title, "figures": e.figures,
                                                    "config_key": config_key(e.config),
                                                    "summary": results[e.id].summary,
                                                    "diverged": results[e.id].diverged} for e in experiments},
             "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
-            "cpu": cpu}
+            "cpu": cpu, "linear": linear}
     path = write_report(out, data, experiments, results)
     print(f"wrote {path}", file=sys.stderr)
     return path

@@ -21,10 +21,10 @@ def linear_markdown(data: dict) -> list[str]:
     L = ["## Linear analysis of the closed loop", "",
          "How the gains were chosen: the thesis gives none of its gains. The ones used throughout this report "
          f"(gamma = {cac['gamma']:g}, K_s = diag{tuple(cac['K_s'])}, K_i = diag{tuple(cac['K_i'])}, Gamma = "
-         f"{cac['Gamma'][0]:g}, squeeze {cac['squeeze']:g} N; the AFC and HIC share gamma, K_s and K_i) were chosen "
-         "by hand in the first round, for a settling of a few seconds without saturating anything. This section "
-         "measures what they give and what a design on the linearized error dynamics would change "
-         "(`coopsym linearize`, `coopsym.linear`).", "",
+         f"{cac['Gamma'][0]:g}, squeeze {cac['squeeze']:g} N; the AFC and HIC share gamma, K_s and K_i) were set "
+         "once, by hand, on the CAC (time constant 1/gamma = 0.5 s, fast against the 6.6 s trajectory) and shared, "
+         "so the comparison isolates what models the dynamics. This section measures what they give and what a "
+         "design on the linearized error dynamics changes (`coopsym linearize`, `coopsym.linear`).", "",
          f"One sample of the compiled closed loop (plant and controller, dt = 1 ms) is linearized at the end of each "
          f"{data['duration_s']:g} s run at alpha = 0 into a discrete `control.StateSpace` (inputs: a joint-torque "
          "disturbance on every joint; outputs: the payload pose error and each arm's internal-force error). Poles "

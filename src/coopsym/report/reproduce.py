@@ -17,6 +17,7 @@ from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from .figures import lyapunov_figure, plt, simulation_figure
+from .linear import linear_markdown
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
 THESIS_EFFORT = {
@@ -303,6 +304,8 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
           "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
           "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each; f_d fed forward.", ""]
+    if data.get("linear"):
+        L += linear_markdown(data["linear"])
     L += ["## Runs", "", "| id | what | reproduces | wall time [s] | diverged |", "|---|---|---|---|---|"]
     for e in experiments:
         s = S[e.id]
