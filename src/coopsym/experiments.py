@@ -155,7 +155,10 @@ def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) 
         return json.loads(path.read_text())
     print(f"coopsym reproduce: Lyapunov analysis of {key}", file=sys.stderr)
     an = analyse(config, plain=plain)
-    save_lyapunov_figure(an.terms, out_dir, key)
+    every = getattr(config.gains, "afc_every", None)
+    what = f"{config.controller.upper()}, alpha = {config.alpha:g}" + (f", fuzzy part every {every} sample(s)"
+                                                                       if every not in (None, 4) else "")
+    save_lyapunov_figure(an.terms, out_dir, key, title=what)
     data = {**an.report.to_dict(), "title": an.report.title,
             "fit": [dict(q) for q in an.fit.quality] if an.fit else None}
     atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")

@@ -16,7 +16,7 @@ from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, thesis_
 from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
-from .figures import lyapunov_figure, plt, simulation_figure
+from .figures import lyapunov_figure, plt, simulation_figure, tracking_figure
 from .linear import linear_markdown
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
@@ -29,6 +29,9 @@ THESIS_EFFORT = {
             "arm2_total": 716.02, "total": 1283.29},
 }
 POS_TOL, FORCE_TOL = 1e-3, 0.5  # m, N: "converged" at the end of a run
+
+TRACKING_FIGURES = ("cac_alpha0", "cac_alpha1", "afc_alpha1", "hic_alpha1")
+"""The runs the report also draws with :func:`~coopsym.report.figures.tracking_figure`."""
 
 
 def _fmt(x, digits=3):
@@ -304,6 +307,9 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
           "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
           "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each; f_d fed forward.", ""]
+    L += ["What the main runs did, beside their errors (the payload's path against x_d, the adapted payload mass "
+          "against the true one, each arm's sliding variable |s_i|, the disturbance tau_d): "
+          + ", ".join(f"[{k}]({k}_tracking.png)" for k in TRACKING_FIGURES) + ".", ""]
     if data.get("linear"):
         L += linear_markdown(data["linear"])
     L += ["## Runs", "", "| id | what | reproduces | wall time [s] | diverged |", "|---|---|---|---|---|"]
@@ -321,14 +327,21 @@ def save_run_figures(out: Path, experiments, results: dict[str, SimResult], swee
         fig = simulation_figure(results[e.id], title=f"{e.title} {e.figures}")
         fig.savefig(out / f"{e.id}.png", dpi=100)
         plt.close(fig)
+        if e.id in TRACKING_FIGURES:
+            res = results[e.id]
+            mass = res.meta["system"]["payload"]["mass"] * res.meta["plant"]["parameters"].get("payload_mass_scale", 1)
+            fig = tracking_figure(res, true_payload_mass=mass, title=f"{e.title}: path, adapted mass, |s|, tau_d")
+            fig.savefig(out / f"{e.id}_tracking.png", dpi=90)
+            plt.close(fig)
     _sweep_figure(sweep_rows).savefig(out / "robustness_sweep.png", dpi=110)
     plt.close("all")
 
 
-def save_lyapunov_figure(terms, out: Path, key: str) -> Path:
-    """``lyapunov_<key>.png``: V, its derivative's terms and eps_i along the analysed run."""
+def save_lyapunov_figure(terms, out: Path, key: str, *, title: str | None = None) -> Path:
+    """``lyapunov_<key>.png``: V, its derivative's terms and eps_i along the analysed run (``title``: what the run
+    is, e.g. 'CAC, alpha = 1'; the file name keeps the key)."""
     path = Path(out) / f"lyapunov_{key}.png"
-    fig = lyapunov_figure(terms, title=f"{key}: V, dV/dt terms and eps_i")
+    fig = lyapunov_figure(terms, title=f"{title or key}: V, dV/dt terms and eps_i")
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
