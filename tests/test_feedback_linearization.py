@@ -50,17 +50,17 @@ def _run(system, **kw):
 
 @pytest.fixture(scope="module")
 def exp1(system):
-    return _run(system)
+    return _run(system, force="desired")
 
 
 @pytest.fixture(scope="module")
 def exp1_no_force_term(system):
-    return _run(system, force_feedforward=False)
+    return _run(system, force="none")
 
 
 @pytest.fixture(scope="module")
 def exp2(system):
-    return _run(system, model_scale=1.01)
+    return _run(system, model_scale=1.01, force="desired")
 
 
 def _staircase(time):
@@ -165,3 +165,53 @@ def test_exp2_model_times_1_01_stays_stable(exp1, exp2):
     f_err = max(np.abs(r[f"f_err{i}"]).max() for i in (1, 2))
     assert 1e-4 < f_err < 2e-2                                  # observed 8e-3 N: nonzero, bounded
     assert r.meta["controller"]["model_scale"] == 1.01 and exp1.meta["controller"]["model_scale"] == 1.0
+
+
+# ------------------------------------------------------------------ the law as printed: (4.5) with the measured f_i
+@pytest.fixture(scope="module")
+def printed_exact(system):
+    return _run(system, force="measured")
+
+
+def _force_at_step_ends(r):
+    f = np.linalg.norm(r["f1"][:, :2], axis=1)
+    return np.array([f[(k + 1) * SEG - 1] for k in range(STEPS)])
+
+
+def test_printed_law_tracks_position_not_force(printed_exact, exp1):
+    # Fig. 4.2-4.3: the position settles on every step as with the variant; the -J^T f_i term cancels whatever
+    # internal force there is, so nothing drives it to f_d: |f1| stays at the ~0.2 N of the first read (observed
+    # 0.22 -> 0.25 N at the step ends, creeping up), |f - f_d| ~ 10 N throughout
+    r = printed_exact
+    assert r.diverged is None and r.meta["controller"]["force"] == "measured"
+    assert np.all(_segment_end_errors(r) < 1e-4)
+    ends = _force_at_step_ends(r)
+    assert np.all((0.1 < ends) & (ends < 0.5))
+    assert ends[-1] > ends[0]
+    f_err = np.linalg.norm(r["f_err1"][SEG:, :2], axis=1)
+    assert f_err.min() > 9.0
+    assert np.abs(exp1["f_err1"]).max() < 1e-6   # the f_d-feedforward variant does track it
+
+
+def test_printed_law_model_1_01_force_grows(system):
+    # Fig. 4.4-4.5 (the force term unscaled): the internal force at each step's end grows monotonically
+    # (observed 6.4, 7.8, 9.6, ... 39 N at 30 s); the position still settles on each step
+    r = _run(system, force="measured", model_scale=1.01)
+    assert r.diverged is None
+    ends = _force_at_step_ends(r)
+    assert np.all(np.diff(ends) > 0) and ends[0] > 3.0 and ends[-1] > 30.0
+    assert np.all(_segment_end_errors(r) < 1e-4)
+
+
+def test_printed_law_model_1_01_force_scaled_diverges(system):
+    # The other reading, tau = 1.01 (... - J^T f_i): the measured force is fed back with gain 1.01 > 1 through the
+    # rigid constraint, and the run diverges within 2 s (observed t = 1.794 s)
+    r = _run(system, force="measured", model_scale=1.01, force_scaled=True)
+    assert r.diverged is not None and 1.0 < r.diverged["time"] < 3.0
+
+
+def test_force_settings_checked(system):
+    model, _ = system
+    for kw in ({"force": "sensed"}, {"staircase_duration": -1.0}):
+        with pytest.raises(ConfigError):
+            fl_controller(model, THESIS_TRAJECTORY, DT, **kw)

@@ -23,6 +23,7 @@ from .runs.config import SimulationConfig, make_config
 from .runs.runner import config_key, run_cached, run_many
 from .runs.setup import setup_run
 from .runs.simulate import initial_state
+from .verdicts import judge
 
 
 # ------------------------------------------------------------------------------------ the thesis's experiments
@@ -39,10 +40,29 @@ class Experiment:
 def thesis_experiments(*, quick: bool = False) -> tuple[Experiment, ...]:
     """Every run of Chapters 4, 6 and 7, the ablations (adaptation frozen) and the compliant-plant repeats."""
     T = 5.0 if quick else 30.0
+    # FL (Sec. 4.2.3): the law as printed, (4.5) with the measured internal force, over 60 s (the 10 steps span the
+    # trajectory's 30 s, then the last level is held, so growth after the motion shows); both readings of the
+    # 1.01 x model (the force term scaled or not), on the rigid and the compliant plant; the f_d-feedforward law
+    # (before step 10) as a named variant.
+    T_fl = 5.0 if quick else 60.0
+    fl = dict(duration=T_fl, fl_staircase_duration=T_fl / 2)
     out = [
-        Experiment("fl_exact", "FL, exact model", "Fig. 4.2-4.3", make_config("fl", duration=T)),
-        Experiment("fl_model_1.01", "FL, model 1.01 x nominal", "Fig. 4.4-4.5",
-                   make_config("fl", duration=T, fl_model_scale=1.01)),
+        Experiment("fl_exact", "FL (4.5), measured f_i, exact model", "Fig. 4.2-4.3", make_config("fl", **fl)),
+        Experiment("fl_model_1.01", "FL (4.5), measured f_i, model 1.01 x nominal (force term unscaled)",
+                   "Fig. 4.4-4.5", make_config("fl", fl_model_scale=1.01, **fl)),
+        Experiment("fl_model_1.01_force_scaled", "FL (4.5), measured f_i, 1.01 x (D^ qdd + C^ qd + G^ - J^T f_i)",
+                   "Fig. 4.4-4.5 (other reading)", make_config("fl", fl_model_scale=1.01, fl_force_scaled=True, **fl)),
+        Experiment("fl_exact_compliant", "FL (4.5), measured f_i (springs), exact model, compliant grasp",
+                   "Fig. 4.2-4.3 (plant reading)", make_config("fl", grasp="compliant", **fl)),
+        Experiment("fl_model_1.01_compliant", "FL (4.5), measured f_i (springs), model 1.01 x, compliant grasp",
+                   "Fig. 4.4-4.5 (plant reading)", make_config("fl", fl_model_scale=1.01, grasp="compliant", **fl)),
+        Experiment("fl_model_1.01_force_scaled_compliant", "FL (4.5), measured f_i (springs), 1.01 x incl. the "
+                   "force term, compliant grasp", "Fig. 4.4-4.5 (plant reading)",
+                   make_config("fl", fl_model_scale=1.01, fl_force_scaled=True, grasp="compliant", **fl)),
+        Experiment("fl_ff_exact", "FL variant: f_d fed forward, exact model", "(variant)",
+                   make_config("fl", duration=T, fl_force="desired")),
+        Experiment("fl_ff_model_1.01", "FL variant: f_d fed forward, model 1.01 x nominal", "(variant)",
+                   make_config("fl", duration=T, fl_force="desired", fl_model_scale=1.01)),
     ]
     figs = {"cac": ("Fig. 4.8-4.9", "Fig. 4.10-4.11"), "afc": ("Fig. 6.4-6.6", "Fig. 6.7-6.9"),
             "hic": ("Fig. 7.4-7.6", "Fig. 7.7-7.9")}
@@ -114,7 +134,10 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     runs_dir.mkdir(parents=True, exist_ok=True)
     alphas = np.linspace(0.0, 2.5, 3 if quick else 6)
     sweep = sweep_jobs(("cac", "afc", "hic"), alphas, duration=5.0 if quick else 30.0)
-    jobs = [(e.config, e.id) for e in experiments] + sweep
+    # No duplicate runs: a sweep point whose configuration is a main experiment's (alpha = 0 and 1) is that run.
+    by_key = {config_key(e.config): e.id for e in experiments}
+    sweep = [(cfg, by_key.get(config_key(cfg), name)) for cfg, name in sweep]
+    jobs = [(e.config, e.id) for e in experiments] + [j for j in sweep if j[1] not in {e.id for e in experiments}]
     print(f"coopsym reproduce: {len(jobs)} runs ({'quick' if quick else 'full'}), cache {runs_dir}", file=sys.stderr)
     summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
     results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
@@ -123,15 +146,29 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
             for key, cfg in lyapunov_runs(experiments)}
     cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
-    data = {"quick": quick, "lyapunov": lyap, "experiments": {e.id: {"title": e.title, "figures": e.figures,
-                                                   "config_key": config_key(e.config),
-                                                   "summary": results[e.id].summary,
-                                                   "diverged": results[e.id].diverged} for e in experiments},
+    data = {"quick": quick, "lyapunov": lyap, "experiments": experiment_records(experiments, results),
             "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
             "cpu": cpu}
     path = write_report(out, data, experiments, results)
     print(f"wrote {path}", file=sys.stderr)
     return path
+
+
+def experiment_records(experiments, results: dict) -> dict:
+    """What the report reads of each run: its summary, divergence, the criterion's numbers
+    (:func:`coopsym.verdicts.judge`) and, for FL, the effort over the trajectory's 30 s (Sec. 4.3.3 compares it
+    with the CAC's)."""
+    out = {}
+    for e in experiments:
+        r = results[e.id]
+        rec = {"title": e.title, "figures": e.figures, "config_key": config_key(e.config), "summary": r.summary,
+               "diverged": r.diverged, "criterion": judge(r)}
+        if e.config.controller == "fl" and r.diverged is None:
+            first = r.time < 30.0 - 1e-9
+            rec["effort_first_30s"] = {f"arm{i}": (np.sum(r[f"tau{i}"][first] ** 2, axis=0) * r.summary["dt"]).tolist()
+                                       for i in (1, 2)}
+        out[e.id] = rec
+    return out
 
 
 def lyapunov_runs(experiments) -> list[tuple[str, object]]:

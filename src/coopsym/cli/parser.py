@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
+from .calibrate import add_calibrate_parser
 from .commands import (BUILTIN_MODELS, _cmd_animate, _cmd_audit, _cmd_check, _cmd_derive, _cmd_lyapunov, _cmd_reproduce,
                        _cmd_simulate, _cmd_study, _cmd_sweep)
 
@@ -115,6 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                     "and skip the report")
     _parallel(p)
     p.set_defaults(func=_cmd_reproduce)
+
+    add_calibrate_parser(sub)
 
     p = sub.add_parser("lyapunov", help="the Lyapunov function's derivative terms along a run, checked",
                        description="Simulate, evaluate V and each term of its derivative along the trajectory "

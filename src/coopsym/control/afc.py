@@ -32,7 +32,7 @@ from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.fuzzy import basis, partition, thesis_partition
 from .base import (DecentralizedController, ParameterBlock, SplitLaw, check_theorem_conditions, per_arm, robust_term,
                    split_functions)
-from .reference import ExponentialTrajectory, sliding_reference
+from .reference import FD_FRAMES, ExponentialTrajectory, sliding_reference
 
 
 @dataclass(frozen=True)
@@ -49,9 +49,13 @@ class AFCGains:
     robust: tuple[float, ...] = ()
     firing_threshold: float | None = None
     labels: int = 5
+    fd_frame: str = "grasp_line"  # f_d's frame (see coopsym.control.reference.desired_internal_force)
+    fd_angle: float = 0.0  # [rad], the world line's angle from x when fd_frame = "world_x"
 
     def problems(self, n: int, k0: int) -> list[str]:
         out = []
+        if self.fd_frame not in FD_FRAMES:
+            out.append(f"fd_frame: unknown {self.fd_frame!r}; valid: {', '.join(FD_FRAMES)}")
         if self.labels not in (1, 2, 3, 5):
             out.append(f"labels: fuzzy labels per input must be 5 (the thesis), 3, 2 or 1, got {self.labels}")
         if self.firing_threshold is not None and not self.firing_threshold >= 0:
@@ -118,7 +122,8 @@ def _signals(dm: DecentralizedModel, monitor: bool) -> tuple:
 def _afc_parts(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: AFCGains, dt: float, q, qd, t,
                qd_prev) -> tuple:
     """What the three systems need: (x_err, s, coupling, f_d, their inputs, their coefficients c^k)."""
-    ref = sliding_reference(dm, trajectory, gains.gamma, gains.K_i, gains.squeeze)
+    ref = sliding_reference(dm, trajectory, gains.gamma, gains.K_i, gains.squeeze, fd_frame=gains.fd_frame,
+                            fd_angle=gains.fd_angle)
     x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
     qdd_est = (qd - qd_prev) / dt
     inputs = (ca.vertcat(q, qd), ca.vertcat(q, qdd_est), ca.vertcat(q, qr_ddot))

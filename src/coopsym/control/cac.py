@@ -24,21 +24,26 @@ from ..errors import ConfigError
 from ..symbolic.cooperative import CooperativeModel, DecentralizedModel
 from ..symbolic.regressor import regressor
 from .base import DecentralizedController, check_theorem_conditions, per_arm
-from .reference import ExponentialTrajectory, NullSpace, desired_internal_force, sliding_reference  # noqa: F401
+from .reference import FD_FRAMES, ExponentialTrajectory, NullSpace, desired_internal_force, sliding_reference  # noqa: F401
 
 
 @dataclass(frozen=True)
 class CACGains:
-    """gamma [1/s]; K_s, K_i diagonals; Gamma (diagonal of the adaptation gain matrix); squeeze [N]."""
+    """gamma [1/s]; K_s, K_i diagonals; Gamma (diagonal of the adaptation gain matrix); squeeze [N]; the frame of
+    f_d (``fd_frame``, see :func:`~coopsym.control.reference.desired_internal_force`)."""
 
     gamma: float
     K_s: tuple[float, ...]
     K_i: tuple[float, ...]
     Gamma: tuple[float, ...]
     squeeze: float = 10.0
+    fd_frame: str = "grasp_line"
+    fd_angle: float = 0.0  # [rad], the world line's angle from x when fd_frame = "world_x"
 
     def problems(self, n: int, k0: int, p: int) -> list[str]:
         out = []
+        if self.fd_frame not in FD_FRAMES:
+            out.append(f"fd_frame: unknown {self.fd_frame!r}; valid: {', '.join(FD_FRAMES)}")
         if not (math.isfinite(self.gamma) and self.gamma > 0):
             out.append(f"gamma must be > 0, got {self.gamma}")
         for name, vec, size in (("K_s", self.K_s, n), ("K_i", self.K_i, k0), ("Gamma", self.Gamma, p)):
@@ -81,7 +86,9 @@ def cac_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: CA
     t = ca.SX.sym("t")
     phi_hat = ca.SX.sym("phi_hat", len(unknown))
     x_err, s, qr_dot, qr_ddot, coupling, f_d = sliding_reference(dm, trajectory, gains.gamma, gains.K_i,
-                                                                 gains.squeeze, null_space=null_space)(q, qd, t)
+                                                                 gains.squeeze, null_space=null_space,
+                                                                 fd_frame=gains.fd_frame,
+                                                                 fd_angle=gains.fd_angle)(q, qd, t)
     c = ca.SX(np.asarray(c_value, float))
     Y, Y_known = reg.function()(q, qd, qr_dot, qr_ddot, c)
     Y, Y_known = model_scale * Y, model_scale * Y_known

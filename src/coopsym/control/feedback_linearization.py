@@ -3,7 +3,7 @@
 For arm i, on its decentralized model (3.12) with its own view of the payload x_i = phi_i(q_i), xd_i = J qd,
 J = J_phi_i, J^+ = J^T (J J^T)^-1, and the model terms scaled by ``model_scale`` (the "^" quantities):
 
-    tau_i = D^ J^+ v + [C^ - D^ J^+ Jdot] qd + G^ + friction^ - J^T f_d_i - tau_d^                      (4.5)
+    tau_i = D^ J^+ v + [C^ - D^ J^+ Jdot] qd + G^ + friction^ - J^T f_i - tau_d^                        (4.5)
     v     = xdd_ref + K_d (xd_ref - xd_i) + K_p (x_ref - x_i)                                      (4.7)-(4.8)
     K_p = diag(w^2), K_d = diag(2 w), w = 3.6 rad/s                                                (Sec. 4.2.3)
 
@@ -16,12 +16,19 @@ Choices, and the thesis's words they rest on:
   K_p x_d`` (4.8), which is garbled (it would feed back the acceleration, and K_p multiplies a velocity); the error
   equation the thesis derives from it, ``x~dd + K_d x~d + K_p x~ = 0`` with ``K_p = diag(w_j^2)``, ``K_d =
   diag(2 w_j)``, is that of the standard PD outer loop used here: v = r - K_d xd_i - K_p x_i.
-* **The internal-force term.** (4.5) carries ``- J^T f_i`` with f_i the internal force, which a law of
-  (q_i, qd_i, t) cannot read; the thesis also says "none of the control laws discussed in Section 4.2.1 involves
-  the internal forces". By default (``force_feedforward=True``) the law uses the desired internal force f_d_i of
-  :func:`~coopsym.control.reference.desired_internal_force` (10 N squeeze along the line joining the grasps, as for the
-  CAC), i.e. it commands the squeeze open-loop; ``force_feedforward=False`` drops the term (f_i^ = 0: the law
-  involves no internal force at all). f_d_i is logged either way (the target the run is judged against).
+* **The internal-force term** (``force``). (4.5) carries ``- J^T f_i`` with f_i the *actual* internal force on
+  arm i. ``force="measured"`` (the default: the law as printed) reads it from the plant: the engine hands the law
+  a fifth input, f_i = F_ce_i - c_i sum_j F_ce_j (3.7)-(3.11) from the contact wrenches read at the sample instant
+  with the previous torque still held (rigid plant: the constraint multipliers; compliant: the springs; see
+  :mod:`coopsym.sim.engine`). The term then cancels the internal force's effect on the arm, so nothing drives
+  f_i toward f_d: the thesis's "the controller becomes increasingly inappropriate for tracking the internal
+  forces". ``force="desired"`` (a named variant, this module's law before step 10) feeds the desired f_d_i of
+  :func:`~coopsym.control.reference.desired_internal_force` forward (10 N squeeze along the line joining the
+  grasps, as for the CAC), i.e. commands the squeeze open-loop; ``force="none"`` drops the term. f_d_i is logged
+  either way (the target the run is judged against).
+* **Which terms the model error scales** (``force_scaled``). With D^, C^, G^ = s x nominal, the printed law leaves
+  the force term unscaled (``force_scaled=False``, the default); ``force_scaled=True`` reads "the model" as the
+  whole right-hand side, tau = s (... - J^T f_i).
 * **tau_d^ = 0**: the controller has no model of the disturbance (3.16)-(3.17) (the thesis's experiments with
   FL are disturbance-free: "the uncertainty term eta is assumed to be zero").
 * **The stepped reference.** Sec. 4.2.3: "Since it is a common practice to use PD controllers with step inputs,
@@ -56,6 +63,7 @@ from .base import DecentralizedController
 from .reference import ExponentialTrajectory, desired_internal_force
 
 STAIRCASES = ("equal", "sampled")
+FORCES = ("measured", "desired", "none")  # the internal force in (4.5): read from the plant, f_d, or left out
 
 
 def stepped_reference(trajectory: ExponentialTrajectory, t: ca.SX, *, steps: int = 10, duration: float = 30.0,
@@ -80,8 +88,10 @@ def stepped_reference(trajectory: ExponentialTrajectory, t: ca.SX, *, steps: int
 
 def fl_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, c_value, *, omega: float = 3.6,
            model_scale: float = 1.0, steps: int = 10, duration: float = 30.0, squeeze: float = 10.0,
-           staircase: str = "equal", force_feedforward: bool = True) -> tuple[ca.Function, tuple]:
-    """Arm ``dm.index``'s feedback-linearization law as a Function (q, qd, t, state[0]) -> (tau, state, log)."""
+           staircase: str = "equal", force: str = "measured", force_scaled: bool = False
+           ) -> tuple[ca.Function, tuple]:
+    """Arm ``dm.index``'s feedback-linearization law as a Function (q, qd, t, state[0]) -> (tau, state, log), and
+    with ``force="measured"`` (q, qd, t, state[0], f (k0,): the measured internal force f_i) -> (tau, state, log)."""
     q, qd = dm.q, dm.qd
     t = ca.SX.sym("t")
     state = ca.SX.sym("state", 0)
@@ -101,12 +111,16 @@ def fl_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, c_value, *
     v = xdd_ref + ca.mtimes(K_d, xd_ref - xd_i) + ca.mtimes(K_p, x_ref - x_i)
     qdd_cmd = ca.mtimes(J_pinv, v - ca.mtimes(J_dot, qd))  # J^+ v - J^+ Jdot qd
     f_d = desired_internal_force(dm.grasp, x_i, squeeze)
-    tau = model_scale * (ca.mtimes(D, qdd_cmd) + ca.mtimes(C, qd) + G + friction)  # tau_d^ = 0
-    if force_feedforward:
-        tau = tau - ca.mtimes(J.T, f_d)
+    f_meas = ca.SX.sym("f", k0)
+    f_used = {"measured": f_meas, "desired": f_d, "none": ca.SX.zeros(k0)}[force]
+    rigid_body = ca.mtimes(D, qdd_cmd) + ca.mtimes(C, qd) + G + friction                      # tau_d^ = 0
+    force_term = ca.mtimes(J.T, f_used)
+    tau = model_scale * (rigid_body - force_term) if force_scaled else model_scale * rigid_body - force_term  # (4.5)
     log = ca.vertcat(x_i - x_ref, x_i - x_d, x_ref, f_d)
-    fn = ca.Function(f"fl_arm{dm.index + 1}", [q, qd, t, state], [tau, state, log], ["q", "qd", "t", "state"],
-                     ["tau", "state_next", "log"])
+    ins, names = [q, qd, t, state], ["q", "qd", "t", "state"]
+    if force == "measured":
+        ins, names = ins + [f_meas], names + ["f"]
+    fn = ca.Function(f"fl_arm{dm.index + 1}", ins, [tau, state, log], names, ["tau", "state_next", "log"])
     pose, wrench = dm.payload.description.pose_units, dm.payload.description.wrench_units
     signals = (("x_err_view", k0, pose), ("x_err_d_view", k0, pose), ("x_ref", k0, pose), ("f_d", k0, wrench))
     return fn, signals
@@ -114,11 +128,13 @@ def fl_law(dm: DecentralizedModel, trajectory: ExponentialTrajectory, c_value, *
 
 def fl_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, dt: float, *, omega: float = 3.6,
                   model_scale: float = 1.0, steps: int = 10, duration: float = 30.0, squeeze: float = 10.0,
-                  staircase: str = "equal", force_feedforward: bool = True) -> DecentralizedController:
+                  staircase: str = "equal", force: str = "measured", force_scaled: bool = False,
+                  staircase_duration: float | None = None) -> DecentralizedController:
     """The feedback-linearization law for every arm (same gains and model scale); see the module docstring.
 
     Log signals per arm: ``x_err_view`` = x_i - x_ref (against the stepped reference), ``x_err_d_view`` =
-    x_i - x_d (against the smooth trajectory), ``x_ref``, ``f_d``.
+    x_i - x_d (against the smooth trajectory), ``x_ref``, ``f_d``. ``staircase_duration``: the span the steps
+    cover (None: ``duration``), so that a run longer than the trajectory holds the last level.
     """
     problems = []
     if not (math.isfinite(omega) and omega > 0):
@@ -135,16 +151,23 @@ def fl_controller(model: CooperativeModel, trajectory: ExponentialTrajectory, dt
         problems.append(f"staircase: unknown {staircase!r}; valid: {', '.join(STAIRCASES)}")
     if not (math.isfinite(dt) and dt > 0):
         problems.append(f"dt must be > 0 s, got {dt}")
+    if force not in FORCES:
+        problems.append(f"force: unknown {force!r}; valid: {', '.join(FORCES)}")
+    if staircase_duration is not None:
+        if not (math.isfinite(staircase_duration) and staircase_duration > 0):
+            problems.append(f"staircase_duration must be > 0 s, got {staircase_duration}")
+        else:
+            duration = staircase_duration
     if problems:
         raise ConfigError("feedback-linearization settings: " + "; ".join(problems))
     laws, logs = [], []
     for dm, c_i in zip(model.arms, model.description.load_distribution):
         fn, signals = fl_law(dm, trajectory, c_i, omega=omega, model_scale=model_scale, steps=steps,
                              duration=duration, squeeze=squeeze, staircase=staircase,
-                             force_feedforward=force_feedforward)
+                             force=force, force_scaled=force_scaled)
         laws.append(fn)
         logs.append(signals)
     config = {"controller": "fl", "omega": omega, "K_p": omega ** 2, "K_d": 2 * omega, "model_scale": model_scale,
               "steps": steps, "duration": duration, "staircase": staircase, "squeeze": squeeze,
-              "force_feedforward": force_feedforward, "dt": dt, "tau_d_hat": 0.0}
+              "force": force, "force_scaled": force_scaled, "dt": dt, "tau_d_hat": 0.0}
     return DecentralizedController("fl", tuple(laws), tuple(np.zeros(0) for _ in laws), tuple(logs), dt, config)

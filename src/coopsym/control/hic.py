@@ -78,7 +78,7 @@ def _cac_part(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gains: 
               unknown: tuple[str, ...], q, qd, t, phi) -> tuple:
     """The HIC's CAC on the partial model (7.6)-(7.7): (x_err, s, qr_ddot, f_d, tau^(c), phi*^ after the step)."""
     cg = gains.cac
-    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze)
+    ref = sliding_reference(dm, trajectory, cg.gamma, cg.K_i, cg.squeeze, fd_frame=cg.fd_frame, fd_angle=cg.fd_angle)
     x_err, s, qr_dot, qr_ddot, coupling, f_d = ref(q, qd, t)
     Y, Y_known = regressor(dm, unknown).function()(q, qd, qr_dot, qr_ddot, ca.DM(np.asarray(c_value, float)))
     Y, Y_known = gains.model_scale * Y, gains.model_scale * Y_known

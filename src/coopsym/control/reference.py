@@ -59,9 +59,24 @@ class ExponentialTrajectory:
                          for a, b, tb, c, tc in self.components])
 
 
-def desired_internal_force(grasp, pose: ca.SX, squeeze: float) -> ca.SX:
+FD_FRAMES = ("grasp_line", "world_x")  # the readings of "on the line connecting the two end-effectors"
+
+
+def desired_internal_force(grasp, pose: ca.SX, squeeze: float, frame: str = "grasp_line",
+                           angle: float = 0.0) -> ca.SX:
     """f_d_i = squeeze * R o_i / |o_i| (force components), no moment, at payload pose ``pose`` (k0, 1): planar
-    R = R(psi), spatial R = R(eta) (ZYX; the moment's generalized components T^T n are then 0 too)."""
+    R = R(psi), spatial R = R(eta) (ZYX; the moment's generalized components T^T n are then 0 too).
+
+    ``frame="world_x"`` (planar only): the other reading of the thesis's words, a line fixed in the world,
+    f_d_i = squeeze sign(o_x,i) (cos a, sin a, 0) with a = ``angle`` [rad] (0: the world x axis, the line joining
+    the grasps at psi = 0), fixed while the payload turns."""
+    if frame not in FD_FRAMES:
+        raise ConfigError(f"f_d frame: unknown {frame!r}; valid: {', '.join(FD_FRAMES)}")
+    if frame == "world_x":
+        if isinstance(grasp, SpatialGrasp):
+            raise ConfigError("f_d frame 'world_x' is defined for planar payloads only")
+        k = squeeze * float(np.sign(grasp.offset_x))
+        return ca.SX([k * math.cos(angle), k * math.sin(angle), 0.0])
     if isinstance(grasp, SpatialGrasp):
         o = np.asarray(grasp.offset, float)
         norm = float(np.linalg.norm(o))
@@ -101,7 +116,7 @@ class NullSpace:
 
 
 def sliding_reference(dm: DecentralizedModel, trajectory: ExponentialTrajectory, gamma: float, K_i, squeeze: float,
-                      *, null_space: NullSpace | None = None):
+                      *, null_space: NullSpace | None = None, fd_frame: str = "grasp_line", fd_angle: float = 0.0):
     """Arm ``dm.index``'s reference signals (4.13)-(4.16), shared by the CAC, AFC and HIC: a Function
     (q, qd, t) -> (x_err, s, qr_dot, qr_ddot, coupling = J^T (K_i x~ + f_d), f_d).
 
@@ -130,7 +145,7 @@ def sliding_reference(dm: DecentralizedModel, trajectory: ExponentialTrajectory,
         qr_dot = qr_dot + self_motion
         qr_ddot = qr_ddot + ca.jtimes(self_motion, q, qd)  # self_motion depends on q only
     s = qd - qr_dot
-    f_d = desired_internal_force(dm.grasp, x_i, squeeze)
+    f_d = desired_internal_force(dm.grasp, x_i, squeeze, fd_frame, fd_angle)
     coupling = ca.mtimes(J.T, ca.mtimes(ca.diag(ca.SX(list(K_i))), x_err) + f_d)
     return ca.Function(f"reference_arm{dm.index + 1}", [q, qd, t], [x_err, s, qr_dot, qr_ddot, coupling, f_d],
                        ["q", "qd", "t"], ["x_err", "s", "qr_dot", "qr_ddot", "coupling", "f_d"])

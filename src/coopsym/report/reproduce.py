@@ -16,6 +16,7 @@ from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, thesis_
 from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
+from .claims import claims_markdown
 from .figures import lyapunov_figure, plt, simulation_figure
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
@@ -27,7 +28,7 @@ THESIS_EFFORT = {
     "hic": {"arm1": (309.84, 248.07, 9.36), "arm2": (409.95, 284.79, 21.28), "arm1_total": 567.27,
             "arm2_total": 716.02, "total": 1283.29},
 }
-POS_TOL, FORCE_TOL = 1e-3, 0.5  # m, N: "converged" at the end of a run
+from ..verdicts import FORCE_TOL, POS_TOL  # noqa: F401 - the one criterion (kept importable from here)
 
 
 def _fmt(x, digits=3):
@@ -145,10 +146,6 @@ def _lyapunov_markdown(lyap: dict) -> list[str]:
     return L
 
 
-def _converged(s: dict) -> bool:
-    return s["final_position_error"] < POS_TOL and s["final_force_error"] < FORCE_TOL
-
-
 def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: str | Path = "reports") -> str:
     S = {k: v["summary"] for k, v in data["experiments"].items()}
     D = {k: v["diverged"] for k, v in data["experiments"].items()}
@@ -164,79 +161,17 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "hold, RK4. The audit of the printed model is in [AUDIT.md](AUDIT.md), the closed-chain study of the CAC "
           "in [CLOSED_CHAIN.md](CLOSED_CHAIN.md).", ""]
 
-    def pos(k):
-        return _fmt(S[k]["final_position_error"])
-
-    def frc(k):
-        return _fmt(S[k]["final_force_error"])
-
-    def yes(b):
-        return "yes" if b else "**no**"
-
-    # --- claims
-    L += ["## Thesis claims against measurements", "",
-          f"'Converged' means final position error < {POS_TOL * 1e3:g} mm and final internal-force error < "
-          f"{FORCE_TOL:g} N (|f_d| = 10 N).", "",
-          "| thesis says | we measured | holds? | figure |", "|---|---|---|---|"]
-    fl1, fl2 = S["fl_exact"], S["fl_model_1.01"]
-    # FL tracks its stepped reference: judge it on the error against that reference (its own log), not x_d.
-    step_err = {k: float(np.linalg.norm(results[k]["x_err_view1"][-1, :2])) for k in ("fl_exact", "fl_model_1.01")}
-    L.append(f"| FL, exact model: position tracked, internal force not (Fig. 4.2-4.3) | final error against the "
-             f"stepped reference {_fmt(step_err['fl_exact'])} m; internal-force error {frc('fl_exact')} N | "
-             f"{yes(step_err['fl_exact'] < POS_TOL and fl1['final_force_error'] > FORCE_TOL)} "
-             f"(with f_d fed forward and an exact model the internal force is exact too) | [fl_exact](fl_exact.png) |")
-    unstable = D["fl_model_1.01"] is not None or step_err["fl_model_1.01"] > 10 * step_err["fl_exact"] + POS_TOL
-    L.append(f"| FL, model 1.01 x nominal: grows unstable (Fig. 4.4-4.5) | "
-             + (f"diverged at t = {D['fl_model_1.01']['time']:.3f} s" if D["fl_model_1.01"] else
-                f"stable: final error against the stepped reference {_fmt(step_err['fl_model_1.01'])} m, force "
-                f"error {frc('fl_model_1.01')} N")
-             + f" | {yes(unstable)} | [fl_model_1.01](fl_model_1.01.png) |")
-    for c in ("cac", "afc", "hic"):
-        a0, a1 = S[f"{c}_alpha0"], S[f"{c}_alpha1"]
-        L.append(f"| {c.upper()}, alpha = 0: position and force errors -> 0 | {pos(c + '_alpha0')} m, "
-                 f"{frc(c + '_alpha0')} N; settles below 1 mm at {_fmt(a0['settling_time_1mm'])} s | "
-                 f"{yes(_converged(a0))} | [{c}_alpha0]({c}_alpha0.png) |")
-        claim = "neither converges" if c == "cac" else "stays near zero"
-        # 'does not converge': the errors stay an order of magnitude above the undisturbed run's
-        holds = ((a1["final_position_error"] > 10 * a0["final_position_error"]
-                  and a1["final_force_error"] > 10 * a0["final_force_error"]) if c == "cac"
-                 else _converged(a1))
-        L.append(f"| {c.upper()}, alpha = 1: {claim} | {pos(c + '_alpha1')} m, {frc(c + '_alpha1')} N | "
-                 f"{yes(holds)} | [{c}_alpha1]({c}_alpha1.png) |")
-    st = {c: S[f"{c}_alpha0"]["settling_time_1mm"] for c in ("cac", "afc", "hic")}
-    slower = all(st[c] is None or (st["cac"] is not None and st[c] >= st["cac"]) for c in ("afc", "hic"))
-    L.append(f"| AFC and HIC converge more slowly than the CAC | settling below 1 mm: CAC {_fmt(st['cac'])} s, "
-             f"AFC {_fmt(st['afc'])} s, HIC {_fmt(st['hic'])} s | {yes(slower)} | |")
-    sw = {(r["controller"], r["alpha"]): r["summary"] for r in data["sweep"]}
-    a_max = max(a for _, a in sw)
-    pk, fk, what = _metrics(sw[("cac", a_max)])
-    pe = {c: sw[(c, a_max)][pk] for c in ("cac", "afc", "hic")}
-    fe = {c: sw[(c, a_max)][fk] for c in ("cac", "afc", "hic")}
-    robust = pe["afc"] < pe["cac"] and pe["hic"] < pe["cac"] and fe["afc"] < fe["cac"] and fe["hic"] < fe["cac"]
-    L.append(f"| AFC and HIC stay robust over alpha in [0, 2.5] where the CAC degrades (Fig. 6.10, 7.10) | at alpha "
-             f"= {a_max:g} ({what}): position error CAC {_fmt(pe['cac'])} m, AFC {_fmt(pe['afc'])} m, HIC "
-             f"{_fmt(pe['hic'])} m; force error CAC {_fmt(fe['cac'])}, AFC {_fmt(fe['afc'])}, HIC {_fmt(fe['hic'])} N "
-             f"| {yes(robust)} | [sweep](robustness_sweep.png) |")
-    cpu = data["cpu"]
-    ratio = cpu["afc"]["controller_s"] / max(cpu["hic"]["controller_s"], 1e-12)
-    L.append(f"| the HIC needs about 1/11 of the AFC's CPU time (Sec. 7.5) | AFC {cpu['afc']['per_sample_us']:.0f} us "
-             f"per sample, HIC {cpu['hic']['per_sample_us']:.0f} us: ratio {ratio:.1f} | "
-             f"{yes(abs(ratio - 11) / 11 < 0.3)} (same order) | |")
-    afc, hic = afc_rule_count(5, 3), hic_rule_count(5, 3)
-    L.append(f"| the HIC fires 34.13 % of the AFC's rules | {hic:,} / {afc:,} = {100 * hic / afc:.2f} % per arm | "
-             f"yes | |")
-    L += ["", "![robustness sweep](robustness_sweep.png)", "",
+    # --- claims (one criterion; the best-fit setup's column when the calibration gave one)
+    L += claims_markdown(data)
+    sw = [(r["controller"], r["alpha"], r["summary"], r["diverged"]) for r in data["sweep"]]
+    what = _metrics(sw[0][2])[2] if sw else ""
+    L += ["![robustness sweep](robustness_sweep.png)", "",
           f"*Position and internal-force errors ({what}) of each run against the disturbance amplitude alpha of "
-          "(3.16)-(3.17) (cf. Fig. 6.10, 7.10).*", ""]
-
-    failed = [row.split(" | ")[0].lstrip("| ") for row in L if "| **no**" in row]
-    L += ["## Where the thesis does not reproduce", ""]
-    L += [f"* {claim}." for claim in failed] or ["* Every claim above held."]
-    L += ["", "Reasons we can state from the runs: the FL law feeds the desired internal force forward, so with an "
-          "exact model the internal force is exact as well, and a 1 % model error leaves it stable (the thesis's "
-          "instability may come from feeding back a measured force, which these decentralized laws cannot read); "
-          "the settling times and the sweep depend on gains the thesis does not give, and ours are shared by all "
-          "three adaptive controllers.", ""]
+          "(3.16)-(3.17) (cf. Fig. 6.10, 7.10).*", "",
+          "Reasons we can state from the runs: FL as printed (4.5) cancels the measured internal force, so nothing "
+          "drives it to f_d; the effort table is ~95 % the static squeeze J^T f_d, so f_d's direction decides it "
+          "(see CALIBRATION.md); the settling times and the sweep depend on gains the thesis does not give, and "
+          "ours are shared by all three adaptive controllers.", ""]
 
     # --- Lyapunov (every adaptive controller's proof steps, measured along its runs)
     L += _lyapunov_markdown(data["lyapunov"])
@@ -302,7 +237,10 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "payload's centre. f_d: 10 N along the line joining the end effectors, squeezing the payload.",
           "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
           "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
-          "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each; f_d fed forward.", ""]
+          "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each, then the last level is held "
+          "to 60 s; the law as printed (4.5), -J^T f_i with f_i the internal force measured from the contact "
+          "wrenches read at each sample instant with the previous torque still held (rigid: the constraint "
+          "multipliers; compliant: the springs); the f_d-feedforward law as the variant `fl_ff_*`.", ""]
     L += ["## Runs", "", "| id | what | reproduces | wall time [s] | diverged |", "|---|---|---|---|---|"]
     for e in experiments:
         s = S[e.id]

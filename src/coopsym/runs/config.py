@@ -54,11 +54,17 @@ THESIS_HIC_GAINS = HICGains(cac=THESIS_CAC_GAINS, rates=(50.0, 50.0), afc_every=
 @dataclass(frozen=True)
 class FLGains:
     """Feedback linearization (Sec. 4.2): the outer loop's natural frequency ``omega`` [rad/s], the model's scale
-    (D^, C^, G^ = model_scale x nominal; experiment 2: 1.01) and the squeeze f_d fed forward [N]."""
+    (D^, C^, G^ = model_scale x nominal; experiment 2: 1.01), the squeeze f_d [N], which internal force the law's
+    -J^T f term of (4.5) uses (``force``: "measured", the printed law; "desired", f_d fed forward; "none"), whether
+    the model scale multiplies that term too (``force_scaled``), and the span the reference's 10 steps cover
+    (``staircase_duration`` [s], None: the run's duration; a longer run then holds the last level)."""
 
     omega: float = 3.6
     model_scale: float = 1.0
     squeeze: float = 10.0
+    force: str = "measured"
+    force_scaled: bool = False
+    staircase_duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -195,7 +201,13 @@ class SimulationConfig:
         run = asdict(self.run)
         if run["fuzzy_kernel"] == "exact":  # it reproduces the runs before it bit for bit: their keys hold
             del run["fuzzy_kernel"]
-        return {"controller": self.controller, "gains": asdict(self.gains), "plant": asdict(self.plant),
+        gains = asdict(self.gains)
+        for g in (gains, gains.get("cac") or {}):  # the default f_d frame: the keys of the runs before it hold
+            if g.get("fd_frame") == "grasp_line":
+                del g["fd_frame"]
+            if g.get("fd_angle") == 0.0:
+                del g["fd_angle"]
+        return {"controller": self.controller, "gains": gains, "plant": asdict(self.plant),
                 "run": run, "model": self.model, "arm_gamma": self.arm_gamma, "adapt": self.adapt,
                 "monitor": self.monitor, "parameters": dict(self.parameters)}
 
@@ -204,7 +216,8 @@ class SimulationConfig:
 _TOP = ("model", "arm_gamma", "adapt", "monitor")
 _PLANT = tuple(f.name for f in dataclasses.fields(PlantOptions))
 _RUN = tuple(f.name for f in dataclasses.fields(RunOptions))
-_FL = {"fl_omega": "omega", "fl_model_scale": "model_scale"}  # FL's gains by flat name (no effect on the others)
+_FL = {"fl_omega": "omega", "fl_model_scale": "model_scale", "fl_force": "force", "fl_force_scaled": "force_scaled",
+       "fl_staircase_duration": "staircase_duration"}  # FL's gains by flat name (no effect on the others)
 OPTION_NAMES = (*_TOP, *_PLANT, *_RUN, *_FL, *_DECLARED)
 
 

@@ -173,7 +173,8 @@ def make_controller(config: SimulationConfig, model: CooperativeModel, trajector
                               adapt=config.adapt, monitor=config.monitor, structure=hic_structure(scenario, model))
     if isinstance(gains, FLGains):
         return fl_controller(model, trajectory, dt, omega=gains.omega, model_scale=gains.model_scale,
-                             duration=config.run.duration, squeeze=gains.squeeze)
+                             duration=config.run.duration, squeeze=gains.squeeze, force=gains.force,
+                             force_scaled=gains.force_scaled, staircase_duration=gains.staircase_duration)
     return zero_controller(dofs, dt)
 
 

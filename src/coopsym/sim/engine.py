@@ -13,6 +13,14 @@ loop over the samples (:func:`coopsym.codegen.compile_time_loop`, cached) whose 
 controllers adapt ~10^5 parameters) while it logs a small vector per sample. Without a compiler, or with
 ``backend='vm'``, the same step runs under ``Function.mapaccum`` on CasADi's virtual machine.
 
+Force sensing (for the printed FL law (4.5), the only law that reads a force): a law Function with a fifth input
+``f`` (k0,) receives arm i's measured internal force f_i = F_ce_i - c_i sum_j F_ce_j (3.7)-(3.11), where F_ce is
+the contact wrench read by a sensor at the sample instant t_k before the new torque is applied, i.e. the plant's
+wrench at (X_k, tau_(k-1)) (rigid: the constraint multipliers; compliant: the springs, which depend on X_k only);
+at t_0 the read is at tau = 0. The read is carried in the loop state (``LoopLayout.n_sensor`` entries, after the
+controller states) and costs one more plant evaluation per sample; a loop whose laws have four inputs has no
+sensor block and is unchanged.
+
 Divergence: a sample whose next state is non-finite or leaves ``bound`` (max |X|) sets a flag carried in the loop
 state; from then on the state is frozen. The run returns everything up to the last finite sample and raises
 :class:`~coopsym.errors.SimulationDiverged` with the time, the last good state and the partial result.
@@ -39,10 +47,11 @@ class LoopLayout:
     n_x: int
     state_sizes: tuple[int, ...]
     log_fields: tuple[tuple[str, int], ...]
+    n_sensor: int = 0  # the force sensor's read F_ce (k0 x m, column-major), for laws that take it; else 0
 
     @property
     def n_z(self) -> int:
-        return self.n_x + sum(self.state_sizes) + 1
+        return self.n_x + sum(self.state_sizes) + self.n_sensor + 1
 
     def log_slices(self) -> dict[str, slice]:
         out, k = {}, 0
@@ -81,19 +90,25 @@ class CompiledLoop:
     def dt(self) -> float:
         return self.controller.dt
 
-    def initial(self, X0: np.ndarray, states=None) -> np.ndarray:
+    def initial(self, X0: np.ndarray, states=None, *, w=None, t0: float = 0.0) -> np.ndarray:
         """Z0 from the plant state and the controller states (``states``: one array per arm, the controller's
-        own initial states when None)."""
+        own initial states when None); a loop with a force sensor also reads F_ce at (X0, tau = 0, t0, ``w``)."""
         states = self.controller.initial_states if states is None else tuple(states)
         for i, (a, b) in enumerate(zip(states, self.controller.initial_states)):
             if np.shape(a) != np.shape(b):
                 raise ConfigError(f"controller state of arm {i + 1}: expected shape {np.shape(b)}, got {np.shape(a)}")
-        return np.concatenate([np.asarray(X0, float), *states, [0.0]])
+        X0 = np.asarray(X0, float)
+        sensor = []
+        if self.layout.n_sensor:
+            w = self.plant.parameter_vector() if w is None else w
+            F0 = self.plant.ode(X0, np.zeros(sum(self.plant.layout.dofs)), t0, w)[1]
+            sensor = [np.asarray(F0).reshape(-1, order="F")]
+        return np.concatenate([X0, *states, *sensor, [0.0]])
 
     def run(self, X0: np.ndarray, alpha: float | dict | np.ndarray = 0.0, t0: float = 0.0, *,
             states=None) -> tuple[np.ndarray, np.ndarray]:
-        Z0 = self.initial(X0, states)
         w = self.plant.parameter_vector(alpha)
+        Z0 = self.initial(X0, states, w=w, t0=t0)
         if self.backend == "c":
             return self.runner.run(Z0, self.n_steps, t0, self.dt, w)
         Z_all, logs = self.runner(Z0, t0, w)
@@ -133,7 +148,10 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     for i, sigs in enumerate(controller.log_signals):
         log_fields += [(f"{name}{i + 1}", size) for name, size, _ in sigs]
     log_fields.append(("diverged", 1))
-    layout = LoopLayout(L.size, sizes, tuple(log_fields))
+    sensing = any(law.n_in() == 5 for law in controller.laws)  # a law that reads the measured force (FL (4.5))
+    n_sensor = L.k0 * len(L.dofs) if sensing else 0
+    layout = LoopLayout(L.size, sizes, tuple(log_fields), n_sensor)
+    c_load = np.asarray(plant.model.description.load_distribution, float)  # (m, k0): the diagonals of c_i
 
     Z = ca.MX.sym("Z", layout.n_z)
     t = ca.MX.sym("t")
@@ -141,14 +159,22 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     X = Z[: L.size]
     offs = np.cumsum([L.size, *sizes])
     states = [Z[offs[i] : offs[i + 1]] for i in range(len(sizes))]
+    sensor = Z[offs[-1]: offs[-1] + n_sensor]
     flag = Z[layout.n_z - 1]
 
-    def laws(X, states, t):
+    def measured_internal(sensor, i):
+        """f_i = F_ce_i - c_i sum_j F_ce_j (3.7)-(3.11) from the sensor's read (arm i's wrench is contiguous)."""
+        F = [sensor[j * L.k0: (j + 1) * L.k0] for j in range(len(L.dofs))]
+        return F[i] - ca.DM(c_load[i]) * sum(F[1:], F[0])
+
+    def laws(X, states, t, sensor):
         """Every arm's law on its own signals: the torques, the next controller states and the logs."""
-        out = [law(X[L.q_slices[i]], X[L.qd_slices[i]], t, states[i]) for i, law in enumerate(controller.laws)]
+        out = [law(X[L.q_slices[i]], X[L.qd_slices[i]], t, states[i],
+                   *((measured_internal(sensor, i),) if law.n_in() == 5 else ()))
+               for i, law in enumerate(controller.laws)]
         return [o[0] for o in out], [o[1] for o in out], [o[2] for o in out]
 
-    taus, next_states, ctrl_logs = laws(X, states, t)
+    taus, next_states, ctrl_logs = laws(X, states, t, sensor)
 
     def finish(X, t, w, flag, taus, next_states, ctrl_logs):
         """The end of a sample from the laws' outputs: the plant over the sample, divergence, the log."""
@@ -162,7 +188,10 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         # nothing but the last good plant state is kept.
         finite = ca.logic_and(ca.mmin(ca.fabs(X_next - X_next) == 0), ca.mmax(ca.fabs(X_next)) < bound)
         ok = ca.logic_and(flag == 0, finite)
-        Z_next = ca.vertcat(ca.if_else(ok, X_next, X), *next_states, 1 - ok)
+        X_kept = ca.if_else(ok, X_next, X)
+        # The sensor's next read: the wrench at t_(k+1) with tau_k still held (see the module docstring).
+        read = [ca.reshape(plant.ode(X_kept, tau, t + controller.dt, w)[1], -1, 1)] if n_sensor else []
+        Z_next = ca.vertcat(X_kept, *next_states, *read, 1 - ok)
         log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
                          Z_next[Z_next.shape[0] - 1])
         return Z_next, log
@@ -172,9 +201,10 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
     step = ca.Function(name, [Z, t, w], [Z_next, log], ["Z", "t", "w"], ["Z_next", "log"], {"cse": True})
     # The same sample with the plant state, the controller states and a joint-torque disturbance d apart (d adds
     # to every arm's torque, as tau_d does in (3.4)): what linearization differentiates (coopsym.linear).
-    Xs, S, d = ca.MX.sym("X", L.size), ca.MX.sym("S", sum(sizes)), ca.MX.sym("d", sum(L.dofs))
+    # S: the controller states, then the sensor's read when the loop has one.
+    Xs, S, d = ca.MX.sym("X", L.size), ca.MX.sym("S", sum(sizes) + n_sensor), ca.MX.sym("d", sum(L.dofs))
     S_parts = [S[offs[i] - L.size: offs[i + 1] - L.size] for i in range(len(sizes))]
-    taus_d, next_d, logs_d = laws(Xs, S_parts, t)
+    taus_d, next_d, logs_d = laws(Xs, S_parts, t, S[sum(sizes):])
     taus_d = [tau_i + d[L.tau_slices[i]] for i, tau_i in enumerate(taus_d)]
     Z_next_d, log_d = finish(Xs, t, w, 0, taus_d, next_d, logs_d)
     io_step = ca.Function(f"{name}_io", [Xs, S, t, w, d], [Z_next_d, log_d], ["X", "S", "t", "w", "d"],

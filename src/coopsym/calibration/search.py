@@ -1,0 +1,325 @@
+"""The search: discrete choices enumerated, continuous gains optimized, against published efforts.
+
+A *setup* (:class:`Setup`) is what the thesis leaves open and this search varies: the frame of f_d
+(:data:`~coopsym.control.reference.FD_FRAMES`), the squeeze's sign, the run length T [s] over which the effort
+beta_i^(j) = int_0^T tau_i^(j)^2 dt is integrated, and log-scale factors on the CAC's gamma, K_s and K_i (every
+other choice as in :mod:`coopsym.runs.config`). The residual of a published number b against ours is
+r = ln(ours / b) (a relative error that treats the wrists' 9-37 and the shoulders' 360-415 alike); the cost is
+sum r^2 over the six per-joint numbers of the fitted controller (the per-arm and total numbers follow from them and
+are reported, not fitted), plus a penalty of 10 when the fitted controller does not converge at alpha = 0
+(:mod:`coopsym.verdicts`): the thesis's crisp claim, kept as a constraint.
+
+Cost of an evaluation: one run of max(durations) s per distinct (frame, sign, gains) -- every distinct gain set
+compiles its own loop, a few seconds; a run is ~0.1-1 s once compiled; the run length costs nothing (the effort
+over [0, T] is read from the one long run: a CAC does not know how long it will run). The AFC and HIC (loops of
+~10^5 adapted parameters, minutes to compile and run here) are evaluated only at the best fit.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..control.reference import FD_FRAMES
+from ..errors import ConfigError, SimulationDiverged
+from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, make_config, simulate
+from ..verdicts import FORCE_TOL, POS_TOL, WINDOW, error_signals
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+THESIS_TARGETS = Path(__file__).with_name("thesis_efforts.toml")
+CONTROLLERS = ("cac", "afc", "hic")
+GAINS = ("gamma", "K_s", "K_i", "fd_angle")  # fd_angle additive [rad]; the others log-scale factors
+LINEAR = ("fd_angle",)
+PENALTY = 10.0  # added to the cost when the fitted controller does not converge at alpha = 0
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Published efforts per controller: {"arm1": (3,), "arm2": (3,), "arm1_total", "arm2_total", "total"}, and
+    what to search (see thesis_efforts.toml's [search])."""
+
+    values: dict
+    fd_frames: tuple[str, ...] = FD_FRAMES
+    squeeze_signs: tuple[int, ...] = (1, -1)
+    durations: tuple[float, ...] = (30.0,)
+    gains: tuple[str, ...] = GAINS
+    fit: str = "cac"
+    source: str = ""
+
+
+def load_targets(path: str | Path | None = None) -> Targets:
+    """The targets file (default: the thesis's Tables 6.1/7.1, thesis_efforts.toml), checked: every problem at once."""
+    path = Path(path) if path is not None else THESIS_TARGETS
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as err:
+        raise ConfigError(f"{path}: cannot read the targets ({err})") from err
+    problems, values = [], {}
+    for c in CONTROLLERS:
+        if c not in data:
+            continue
+        t = data[c]
+        for key, size in (("arm1", 3), ("arm2", 3), ("arm1_total", 0), ("arm2_total", 0), ("total", 0)):
+            v = t.get(key)
+            ok = (isinstance(v, list) and len(v) == size and all(isinstance(x, (int, float)) and x > 0 for x in v)
+                  if size else isinstance(v, (int, float)) and v > 0)
+            if not ok:
+                problems.append(f"[{c}].{key}: expected {f'{size} numbers > 0' if size else 'a number > 0'}, got {v!r}")
+        values[c] = {k: (tuple(map(float, v)) if isinstance(v, list) else float(v)) for k, v in t.items()}
+    s = data.get("search", {})
+    fit = s.get("fit", "cac")
+    kw = {"fd_frames": tuple(s.get("fd_frames", FD_FRAMES)), "squeeze_signs": tuple(int(x) for x in
+                                                                                     s.get("squeeze_signs", (1, -1))),
+          "durations": tuple(float(x) for x in s.get("durations", (30.0,))), "gains": tuple(s.get("gains", GAINS)),
+          "fit": fit}
+    if fit not in values:
+        problems.append(f"[search].fit = {fit!r}: no [{fit}] table of targets")
+    bad = [f for f in kw["fd_frames"] if f not in FD_FRAMES] + [g for g in kw["gains"] if g not in GAINS]
+    if bad:
+        problems.append(f"[search]: unknown {', '.join(map(repr, bad))}; frames {FD_FRAMES}, gains {GAINS}")
+    if any(x not in (1, -1) for x in kw["squeeze_signs"]) or not kw["durations"] or min(kw["durations"]) <= WINDOW:
+        problems.append(f"[search]: squeeze_signs must be 1 or -1 and durations > {WINDOW:g} s")
+    if problems:
+        raise ConfigError(f"{path}:\n" + "\n".join(f"  - {p}" for p in problems))
+    return Targets(values, source=str(path), **kw)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The open choices: f_d's frame, the squeeze's sign, the run length [s], and scale factors on the defaults'
+    gamma, K_s and K_i (1: the default)."""
+
+    fd_frame: str = "grasp_line"
+    squeeze_sign: int = 1
+    duration: float = 30.0
+    gamma: float = 1.0
+    K_s: float = 1.0
+    K_i: float = 1.0
+    fd_angle: float = 0.0  # [rad]: the world line's angle from x (fd_frame "world_x" only)
+
+    def gains_key(self) -> tuple:
+        return (self.fd_frame, self.squeeze_sign, round(self.gamma, 12), round(self.K_s, 12), round(self.K_i, 12),
+                round(self.fd_angle, 12) if self.fd_frame == "world_x" else 0.0)
+
+    def label(self) -> str:
+        return (f"f_d {self.fd_frame}, squeeze {'+' if self.squeeze_sign > 0 else '-'}10 N, T = {self.duration:g} s, "
+                f"gamma x{self.gamma:.3g}, K_s x{self.K_s:.3g}, K_i x{self.K_i:.3g}"
+                + (f", f_d line at {math.degrees(self.fd_angle):.1f} deg" if self.fd_frame == "world_x" else ""))
+
+
+def _scaled(g, s: Setup):
+    return dataclasses.replace(g, gamma=g.gamma * s.gamma, K_s=tuple(k * s.K_s for k in g.K_s),
+                               K_i=tuple(k * s.K_i for k in g.K_i), squeeze=s.squeeze_sign * abs(g.squeeze),
+                               fd_frame=s.fd_frame, fd_angle=s.fd_angle if s.fd_frame == "world_x" else 0.0)
+
+
+def setup_config(setup: Setup, controller: str = "cac", *, alpha: float = 0.0, duration: float | None = None):
+    """The run of ``controller`` under ``setup`` (the AFC and HIC share the CAC's gamma, K_s, K_i scaling)."""
+    if controller == "cac":
+        gains = _scaled(THESIS_CAC_GAINS, setup)
+    elif controller == "afc":
+        gains = _scaled(THESIS_AFC_GAINS, setup)
+    elif controller == "hic":
+        gains = dataclasses.replace(THESIS_HIC_GAINS, cac=_scaled(THESIS_HIC_GAINS.cac, setup))
+    else:
+        raise ConfigError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    return make_config(controller, gains=gains, alpha=alpha, duration=duration or setup.duration)
+
+
+def efforts_of(result, duration: float) -> dict:
+    """beta per joint, per arm and in total over [0, ``duration``) of ``result`` (exact for the held torque)."""
+    first = result.time < duration - 1e-9
+    dt = result.summary["dt"]
+    arms = {f"arm{i}": tuple(float(v) for v in np.sum(result[f"tau{i}"][first] ** 2, axis=0) * dt) for i in (1, 2)}
+    return {**arms, "arm1_total": sum(arms["arm1"]), "arm2_total": sum(arms["arm2"]),
+            "total": sum(arms["arm1"]) + sum(arms["arm2"])}
+
+
+def converged_by(result, duration: float) -> bool:
+    """The criterion (:mod:`coopsym.verdicts`) on the run cut at ``duration``."""
+    if result.diverged is not None:
+        return False
+    pos, force = error_signals(result)
+    last = (result.time >= duration - WINDOW - 1e-9) & (result.time < duration - 1e-9)
+    return bool(pos[last].max() < POS_TOL and force[last].max() < FORCE_TOL)
+
+
+def number_keys() -> tuple[str, ...]:
+    return ("arm1.j1", "arm1.j2", "arm1.j3", "arm1_total", "arm2.j1", "arm2.j2", "arm2.j3", "arm2_total", "total")
+
+
+def flat(e: dict) -> dict:
+    """{number key: value} of an efforts dict."""
+    out = {}
+    for arm in ("arm1", "arm2"):
+        out.update({f"{arm}.j{j + 1}": e[arm][j] for j in range(3)})
+        out[f"{arm}_total"] = e[f"{arm}_total"]
+    out["total"] = e["total"]
+    return out
+
+
+def residuals(ours: dict, target: dict) -> dict:
+    """{key: {"ours", "thesis", "log_ratio", "rel"}} for the nine numbers of one controller."""
+    o, t = flat(ours), flat(target)
+    return {k: {"ours": o[k], "thesis": t[k], "log_ratio": math.log(o[k] / t[k]) if o[k] > 0 else math.inf,
+                "rel": o[k] / t[k] - 1.0} for k in number_keys()}
+
+
+def cost_of(ours: dict, target: dict, converged: bool) -> float:
+    r = residuals(ours, target)
+    return sum(r[k]["log_ratio"] ** 2 for k in r if ".j" in k) + (0.0 if converged else PENALTY)
+
+
+@dataclass
+class Calibration:
+    """What :func:`calibrate` found: the best setup and its cost; ``alternatives``: every discrete choice's fit
+    at the best gains; ``sensitivity``: per gain, d cost / d ln(gain) and each number's d ln(effort) / d ln(gain)
+    (per rad for fd_angle);
+    ``evaluated``: every point tried (setup, cost, efforts); ``others``: the other controllers at the best fit."""
+
+    targets: Targets
+    best: Setup
+    cost: float
+    efforts: dict
+    converged: bool
+    alternatives: list = field(default_factory=list)
+    sensitivity: dict = field(default_factory=dict)
+    evaluated: list = field(default_factory=list)
+    others: dict = field(default_factory=dict)
+    default: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+
+class _Runs:
+    """One long run per (controller, frame, sign, gains), memoized; the effort for any shorter T read from it."""
+
+    def __init__(self, controller: str, t_max: float, progress: bool):
+        self.controller, self.t_max, self.progress, self.memo = controller, t_max, progress, {}
+
+    def __call__(self, s: Setup):
+        key = s.gains_key()
+        if key not in self.memo:
+            start = _time.perf_counter()
+            cfg = setup_config(s, self.controller, duration=self.t_max)
+            try:
+                self.memo[key] = simulate(cfg)
+            except SimulationDiverged as err:
+                self.memo[key] = err.result
+            if self.progress:
+                print(f"calibrate: run {len(self.memo)} ({self.controller}, {s.label()}) "
+                      f"{_time.perf_counter() - start:.1f} s", file=sys.stderr, flush=True)
+        return self.memo[key]
+
+
+def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: tuple[str, ...] = ("afc", "hic"),
+              sensitivity_step: float = 0.1, progress: bool = True) -> Calibration:
+    """Fit the open choices to ``targets`` (default: the thesis's tables); see the module docstring.
+
+    Stages: (1) every discrete alternative (frame x sign x duration) at the default gains; (2) from the best of
+    them, Nelder-Mead on the log-scales of ``targets.gains`` (at most ``max_evals`` cost evaluations; 0: skip),
+    the duration re-chosen at each point (free); (3) every discrete alternative again at the best gains; (4) the
+    local sensitivity by central differences of +-``sensitivity_step`` in ln(gain) (in rad for fd_angle); (5) the controllers in
+    ``evaluate`` (with targets) at the best fit."""
+    from scipy.optimize import minimize
+
+    targets = targets or load_targets()
+    start = _time.perf_counter()
+    fit = targets.fit
+    target = targets.values[fit]
+    runs = _Runs(fit, max(targets.durations), progress)
+    evaluated = []
+
+    def score(s: Setup) -> tuple[float, dict, bool]:
+        r = runs(s)
+        e = efforts_of(r, s.duration) if r.diverged is None else None
+        conv = converged_by(r, s.duration)
+        c = cost_of(e, target, conv) if e else math.inf
+        evaluated.append({"setup": dataclasses.asdict(s), "cost": c, "converged": conv, "efforts": e})
+        return c, e, conv
+
+    def best_duration(s: Setup) -> tuple[Setup, float]:
+        scored = [(score(dataclasses.replace(s, duration=T))[0], T) for T in targets.durations]
+        c, T = min(scored)
+        return dataclasses.replace(s, duration=T), c
+
+    default_setup = Setup(duration=30.0 if 30.0 in targets.durations else targets.durations[0])
+    d_cost, d_eff, d_conv = score(default_setup)
+    default = {"setup": dataclasses.asdict(default_setup), "cost": d_cost, "efforts": d_eff, "converged": d_conv}
+    discrete = [Setup(fd_frame=f, squeeze_sign=sg) for f in targets.fd_frames for sg in targets.squeeze_signs]
+    best, best_cost = min((best_duration(s) for s in discrete), key=lambda p: p[1])
+
+    names = [g for g in targets.gains if g not in LINEAR or best.fd_frame == "world_x"]
+    bound = {n: (math.pi / 2 if n in LINEAR else math.log(10)) for n in names}
+
+    def point(z) -> dict:
+        z = [float(np.clip(v, -bound[n], bound[n])) for n, v in zip(names, z)]
+        return {n: (v if n in LINEAR else math.exp(v)) for n, v in zip(names, z)}
+
+    if max_evals > 0 and names:
+        def f(z):
+            return best_duration(dataclasses.replace(best, **point(z)))[1]
+
+        x0 = np.array([getattr(best, n) if n in LINEAR else math.log(getattr(best, n)) for n in names])
+        res = minimize(f, x0, method="Nelder-Mead", options={"maxfev": max_evals, "xatol": 0.02, "fatol": 1e-3,
+                                                             "initial_simplex": [x0] + [x0 + 0.3 * np.eye(len(x0))[i]
+                                                                                        for i in range(len(x0))]})
+        cand, c = best_duration(dataclasses.replace(best, **point(res.x)))
+        if c < best_cost:
+            best, best_cost = cand, c
+    alternatives = []
+    for fr in targets.fd_frames:
+        for sg in targets.squeeze_signs:
+            for T in targets.durations:
+                s = dataclasses.replace(best, fd_frame=fr, squeeze_sign=sg, duration=T)
+                c, e, conv = score(s)
+                alternatives.append({"fd_frame": fr, "squeeze_sign": sg, "duration": T, "cost": c,
+                                     "converged": conv, "total": e["total"] if e else None})
+    sens = {}
+    base_eff = flat(efforts_of(runs(best), best.duration))
+    for n in names:
+        v, h = getattr(best, n), sensitivity_step
+        up = dataclasses.replace(best, **{n: v + h if n in LINEAR else v * math.exp(h)})
+        dn = dataclasses.replace(best, **{n: v - h if n in LINEAR else v * math.exp(-h)})
+        (cu, eu, _), (cd, ed, _) = score(up), score(dn)
+        sens[n] = {"dcost_dln": (cu - cd) / (2 * sensitivity_step),
+                   "dln_effort_dln": {k: (math.log(flat(eu)[k]) - math.log(flat(ed)[k])) / (2 * sensitivity_step)
+                                      for k in base_eff} if eu and ed else None}
+    _, best_eff, best_conv = score(best)
+    others = {}
+    for c in evaluate:
+        if c == fit or c not in targets.values:
+            continue
+        t0 = _time.perf_counter()
+        try:
+            r = simulate(setup_config(best, c))
+        except SimulationDiverged as err:
+            r = err.result
+        e = efforts_of(r, best.duration) if r.diverged is None else None
+        others[c] = {"efforts": e, "converged": converged_by(r, best.duration),
+                     "residuals": residuals(e, targets.values[c]) if e else None,
+                     "wall_s": _time.perf_counter() - t0}
+        if progress:
+            print(f"calibrate: {c} at the best fit {others[c]['wall_s']:.1f} s", file=sys.stderr, flush=True)
+    return Calibration(targets, best, best_cost, best_eff, best_conv, alternatives, sens, evaluated, others,
+                       default, _time.perf_counter() - start)
+
+
+def targets_from_setup(setup: Setup, *, controller: str = "cac", search: Targets | None = None) -> Targets:
+    """Targets made from a known setup (its efforts as the 'published' numbers), with ``search``'s choices (else
+    the setup's own frame, both signs and its duration): the test that the search recovers what made them."""
+    try:
+        r = simulate(setup_config(setup, controller))
+    except SimulationDiverged as err:
+        raise ConfigError(f"the known setup diverged at t = {err.result.diverged['time']:.3f} s") from err
+    values = {controller: efforts_of(r, setup.duration)}
+    base = search or Targets(values, durations=(setup.duration,), fit=controller)
+    return dataclasses.replace(base, values=values, fit=controller, source=f"made from {setup.label()}")

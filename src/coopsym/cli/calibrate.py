@@ -1,0 +1,37 @@
+"""``coopsym calibrate TARGETS.toml``: fit the thesis's open choices to published numbers (:mod:`coopsym.calibration`)."""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+
+
+def add_calibrate_parser(sub) -> None:
+    p = sub.add_parser("calibrate", help="fit the open choices (f_d frame, squeeze sign, run length, gains) to "
+                                         "published efforts; writes CALIBRATION.md and calibration.json",
+                       description="Search the choices the thesis leaves open to match the efforts of a targets "
+                                   "file (default: the thesis's Tables 6.1/7.1). Writes OUT/CALIBRATION.md and "
+                                   "OUT/calibration.json (default OUT: ./calibration, not the tracked reports/).")
+    p.add_argument("targets", nargs="?", metavar="TARGETS.toml", help="targets file (default: the thesis's tables, "
+                                                                     "coopsym/calibration/thesis_efforts.toml)")
+    p.add_argument("--out", default="calibration", metavar="DIR", help="output folder (default ./calibration)")
+    p.add_argument("--max-evals", type=int, default=24, help="cost evaluations of the gain search (default 24; "
+                                                            "0: discrete choices only)")
+    p.add_argument("--durations", metavar="T1,T2,...", help="run lengths [s] to try (default: the file's)")
+    p.add_argument("--no-evaluate", action="store_true", help="do not run the AFC and HIC at the best fit")
+    p.add_argument("--no-progress", action="store_true", help="no line per run")
+    p.set_defaults(func=cmd_calibrate)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from ..calibration import calibrate, load_targets, write_calibration
+
+    targets = load_targets(args.targets)
+    if args.durations:
+        targets = dataclasses.replace(targets, durations=tuple(float(x) for x in args.durations.split(",")))
+    cal = calibrate(targets, max_evals=args.max_evals, evaluate=() if args.no_evaluate else ("afc", "hic"),
+                    progress=not args.no_progress)
+    path = write_calibration(cal, args.out)
+    print(f"best fit: {cal.best.label()} (cost {cal.cost:.4g}; default {cal.default['cost']:.4g})")
+    print(f"wrote {path}", file=sys.stderr)
+    return 0

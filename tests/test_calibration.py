@@ -1,0 +1,55 @@
+"""The calibration (issue 16): the search recovers a known setup from the efforts it made, and refuses bad targets."""
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from coopsym import ConfigError
+from coopsym.calibration import Setup, Targets, calibrate, load_targets, targets_from_setup, write_calibration
+from coopsym.report.reproduce import THESIS_EFFORT
+
+
+def test_thesis_targets_are_tables_6_1_and_7_1():
+    t = load_targets()
+    assert t.fit == "cac" and set(t.values) == {"cac", "afc", "hic"}
+    for c in ("cac", "afc", "hic"):
+        for k in ("arm1", "arm2", "arm1_total", "arm2_total", "total"):
+            assert t.values[c][k] == pytest.approx(THESIS_EFFORT[c][k])
+
+
+def test_bad_targets_list_every_problem(tmp_path):
+    p = tmp_path / "t.toml"
+    p.write_text('[cac]\narm1 = [1.0, 2.0]\narm2 = [1, 2, -3]\narm1_total = 1\narm2_total = 1\ntotal = 1\n'
+                 '[search]\nfd_frames = ["diagonal"]\nfit = "cac"\n')
+    with pytest.raises(ConfigError) as err:
+        load_targets(p)
+    text = str(err.value)
+    assert "[cac].arm1" in text and "[cac].arm2" in text and "'diagonal'" in text
+
+
+def test_recovers_a_known_setup(tmp_path):
+    # Targets made from f_d along world x, squeeze -10 N, a 10 s run: the search over frame x sign x {8, 10} s
+    # must find exactly that (cost ~0) and every other alternative must fit measurably worse
+    known = Setup(fd_frame="world_x", squeeze_sign=-1, duration=10.0)
+    search = Targets({}, durations=(8.0, 10.0), gains=())
+    targets = targets_from_setup(known, search=search)
+    cal = calibrate(targets, max_evals=0, evaluate=(), progress=False)
+    assert (cal.best.fd_frame, cal.best.squeeze_sign, cal.best.duration) == ("world_x", -1, 10.0)
+    assert cal.cost < 1e-20 and cal.converged
+    others = [a["cost"] for a in cal.alternatives
+              if (a["fd_frame"], a["squeeze_sign"], a["duration"]) != ("world_x", -1, 10.0)]
+    assert len(others) == 7 and min(others) > 1e-3
+    path = write_calibration(cal, tmp_path)
+    text = path.read_text()
+    assert "f_d world_x, squeeze -10 N, T = 10 s" in text and (tmp_path / "calibration.json").exists()
+
+
+@pytest.mark.slow
+def test_recovers_a_known_gain(tmp_path):
+    # A continuous choice: K_i x 2 (the coupling gain moves the wrists' effort most); the gain search from x1
+    # must come back within 10 %
+    known = Setup(fd_frame="world_x", duration=10.0, K_i=2.0)
+    search = Targets({}, fd_frames=("world_x",), squeeze_signs=(1,), durations=(10.0,), gains=("K_i",))
+    cal = calibrate(targets_from_setup(known, search=search), max_evals=16, evaluate=(), progress=False)
+    assert cal.best.K_i == pytest.approx(2.0, rel=0.1)
