@@ -19,11 +19,12 @@ from .errors import ConfigError
 from .io import atomic_write_text
 from .lyapunov import analyse
 from .report.reproduce import save_lyapunov_figure, save_run_figures, write_report
-from .runs.config import SimulationConfig, make_config
+from .report.thesis_figures import save_thesis_figures
+from .runs.config import THESIS_AFC_GAINS, THESIS_HIC_GAINS, SimulationConfig, make_config
 from .runs.runner import config_key, run_cached, run_many
 from .runs.setup import setup_run
 from .runs.simulate import initial_state
-from .verdicts import judge
+from .verdicts import chattering, judge
 
 
 # ------------------------------------------------------------------------------------ the thesis's experiments
@@ -74,6 +75,14 @@ def thesis_experiments(*, quick: bool = False) -> tuple[Experiment, ...]:
         for alpha in (0.0, 1.0):
             out.append(Experiment(f"{c}_frozen_alpha{alpha:g}", f"{c.upper()} with adaptation frozen, alpha = "
                                   f"{alpha:g}", "(ablation)", make_config(c, duration=T, alpha=alpha, adapt=False)))
+    # The robust term -W sgn(s) of (6.24) and (7.35), W = diag(2, 2, 0.5) N m (the thesis gives no W), alpha = 1.
+    W = (2.0, 2.0, 0.5)
+    out.append(Experiment("afc_robust_alpha1", "AFC with the robust term (6.24), W = diag(2, 2, 0.5), alpha = 1",
+                          "(6.24)", make_config("afc", gains=dataclasses.replace(THESIS_AFC_GAINS, robust=W),
+                                                duration=T, alpha=1.0)))
+    out.append(Experiment("hic_robust_alpha1", "HIC with the robust term (7.35), W = diag(2, 2, 0.5), alpha = 1",
+                          "(7.35)", make_config("hic", gains=dataclasses.replace(THESIS_HIC_GAINS, robust=W),
+                                                duration=T, alpha=1.0)))
     for c in ("cac", "afc", "hic"):
         out.append(Experiment(f"{c}_compliant", f"{c.upper()}, alpha = 0, compliant grasp k_c = 300 N/m",
                               "(plant reading)", make_config(c, duration=T, grasp="compliant")))
@@ -113,9 +122,15 @@ def controller_cpu_time(controllers=("afc", "hic"), *, duration: float = 5.0) ->
 
 # ------------------------------------------------------------------------------ coopsym reproduce
 def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: int | None = None,
-              progress: bool = True, only: list[str] | None = None) -> Path:
+              progress: bool = True, only: list[str] | None = None, best_fit: str | Path | None = None,
+              reuse_analyses: str | Path | None = None) -> Path:
     """Run everything and write ``out``/REPORT.md; returns its path. With ``only`` (experiment ids), run just
-    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones."""
+    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones.
+
+    ``best_fit``: a calibration.json (:mod:`coopsym.calibration`): the adaptive controllers' runs and the sweep
+    are repeated under its best-fit setup for the claims table's second column. ``reuse_analyses``: an earlier
+    reproduce.json whose Lyapunov analyses and CPU timings are taken instead of recomputed (they do not depend on
+    what the calibration varies; the report says so)."""
     out = Path(out)
     runs_dir = out / "runs"
     experiments = thesis_experiments(quick=quick)
@@ -143,15 +158,53 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
     sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
     save_run_figures(out, experiments, results, sweep_rows)
-    lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
-            for key, cfg in lyapunov_runs(experiments)}
-    cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
+    save_thesis_figures(out, results)
+    best = best_fit_runs(best_fit, runs_dir, alphas, quick=quick, processes=processes,
+                         progress=progress) if best_fit else None
+    reused = json.loads(Path(reuse_analyses).read_text()) if reuse_analyses else None
+    if reused:
+        print(f"coopsym reproduce: Lyapunov analyses and CPU timings reused from {reuse_analyses}", file=sys.stderr)
+        lyap, cpu = reused["lyapunov"], reused["cpu"]
+    else:
+        lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
+                for key, cfg in lyapunov_runs(experiments)}
+        cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
     data = {"quick": quick, "lyapunov": lyap, "experiments": experiment_records(experiments, results),
             "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
-            "cpu": cpu}
+            "cpu": cpu, **({"best_fit": best} if best else {}),
+            **({"analyses_reused_from": str(reuse_analyses)} if reused else {})}
     path = write_report(out, data, experiments, results)
     print(f"wrote {path}", file=sys.stderr)
     return path
+
+
+def best_fit_runs(calibration_json, runs_dir: Path, alphas, *, quick: bool, processes, progress: bool) -> dict:
+    """The adaptive controllers at alpha 0 and 1 and the sweep under the best-fit setup of ``calibration_json``:
+    what the claims table's second column reads ({"choices", "experiments", "sweep"})."""
+    from .calibration.search import Setup, setup_config
+
+    cal = json.loads(Path(calibration_json).read_text())
+    best = Setup(**cal["best"]["setup"])
+    if quick:
+        best = dataclasses.replace(best, duration=5.0)
+    default = Setup()
+    choices = {k: v for k, v in dataclasses.asdict(best).items() if v != getattr(default, k)}
+    exps = [Experiment(f"best_{c}_alpha{a:g}", f"{c.upper()}, alpha = {a:g}, best-fit setup", "(best fit)",
+                       setup_config(best, c, alpha=a)) for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
+    sweep = [(setup_config(best, c, alpha=float(a)), f"best_sweep_{c}_alpha{a:.3f}")
+             for c in ("cac", "afc", "hic") for a in alphas if a not in (0.0, 1.0)]
+    jobs = [(e.config, e.id) for e in exps] + sweep
+    print(f"coopsym reproduce: {len(jobs)} runs under the best-fit setup ({best.label()})", file=sys.stderr)
+    summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
+    results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in exps}
+    records = experiment_records(exps, results)
+    records = {k.replace("best_", "", 1): v for k, v in records.items()}
+    rows = [{"controller": c, "alpha": float(a), "summary": records[f"{c}_alpha{a:g}"]["summary"],
+             "diverged": records[f"{c}_alpha{a:g}"]["diverged"]} for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
+    rows += [{"controller": cfg.controller, "alpha": cfg.alpha, "summary": summaries[name][0],
+              "diverged": summaries[name][1]} for cfg, name in sweep]
+    return {"choices": choices, "label": best.label(), "calibration": str(calibration_json),
+            "experiments": records, "sweep": rows}
 
 
 def experiment_records(experiments, results: dict) -> dict:
@@ -162,7 +215,8 @@ def experiment_records(experiments, results: dict) -> dict:
     for e in experiments:
         r = results[e.id]
         rec = {"title": e.title, "figures": e.figures, "config_key": config_key(e.config), "summary": r.summary,
-               "diverged": r.diverged, "criterion": judge(r)}
+               "diverged": r.diverged, "criterion": judge(r),
+               "chattering": chattering(r) if r.time.size > 1 else None}
         if e.config.controller == "fl" and r.diverged is None:
             first = r.time < 30.0 - 1e-9
             rec["effort_first_30s"] = {f"arm{i}": (np.sum(r[f"tau{i}"][first] ** 2, axis=0) * r.summary["dt"]).tolist()

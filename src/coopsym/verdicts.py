@@ -66,3 +66,11 @@ def judge(result, *, pos_tol: float = POS_TOL, force_tol: float = FORCE_TOL, win
     if result.diverged is not None:
         out["settling_position"] = out["settling_force"] = out["settling_both"] = None
     return out
+
+
+def chattering(result, *, window: float = WINDOW) -> float:
+    """Mean |tau_k - tau_(k-1)| per sample over the last ``window`` s, worst joint [N m]: how much the torque
+    switches (the robust term -W sgn(s) of (6.24), (7.35) makes it chatter)."""
+    last = result.time >= result.time[-1] - window
+    m = sum(1 for k in result.signals if k.startswith("tau") and k[3:].isdigit())
+    return max(float(np.abs(np.diff(result[f"tau{i + 1}"][last], axis=0)).mean(axis=0).max()) for i in range(m))

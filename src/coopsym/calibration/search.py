@@ -53,6 +53,7 @@ class Targets:
     durations: tuple[float, ...] = (30.0,)
     gains: tuple[str, ...] = GAINS
     fit: str = "cac"
+    gain_range: float = 2.0  # the scale factors searched lie in [1 / gain_range, gain_range]
     source: str = ""
 
 
@@ -80,7 +81,9 @@ def load_targets(path: str | Path | None = None) -> Targets:
     kw = {"fd_frames": tuple(s.get("fd_frames", FD_FRAMES)), "squeeze_signs": tuple(int(x) for x in
                                                                                      s.get("squeeze_signs", (1, -1))),
           "durations": tuple(float(x) for x in s.get("durations", (30.0,))), "gains": tuple(s.get("gains", GAINS)),
-          "fit": fit}
+          "fit": fit, "gain_range": float(s.get("gain_range", 2.0))}
+    if not kw["gain_range"] > 1.0:
+        problems.append(f"[search].gain_range: expected a factor > 1, got {kw['gain_range']}")
     if fit not in values:
         problems.append(f"[search].fit = {fit!r}: no [{fit}] table of targets")
     bad = [f for f in kw["fd_frames"] if f not in FD_FRAMES] + [g for g in kw["gains"] if g not in GAINS]
@@ -226,7 +229,8 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
 
     Stages: (1) every discrete alternative (frame x sign x duration) at the default gains; (2) from the best of
     them, Nelder-Mead on the log-scales of ``targets.gains`` (at most ``max_evals`` cost evaluations; 0: skip),
-    the duration re-chosen at each point (free); (3) every discrete alternative again at the best gains; (4) the
+    the duration re-chosen at each point (free), each factor within [1 / gain_range, gain_range] and the angle
+    within +-90 deg; (3) every discrete alternative again at the best gains; (4) the
     local sensitivity by central differences of +-``sensitivity_step`` in ln(gain) (in rad for fd_angle); (5) the controllers in
     ``evaluate`` (with targets) at the best fit."""
     from scipy.optimize import minimize
@@ -258,7 +262,7 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
     best, best_cost = min((best_duration(s) for s in discrete), key=lambda p: p[1])
 
     names = [g for g in targets.gains if g not in LINEAR or best.fd_frame == "world_x"]
-    bound = {n: (math.pi / 2 if n in LINEAR else math.log(10)) for n in names}
+    bound = {n: (math.pi / 2 if n in LINEAR else math.log(targets.gain_range)) for n in names}
 
     def point(z) -> dict:
         z = [float(np.clip(v, -bound[n], bound[n])) for n, v in zip(names, z)]

@@ -11,10 +11,11 @@ def add_calibrate_parser(sub) -> None:
                                          "published efforts; writes CALIBRATION.md and calibration.json",
                        description="Search the choices the thesis leaves open to match the efforts of a targets "
                                    "file (default: the thesis's Tables 6.1/7.1). Writes OUT/CALIBRATION.md and "
-                                   "OUT/calibration.json (default OUT: ./calibration, not the tracked reports/).")
+                                   "OUT/calibration.json (default OUT: coopsym-out/calibration, not the tracked reports/).")
     p.add_argument("targets", nargs="?", metavar="TARGETS.toml", help="targets file (default: the thesis's tables, "
                                                                      "coopsym/calibration/thesis_efforts.toml)")
-    p.add_argument("--out", default="calibration", metavar="DIR", help="output folder (default ./calibration)")
+    p.add_argument("--out", default="coopsym-out/calibration", metavar="DIR",
+                   help="output folder (default coopsym-out/calibration)")
     p.add_argument("--max-evals", type=int, default=24, help="cost evaluations of the gain search (default 24; "
                                                             "0: discrete choices only)")
     p.add_argument("--durations", metavar="T1,T2,...", help="run lengths [s] to try (default: the file's)")

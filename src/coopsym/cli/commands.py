@@ -204,7 +204,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..experiments import reproduce
 
     only = [x.strip() for x in args.only.split(",")] if args.only else None
-    reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only)
+    reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only,
+              best_fit=args.best_fit, reuse_analyses=args.reuse_analyses)
     return 0
 
 
@@ -307,7 +308,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ..study import load_study, report_from_disk, run_study
 
     study = load_study(args.study)
-    out = Path(args.out) if args.out else Path("reports") / "study" / study.name
+    out = Path(args.out) if args.out else Path("coopsym-out") / "study" / study.name
     if args.report_only:
         outcome = report_from_disk(study, out)
         print(f"report of {len(outcome.rows)} of {len(study.runs)} runs: {out / 'STUDY.md'}", file=sys.stderr)

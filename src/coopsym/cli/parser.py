@@ -114,6 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="5 s runs and a 3-point sweep (says so in the report)")
     p.add_argument("--only", metavar="ID,...", help="run only these experiments (ids as in the report's Runs table) "
                                                     "and skip the report")
+    p.add_argument("--best-fit", metavar="calibration.json", help="also run the adaptive controllers and the sweep "
+                                                                 "under this calibration's best-fit setup (the "
+                                                                 "claims table's second column)")
+    p.add_argument("--reuse-analyses", metavar="reproduce.json", help="take the Lyapunov analyses and CPU timings "
+                                                                     "from an earlier reproduce.json (the report says "
+                                                                     "so)")
     _parallel(p)
     p.set_defaults(func=_cmd_reproduce)
 
@@ -134,7 +140,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="AFC/HIC: fuzzy labels per input (5: the thesis; 3, 2: coarser; 1: every fuzzy system a "
                         "constant, the coarsest partition)")
     p.add_argument("--n-fit", type=int, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
-    p.add_argument("--out", default="reports", help="folder for the plot and JSON (default reports/)")
+    p.add_argument("--out", default="coopsym-out", help="folder for the plot and JSON (default coopsym-out/; the "
+                                                        "tracked reports/ is written by reproduce only)")
     p.add_argument("--json", action="store_true", help='print {"checks": [...]} as JSON')
     p.set_defaults(func=_cmd_lyapunov)
 
@@ -144,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", default="cac,afc,hic", help="comma list (default cac,afc,hic)")
     p.add_argument("--alpha", default="0:2.5:0.5", help="START:STOP:STEP or a comma list (default 0:2.5:0.5)")
     p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
-    p.add_argument("--out", default="reports", help="output folder (default reports/)")
+    p.add_argument("--out", default="coopsym-out", help="output folder (default coopsym-out/)")
     _parallel(p)
     p.set_defaults(func=_cmd_sweep)
 

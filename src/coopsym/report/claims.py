@@ -97,7 +97,7 @@ def claim_rows(data: dict) -> list[dict]:
         add("cac_vs_fl", "the CAC needs less control effort than FL for all six joints (Sec. 4.3.3)",
             f"CAC lower on {sum(less)} of 6 joints (FL (4.5) exact model, effort over the same 30 s)", all(less),
             "[effort](effort_cac_fl.png)")
-    if "cpu" in data:
+    if data.get("cpu"):
         cpu = data["cpu"]
         ratio = cpu["afc"]["controller_s"] / max(cpu["hic"]["controller_s"], 1e-12)
         add("cpu", "the HIC needs about 1/11 of the AFC's CPU time (Sec. 7.5)",
@@ -121,7 +121,7 @@ def claims_markdown(data: dict) -> list[str]:
     best = data.get("best_fit")
     by_key = {}
     if best:
-        by_key = {r["key"]: r for r in claim_rows({**best, "cpu": data.get("cpu")})}
+        by_key = {r["key"]: r for r in claim_rows(best) if r["key"] not in ("rules",)}
     L = ["## Thesis claims against measurements", "", CRITERION, ""]
     if best:
         changed = ", ".join(f"{k} = {v}" for k, v in best["choices"].items())

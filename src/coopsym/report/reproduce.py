@@ -17,6 +17,7 @@ from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from .claims import claims_markdown
+from .comparisons import comparisons_markdown
 from .figures import lyapunov_figure, plt, simulation_figure
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
@@ -172,6 +173,11 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "drives it to f_d; the effort table is ~95 % the static squeeze J^T f_d, so f_d's direction decides it "
           "(see CALIBRATION.md); the settling times and the sweep depend on gains the thesis does not give, and "
           "ours are shared by all three adaptive controllers.", ""]
+
+    L += comparisons_markdown(data)
+    if data.get("analyses_reused_from"):
+        L += [f"> The Lyapunov analyses and CPU timings below were reused from `{data['analyses_reused_from']}` "
+              "(an earlier reproduce on the same controllers), not recomputed in this run.", ""]
 
     # --- Lyapunov (every adaptive controller's proof steps, measured along its runs)
     L += _lyapunov_markdown(data["lyapunov"])
