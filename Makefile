@@ -21,7 +21,7 @@ $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
 
 demo: $(VENV)/.installed
 	@echo "make demo: the audit, the closed-chain study and every experiment; roughly an hour on 2 cores the first time (~16 min runs, ~34 min Lyapunov analyses)"
-	@echo "(a line per run as it finishes; a rerun reads reports/runs/, ~700 MB, and takes a minute)"
+	@echo "(a line per run as it finishes; a rerun reads reports/runs/, 0.7-1.3 GB, and takes a minute)"
 	$(VENV)/bin/coopsym audit thesis --out reports/
 	$(PY) analysis/closed_chain.py --out reports/
 	$(VENV)/bin/coopsym reproduce --out reports/

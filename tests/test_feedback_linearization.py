@@ -215,3 +215,21 @@ def test_force_settings_checked(system):
     for kw in ({"force": "sensed"}, {"staircase_duration": -1.0}):
         with pytest.raises(ConfigError):
             fl_controller(model, THESIS_TRAJECTORY, DT, **kw)
+
+
+def test_the_sensor_reads_the_wrench_at_the_sample_instant_with_the_held_torque(system):
+    # The loop state carries F_ce(X_k, tau_(k-1)): after N samples it must equal the plant's own wrench at the
+    # final state with the last logged torque (and a CAC loop has no sensor block at all)
+    model, plant = system
+    ctrl = fl_controller(model, THESIS_TRAJECTORY, DT, duration=DURATION, force="measured")
+    loop = build_loop(plant, ctrl, 50)
+    assert loop.layout.n_sensor == 6
+    setup = setup_of_loop(make_config("fl", duration=0.05, dt=DT, adapt=False), loop, THESIS_TRAJECTORY)
+    Z, logs = loop.run(initial_state(setup), 0.0)
+    sl = loop.layout.log_slices()
+    X_N, tau_last = Z[: loop.layout.n_x], logs[-1, sl["tau"]]
+    F = np.asarray(plant.ode(X_N, tau_last, 50 * DT, plant.parameter_vector())[1]).reshape(-1, order="F")
+    read = Z[loop.layout.n_x: loop.layout.n_x + 6]
+    assert read == pytest.approx(F, rel=1e-9, abs=1e-9)
+    F_now = np.asarray(plant.ode(X_N, np.zeros(6), 50 * DT, plant.parameter_vector())[1]).reshape(-1, order="F")
+    assert np.abs(read - F_now).max() > 1e-3   # the held torque matters: a read at tau = 0 would differ

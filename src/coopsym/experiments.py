@@ -61,9 +61,9 @@ def thesis_experiments(*, quick: bool = False) -> tuple[Experiment, ...]:
                    "force term, compliant grasp", "Fig. 4.4-4.5 (plant reading)",
                    make_config("fl", fl_model_scale=1.01, fl_force_scaled=True, grasp="compliant", **fl)),
         Experiment("fl_ff_exact", "FL variant: f_d fed forward, exact model", "(variant)",
-                   make_config("fl", duration=T, fl_force="desired")),
+                   make_config("fl", fl_force="desired", **fl)),
         Experiment("fl_ff_model_1.01", "FL variant: f_d fed forward, model 1.01 x nominal", "(variant)",
-                   make_config("fl", duration=T, fl_force="desired", fl_model_scale=1.01)),
+                   make_config("fl", fl_force="desired", fl_model_scale=1.01, **fl)),
     ]
     figs = {"cac": ("Fig. 4.8-4.9", "Fig. 4.10-4.11"), "afc": ("Fig. 6.4-6.6", "Fig. 6.7-6.9"),
             "hic": ("Fig. 7.4-7.6", "Fig. 7.7-7.9")}

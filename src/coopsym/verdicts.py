@@ -4,8 +4,9 @@ A run **converges** when, over the last ``WINDOW`` = 5 s of the run, the largest
 |x - x_d| (position part) stays below ``POS_TOL`` = 1 mm *and* the largest internal-force error |f_i - f_d_i|
 (force part, worst arm) below ``FORCE_TOL`` = 0.5 N (|f_d| = 10 N). It **settles** at the first time from which
 both errors stay below those thresholds to the end of the run (``settling_both``; ``settling_position`` and
-``settling_force`` each on its own). Every controller is judged the same way (FL included: its position error is
-against x_d, which its last step reaches; its runs last 60 s, the steps span the first 30 s).
+``settling_force`` each on its own). Every controller is judged the same way; the position error is against the
+reference the controller tracks: x_d, and for FL its stepped reference (logged as ``x_ref1``; its runs last 60 s,
+the steps span the first 30 s and the last level, x_d(30 s), is then held).
 
 Numeric only (it reads a :class:`~coopsym.sim.results.SimResult`); :mod:`coopsym.experiments` stores the
 judgement with each run and :mod:`coopsym.report` prints it.
@@ -17,15 +18,16 @@ import numpy as np
 POS_TOL, FORCE_TOL, WINDOW = 1e-3, 0.5, 5.0  # m, N, s
 
 CRITERION = (f"**Criterion (every row):** a run *converges* when over the last {WINDOW:g} s its largest payload "
-             f"position error |x - x_d| is below {POS_TOL * 1e3:g} mm and its largest internal-force error "
+             f"position error |x - x_d| (FL: against its stepped reference) is below {POS_TOL * 1e3:g} mm and its largest internal-force error "
              f"|f_i - f_d_i| (worst arm) below {FORCE_TOL:g} N (|f_d| = 10 N); it *settles* at the first time from "
              f"which both stay below those thresholds to the end of the run (position and force settling are also "
              f"given apart). A claim that one controller is better compares these numbers.")
 
 
 def error_signals(result) -> tuple[np.ndarray, np.ndarray]:
-    """(position error |x - x_d| [m], worst arm's internal-force error |f_i - f_d_i| [N]) per sample."""
-    x_err = result["x_err"]
+    """(position error [m], worst arm's internal-force error |f_i - f_d_i| [N]) per sample; the position error is
+    |x - x_d|, or |x - x_ref| for a run that logs its own reference ``x_ref1`` (FL's stepped reference)."""
+    x_err = result["x"] - result["x_ref1"] if "x_ref1" in result.signals else result["x_err"]
     n_pos = 3 if x_err.shape[1] == 6 else 2
     pos = np.linalg.norm(x_err[:, :n_pos], axis=1)
     m = sum(1 for k in result.signals if k.startswith("f_err"))

@@ -47,7 +47,7 @@ def claim_rows(data: dict) -> list[dict]:
             if D[key]:
                 text = f"diverged at t = {D[key]['time']:.3f} s"
             else:
-                text = (f"no divergence in 60 s; force error {_fmt(j['force_half'])} N before the motion ends, "
+                text = (f"no divergence in 60 s; force error {_fmt(j['force_half'])} N in the 5 s before the motion ends, "
                         f"{_fmt(j['force'])} N over the last 5 s; position {_fmt(j['position'])} m")
             comp = J.get(key + "_compliant")
             if comp:
@@ -124,8 +124,12 @@ def claims_markdown(data: dict) -> list[str]:
         by_key = {r["key"]: r for r in claim_rows(best) if r["key"] not in ("rules",)}
     L = ["## Thesis claims against measurements", "", CRITERION, ""]
     if best:
-        changed = ", ".join(f"{k} = {v}" for k, v in best["choices"].items())
-        L += [f"Best-fit setup (from [CALIBRATION.md](CALIBRATION.md)): the default with {changed}.", "",
+        changed = ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else f"{k} = {v}"
+                            for k, v in best["choices"].items())
+        label = f" ({best['label']})" if best.get("label") else ""
+        L += [f"Best-fit setup (from [CALIBRATION.md](CALIBRATION.md)){label}: the default with {changed} (gains "
+              "as scale factors on the default's, fd_angle in rad). A flipped verdict names these choices; which "
+              "single one flips it is not separated (one best-fit set of runs).", "",
               "| thesis says | we measured (default setup) | holds? | under the best-fit setup | figure |",
               "|---|---|---|---|---|"]
     else:

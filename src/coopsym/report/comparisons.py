@@ -7,15 +7,15 @@ from .thesis_figures import NOT_MADE
 
 
 def _fmt(x, digits=3):
-    return "never" if x is None else f"{x:.{digits}g}"
+    return "-" if x is None else f"{x:.{digits}g}"
 
 
 FL_RUNS = (("fl_exact", "rigid", "exact", "-"), ("fl_model_1.01", "rigid", "1.01 x", "no"),
            ("fl_model_1.01_force_scaled", "rigid", "1.01 x", "yes"), ("fl_exact_compliant", "compliant", "exact", "-"),
            ("fl_model_1.01_compliant", "compliant", "1.01 x", "no"),
            ("fl_model_1.01_force_scaled_compliant", "compliant", "1.01 x", "yes"),
-           ("fl_ff_exact", "rigid (variant: f_d fed forward, 30 s)", "exact", "-"),
-           ("fl_ff_model_1.01", "rigid (variant: f_d fed forward, 30 s)", "1.01 x", "no"))
+           ("fl_ff_exact", "rigid (variant: f_d fed forward)", "exact", "-"),
+           ("fl_ff_model_1.01", "rigid (variant: f_d fed forward)", "1.01 x", "no"))
 
 
 def fl_markdown(data: dict) -> list[str]:
@@ -24,7 +24,8 @@ def fl_markdown(data: dict) -> list[str]:
          "-J^T f_i with f_i the internal force measured from the contact wrenches, read at each sample instant "
          "with the previous torque still held (one plant evaluation per sample more; rigid: the constraint "
          "multipliers, compliant: the springs). 60 s: the 10 steps span the trajectory's 30 s, then the last level "
-         "is held. Errors by the criterion of the claims table; 'before the motion ends' is the 5 s before 30 s.", "",
+         "is held. Errors by the criterion of the claims table (position against the stepped reference); the middle "
+         "column is the 5 s before the motion ends at 30 s (it holds the last step's transient at 27 s).", "",
          "| run | plant | model | force term scaled | diverged | position / force error, 5 s before 30 s | "
          "position / force error, last 5 s |", "|---|---|---|---|---|---|---|"]
     for key, plant, model, scaled in FL_RUNS:
@@ -55,9 +56,17 @@ def effort_markdown(data: dict) -> list[str]:
          "| | a1 j1 | a1 j2 | a1 j3 | a2 j1 | a2 j2 | a2 j3 |", "|---|---|---|---|---|---|---|"]
     L.append("| CAC | " + " | ".join(f"{v:.1f}" for a in ("arm1", "arm2") for v in cac[a]) + " |")
     L.append("| FL | " + " | ".join(f"{v:.1f}" for a in ("arm1", "arm2") for v in fl[a]) + " |")
+    ff = E.get("fl_ff_exact", {}).get("effort_first_30s")
+    if ff:
+        L.append("| FL variant (f_d fed forward) | " + " | ".join(f"{v:.1f}" for a in ("arm1", "arm2") for v in ff[a])
+                 + " |")
     less = sum(cac[a][k] < fl[a][k] for a in ("arm1", "arm2") for k in range(3))
-    L += ["", f"The CAC needs less effort on {less} of 6 joints (the thesis: all six). "
-          "![effort](effort_cac_fl.png)", ""]
+    L += ["", f"The CAC needs less effort than FL (4.5) on {less} of 6 joints (the thesis: all six)"
+          + (f", than the f_d-feedforward variant on "
+             f"{sum(cac[a][k] < ff[a][k] for a in ('arm1', 'arm2') for k in range(3))} of 6" if ff else "")
+          + ". FL as printed squeezes nothing (its internal force stays near its first reading), so it pays none "
+          "of the static squeeze torque J^T f_d that makes up most of the CAC's effort; on this plant the claim "
+          "can hold only if FL's f_i is not the measured force. ![effort](effort_cac_fl.png)", ""]
     return L
 
 

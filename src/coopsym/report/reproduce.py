@@ -177,7 +177,8 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
     L += comparisons_markdown(data)
     if data.get("analyses_reused_from"):
         L += [f"> The Lyapunov analyses and CPU timings below were reused from `{data['analyses_reused_from']}` "
-              "(an earlier reproduce on the same controllers), not recomputed in this run.", ""]
+              "(an earlier reproduce's reproduce.json, on the same controller configurations: their cache keys are "
+              "unchanged), not recomputed in this run.", ""]
 
     # --- Lyapunov (every adaptive controller's proof steps, measured along its runs)
     L += _lyapunov_markdown(data["lyapunov"])
@@ -201,6 +202,12 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           f"{' < '.join(x.upper() for x in order_ours)}"
           + (" (same order)." if order_thesis == order_ours else " (a different order: the absolute values depend on "
              "the gains, which the thesis does not give)."), ""]
+    if data.get("best_fit"):
+        B = data["best_fit"]["experiments"]
+        L += ["Under the best-fit setup of [CALIBRATION.md](CALIBRATION.md) (" + data["best_fit"]["label"] + "), "
+              "total beta: " + ", ".join(f"{c.upper()} {B[c + '_alpha0']['summary']['effort_total']:.0f} (thesis "
+                                         f"{THESIS_EFFORT[c]['total']:.0f})" for c in ("cac", "afc", "hic"))
+              + "; the per-joint residuals are in CALIBRATION.md.", ""]
 
     # --- ablations, compliant
     L += ["## What the learning adds (adaptation frozen at its initial values)", "",
@@ -240,7 +247,10 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "* The plant: rigid grasp (Assumption 3.1.1), constraint wrenches from the KKT system, Baumgarte 50 rad/s; "
           "the compliant reading of k_c in its own section.",
           "* Which end each arm holds: arm 1 the end at -d/2, arm 2 at +d/2, each end effector pointing at the "
-          "payload's centre. f_d: 10 N along the line joining the end effectors, squeezing the payload.",
+          "payload's centre. f_d: 10 N along the line joining the end effectors, squeezing the payload (the "
+          "default, `fd_frame = grasp_line`; `coopsym calibrate` fits the other reading, a world line, much better "
+          "to Tables 6.1/7.1, see CALIBRATION.md; it is not adopted as the default here: no claim's verdict "
+          "changes under it, and the committed references of the tests are on the current default).",
           "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
           "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
           "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each, then the last level is held "

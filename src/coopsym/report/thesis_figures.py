@@ -43,7 +43,8 @@ def comparison_figure(results: dict, alpha: int):
     axes[1].set_xlabel("time [s]")
     axes[0].legend(loc="upper right")
     axes[0].set_title(f"CAC, AFC, HIC superimposed, alpha = {alpha} (cf. Figs. "
-                      f"{'6.5, 7.5' if alpha == 0 else '6.8, 7.8'}); dotted: the criterion's thresholds")
+                      f"{'6.5, 7.5' if alpha == 0 else '6.8, 7.8'}); dotted: the criterion's thresholds",
+                      fontsize=9)
     fig.tight_layout()
     return fig
 
