@@ -31,18 +31,19 @@ def test_bad_targets_list_every_problem(tmp_path):
 def test_recovers_a_known_setup(tmp_path):
     # Targets made from f_d along world x, squeeze -10 N, a 10 s run: the search over frame x sign x {8, 10} s
     # must find exactly that (cost ~0) and every other alternative must fit measurably worse
-    known = Setup(fd_frame="world_x", squeeze_sign=-1, duration=10.0)
-    search = Targets({}, durations=(8.0, 10.0), gains=())
+    known = Setup(fd_frame="world_x", squeeze_sign=-1, duration=10.0, elbows="flip2")
+    search = Targets({}, durations=(8.0, 10.0), gains=(), elbows=("printed", "flip2"))
     targets = targets_from_setup(known, search=search)
     cal = calibrate(targets, max_evals=0, evaluate=(), progress=False)
-    assert (cal.best.fd_frame, cal.best.squeeze_sign, cal.best.duration) == ("world_x", -1, 10.0)
+    assert (cal.best.elbows, cal.best.fd_frame, cal.best.squeeze_sign, cal.best.duration) == \
+        ("flip2", "world_x", -1, 10.0)
     assert cal.cost < 1e-20 and cal.converged
     others = [a["cost"] for a in cal.alternatives
-              if (a["fd_frame"], a["squeeze_sign"], a["duration"]) != ("world_x", -1, 10.0)]
-    assert len(others) == 7 and min(others) > 1e-3
+              if (a["elbows"], a["fd_frame"], a["squeeze_sign"], a["duration"]) != ("flip2", "world_x", -1, 10.0)]
+    assert len(others) == 15 and min(others) > 1e-3
     path = write_calibration(cal, tmp_path)
     text = path.read_text()
-    assert "f_d world_x, squeeze -10 N, T = 10 s" in text and (tmp_path / "calibration.json").exists()
+    assert "elbows flip2, f_d world_x, squeeze -10 N, T = 10 s" in text and (tmp_path / "calibration.json").exists()
 
 
 @pytest.mark.slow
@@ -53,3 +54,23 @@ def test_recovers_a_known_gain(tmp_path):
     search = Targets({}, fd_frames=("world_x",), squeeze_signs=(1,), durations=(10.0,), gains=("K_i",))
     cal = calibrate(targets_from_setup(known, search=search), max_evals=16, evaluate=(), progress=False)
     assert cal.best.K_i == pytest.approx(2.0, rel=0.1)
+
+
+def test_elbow_branches_reach_the_same_grasp():
+    # Both branches of the printed IK put each end effector at the same position; an unknown branch is refused
+    import numpy as np
+
+    import coopsym.models.thesis as th
+    from coopsym.runs import make_config
+
+    for i in (1, 2):
+        target = th.end_effector_pose(th.INITIAL_PAYLOAD_POSE, i)
+        q_a, q_b = th.printed_ik(target, i, 1), th.printed_ik(target, i, -1)
+        assert abs(q_a[0] - q_b[0]) > 0.5                          # a different configuration ...
+        for q in (q_a, q_b):                                         # ... reaching the same point
+            l1, l2 = th.ARM["l1"], th.ARM["l2"]
+            bx, by = th.BASES[i - 1]
+            tip = np.array([l1 * np.cos(q[0]) + l2 * np.cos(q[1]) + bx, l1 * np.sin(q[0]) + l2 * np.sin(q[1]) + by])
+            assert tip == pytest.approx(target[:2], abs=1e-12)
+    assert any("run.elbows" in p for p in make_config("cac", elbows="sideways").problems())
+    assert not make_config("cac", elbows="flip1").problems()

@@ -17,6 +17,7 @@ def to_dict(cal: Calibration) -> dict:
     t = cal.targets
     best_res = residuals(cal.efforts, t.values[t.fit])
     return {"coopsym": __version__, "targets": {"source": t.source, "values": t.values, "fit": t.fit,
+                                                "elbows": t.elbows,
                                                 "fd_frames": t.fd_frames, "squeeze_signs": t.squeeze_signs,
                                                 "durations": t.durations, "gains": t.gains},
             "best": {"setup": dataclasses.asdict(cal.best), "label": cal.best.label(), "cost": cal.cost,
@@ -64,11 +65,11 @@ def calibration_markdown(cal: Calibration) -> str:
         else:
             L += [f"{c.upper()} at the best fit: diverged.", ""]
     L += ["## How well each discrete choice is determined (at the best gains)", "",
-          "| f_d frame | squeeze | T [s] | cost | total beta | converges |", "|---|---|---|---|---|---|"]
+          "| elbows | f_d frame | squeeze | T [s] | cost | total beta | converges |", "|---|---|---|---|---|---|---|"]
     for a in sorted(cal.alternatives, key=lambda a: a["cost"]):
-        L.append(f"| {a['fd_frame']} | {'+' if a['squeeze_sign'] > 0 else '-'}10 N | {a['duration']:g} | "
+        L.append(f"| {a.get('elbows', 'printed')} | {a['fd_frame']} | {'+' if a['squeeze_sign'] > 0 else '-'}10 N | {a['duration']:g} | "
                  f"{a['cost']:.4g} | {a['total']:.1f} | {'yes' if a['converged'] else 'no'} |"
-                 if a["total"] is not None else f"| {a['fd_frame']} | {a['squeeze_sign']} | {a['duration']:g} | "
+                 if a["total"] is not None else f"| {a.get('elbows', 'printed')} | {a['fd_frame']} | {a['squeeze_sign']} | {a['duration']:g} | "
                  f"diverged | | no |")
     if cal.sensitivity:
         L += ["", "## Local sensitivity of each gain (central differences in ln(gain); in rad for fd_angle)", "",
@@ -80,8 +81,9 @@ def calibration_markdown(cal: Calibration) -> str:
             L.append(f"| {g} | {s['dcost_dln']:.3g} | {e.get('total', float('nan')):.3g} | "
                      + (f"{big}: {e[big]:.3g}" if big else "-") + " |")
     L += ["", "## What was not searched", "",
-          "* The grasp assignment (which end each arm holds) and the elbow branches of the inverse kinematics: "
-          "structural choices of the model, not options of a run yet.",
+          "* The grasp assignment (which end each arm holds): a structural choice of the model, not an option of "
+          "a run yet" + ("; the elbow branches were searched." if len(t.elbows) > 1 else "; nor the elbow "
+                                                                                        "branches (one given)."),
           "* The AFC's and HIC's own rates (their loops are too costly to search here); Gamma of the CAC (its "
           "adaptation moves the payload mass estimate, not the static squeeze that dominates the effort).",
           "", f"Every evaluated point, its configuration and efforts: `calibration.json` ({len(cal.evaluated)} "

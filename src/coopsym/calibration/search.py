@@ -1,6 +1,7 @@
 """The search: discrete choices enumerated, continuous gains optimized, against published efforts.
 
-A *setup* (:class:`Setup`) is what the thesis leaves open and this search varies: the frame of f_d
+A *setup* (:class:`Setup`) is what the thesis leaves open and this search varies: the elbow branches of the
+printed inverse kinematics (``RunOptions.elbows``: the initial configuration, hence J^T f_d), the frame of f_d
 (:data:`~coopsym.control.reference.FD_FRAMES`), the squeeze's sign, the run length T [s] over which the effort
 beta_i^(j) = int_0^T tau_i^(j)^2 dt is integrated, and log-scale factors on the CAC's gamma, K_s and K_i (every
 other choice as in :mod:`coopsym.runs.config`). The residual of a published number b against ours is
@@ -27,6 +28,7 @@ import numpy as np
 
 from ..control.reference import FD_FRAMES
 from ..errors import ConfigError, SimulationDiverged
+from ..runs.config import ELBOWS
 from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, make_config, simulate
 from ..verdicts import FORCE_TOL, POS_TOL, WINDOW, error_signals
 
@@ -51,6 +53,7 @@ class Targets:
     fd_frames: tuple[str, ...] = FD_FRAMES
     squeeze_signs: tuple[int, ...] = (1, -1)
     durations: tuple[float, ...] = (30.0,)
+    elbows: tuple[str, ...] = ("printed",)
     gains: tuple[str, ...] = GAINS
     fit: str = "cac"
     gain_range: float = 2.0  # the scale factors searched lie in [1 / gain_range, gain_range]
@@ -81,14 +84,17 @@ def load_targets(path: str | Path | None = None) -> Targets:
     kw = {"fd_frames": tuple(s.get("fd_frames", FD_FRAMES)), "squeeze_signs": tuple(int(x) for x in
                                                                                      s.get("squeeze_signs", (1, -1))),
           "durations": tuple(float(x) for x in s.get("durations", (30.0,))), "gains": tuple(s.get("gains", GAINS)),
+          "elbows": tuple(s.get("elbows", ("printed",))),
           "fit": fit, "gain_range": float(s.get("gain_range", 2.0))}
     if not kw["gain_range"] > 1.0:
         problems.append(f"[search].gain_range: expected a factor > 1, got {kw['gain_range']}")
     if fit not in values:
         problems.append(f"[search].fit = {fit!r}: no [{fit}] table of targets")
-    bad = [f for f in kw["fd_frames"] if f not in FD_FRAMES] + [g for g in kw["gains"] if g not in GAINS]
+    bad = ([f for f in kw["fd_frames"] if f not in FD_FRAMES] + [g for g in kw["gains"] if g not in GAINS]
+           + [e for e in kw["elbows"] if e not in ELBOWS])
     if bad:
-        problems.append(f"[search]: unknown {', '.join(map(repr, bad))}; frames {FD_FRAMES}, gains {GAINS}")
+        problems.append(f"[search]: unknown {', '.join(map(repr, bad))}; frames {FD_FRAMES}, gains {GAINS}, "
+                        f"elbows {ELBOWS}")
     if any(x not in (1, -1) for x in kw["squeeze_signs"]) or not kw["durations"] or min(kw["durations"]) <= WINDOW:
         problems.append(f"[search]: squeeze_signs must be 1 or -1 and durations > {WINDOW:g} s")
     if problems:
@@ -108,13 +114,16 @@ class Setup:
     K_s: float = 1.0
     K_i: float = 1.0
     fd_angle: float = 0.0  # [rad]: the world line's angle from x (fd_frame "world_x" only)
+    elbows: str = "printed"  # which arms' IK elbow is flipped (RunOptions.elbows)
 
     def gains_key(self) -> tuple:
-        return (self.fd_frame, self.squeeze_sign, round(self.gamma, 12), round(self.K_s, 12), round(self.K_i, 12),
+        return (self.elbows, self.fd_frame, self.squeeze_sign, round(self.gamma, 12), round(self.K_s, 12),
+                round(self.K_i, 12),
                 round(self.fd_angle, 12) if self.fd_frame == "world_x" else 0.0)
 
     def label(self) -> str:
-        return (f"f_d {self.fd_frame}, squeeze {'+' if self.squeeze_sign > 0 else '-'}10 N, T = {self.duration:g} s, "
+        return ((f"elbows {self.elbows}, " if self.elbows != "printed" else "")
+                + f"f_d {self.fd_frame}, squeeze {'+' if self.squeeze_sign > 0 else '-'}10 N, T = {self.duration:g} s, "
                 f"gamma x{self.gamma:.3g}, K_s x{self.K_s:.3g}, K_i x{self.K_i:.3g}"
                 + (f", f_d line at {math.degrees(self.fd_angle):.1f} deg" if self.fd_frame == "world_x" else ""))
 
@@ -135,7 +144,8 @@ def setup_config(setup: Setup, controller: str = "cac", *, alpha: float = 0.0, d
         gains = dataclasses.replace(THESIS_HIC_GAINS, cac=_scaled(THESIS_HIC_GAINS.cac, setup))
     else:
         raise ConfigError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
-    return make_config(controller, gains=gains, alpha=alpha, duration=duration or setup.duration)
+    return make_config(controller, gains=gains, alpha=alpha, duration=duration or setup.duration,
+                       elbows=setup.elbows)
 
 
 def efforts_of(result, duration: float) -> dict:
@@ -258,7 +268,8 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
     default_setup = Setup(duration=30.0 if 30.0 in targets.durations else targets.durations[0])
     d_cost, d_eff, d_conv = score(default_setup)
     default = {"setup": dataclasses.asdict(default_setup), "cost": d_cost, "efforts": d_eff, "converged": d_conv}
-    discrete = [Setup(fd_frame=f, squeeze_sign=sg) for f in targets.fd_frames for sg in targets.squeeze_signs]
+    discrete = [Setup(fd_frame=f, squeeze_sign=sg, elbows=el) for f in targets.fd_frames
+                for sg in targets.squeeze_signs for el in targets.elbows]
     best, best_cost = min((best_duration(s) for s in discrete), key=lambda p: p[1])
 
     names = [g for g in targets.gains if g not in LINEAR or best.fd_frame == "world_x"]
@@ -280,13 +291,14 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
         if c < best_cost:
             best, best_cost = cand, c
     alternatives = []
-    for fr in targets.fd_frames:
-        for sg in targets.squeeze_signs:
-            for T in targets.durations:
-                s = dataclasses.replace(best, fd_frame=fr, squeeze_sign=sg, duration=T)
-                c, e, conv = score(s)
-                alternatives.append({"fd_frame": fr, "squeeze_sign": sg, "duration": T, "cost": c,
-                                     "converged": conv, "total": e["total"] if e else None})
+    for el in targets.elbows:
+        for fr in targets.fd_frames:
+            for sg in targets.squeeze_signs:
+                for T in targets.durations:
+                    s = dataclasses.replace(best, fd_frame=fr, squeeze_sign=sg, duration=T, elbows=el)
+                    c, e, conv = score(s)
+                    alternatives.append({"elbows": el, "fd_frame": fr, "squeeze_sign": sg, "duration": T,
+                                         "cost": c, "converged": conv, "total": e["total"] if e else None})
     sens = {}
     base_eff = flat(efforts_of(runs(best), best.duration))
     for n in names:

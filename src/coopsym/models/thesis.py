@@ -124,8 +124,9 @@ def printed_fk(q: np.ndarray, index: int = 1) -> np.ndarray:
                      l1 * math.sin(q[0]) + l2 * math.sin(q[1]) + by, q[0] + q[1]])
 
 
-def printed_ik(pose: np.ndarray, index: int = 1) -> np.ndarray:
-    """The printed inverse kinematics of arm ``index`` (mirror elbows); raises when the pose is out of reach."""
+def printed_ik(pose: np.ndarray, index: int = 1, elbow: int = 1) -> np.ndarray:
+    """The printed inverse kinematics of arm ``index`` (mirror elbows); raises when the pose is out of reach.
+    ``elbow = -1``: the other branch of the same equations (the elbow flipped, same end-effector pose)."""
     x, y, psi = (float(v) for v in pose)
     l1, l2 = ARM["l1"], ARM["l2"]
     bx, by = BASES[index - 1]
@@ -141,12 +142,16 @@ def printed_ik(pose: np.ndarray, index: int = 1) -> np.ndarray:
             f"from the base ({bx}, {by}) must lie in [{abs(l1 - l2):.4g}, {l1 + l2:.4g}] m",
             context="inverse kinematics",
         )
+    if elbow not in (1, -1):
+        raise ModelError(f"arm {index}: elbow must be 1 (the printed branch) or -1, got {elbow!r}",
+                         context="inverse kinematics")
+    a, b = elbow * math.acos(cos_shoulder), elbow * math.acos(cos_elbow)
     if index == 1:
-        q1 = math.atan2(dy, dx) + math.acos(cos_shoulder)
-        q2 = q1 - math.acos(cos_elbow)
+        q1 = math.atan2(dy, dx) + a
+        q2 = q1 - b
     else:
-        q1 = math.pi - math.atan2(dy, dx) - math.acos(cos_shoulder)
-        q2 = q1 + math.acos(cos_elbow)
+        q1 = math.pi - math.atan2(dy, dx) - a
+        q2 = q1 + b
     return np.array([q1, q2, psi - q2])
 
 

@@ -41,7 +41,8 @@ from ..symbolic.closed_chain import PLANT_PARAMETERS
 PLANTS = ("rigid", "compliant")
 STARTS = ("thesis", "moving")
 BACKENDS = ("c", "vm")
-FUZZY_KERNELS = ("exact", "fast", "casadi")  # sim.build_loop(kernel=...)
+FUZZY_KERNELS = ("exact", "fast", "casadi")
+ELBOWS = ("printed", "flip1", "flip2", "flip_both")  # RunOptions.elbows: which arms' IK elbow is flipped  # sim.build_loop(kernel=...)
 
 THESIS_CAC_GAINS = CACGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), Gamma=(1e-4,), squeeze=10.0)
 # The AFC and HIC share the CAC's sliding-surface and coupling gains, so the comparison isolates what models the
@@ -105,6 +106,7 @@ class RunOptions:
     start: str = "thesis"
     backend: str = "c"
     fuzzy_kernel: str = "exact"
+    elbows: str = "printed"  # the thesis system's IK branches: "printed" (mirror elbows), "flip1", "flip2", "flip_both"
 
     @property
     def n_steps(self) -> int:
@@ -182,6 +184,8 @@ class SimulationConfig:
             out.append(f"run.substeps: must be >= 1, got {r.substeps}")
         if r.backend not in BACKENDS:
             out.append(f"run.backend: 'c' or 'vm', got {r.backend!r}")
+        if r.elbows not in ELBOWS:
+            out.append(f"run.elbows: one of {', '.join(ELBOWS)}, got {r.elbows!r}")
         if r.fuzzy_kernel not in FUZZY_KERNELS:
             out.append(f"run.fuzzy_kernel: one of {', '.join(FUZZY_KERNELS)}, got {r.fuzzy_kernel!r}")
         for name, value in self.parameters:
@@ -201,6 +205,8 @@ class SimulationConfig:
         run = asdict(self.run)
         if run["fuzzy_kernel"] == "exact":  # it reproduces the runs before it bit for bit: their keys hold
             del run["fuzzy_kernel"]
+        if run["elbows"] == "printed":  # likewise the printed IK branches
+            del run["elbows"]
         gains = asdict(self.gains)
         for g in (gains, gains.get("cac") or {}):  # the default f_d frame: the keys of the runs before it hold
             if g.get("fd_frame") == "grasp_line":

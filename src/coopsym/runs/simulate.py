@@ -31,7 +31,9 @@ def initial_state(setup: RunSetup) -> np.ndarray:
     pose = th.INITIAL_PAYLOAD_POSE if sc is None else np.asarray(sc.initial_pose or traj(0.0), float)
     velocity = traj.velocity(0.0) if setup.config.run.start == "moving" else np.zeros(plant.layout.k0)
     if setup.config.model is None:
-        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(plant.model.m)]
+        flip = {"printed": (), "flip1": (1,), "flip2": (2,), "flip_both": (1, 2)}[setup.config.run.elbows]
+        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1, -1 if i + 1 in flip else 1)
+              for i in range(plant.model.m)]
     else:
         guesses = [None] * plant.model.m if sc is None or sc.ik_guess is None else [np.asarray(g) for g in sc.ik_guess]
         qs = ik_for_grasps(plant.model, pose, guesses)
