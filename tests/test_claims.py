@@ -48,10 +48,15 @@ def test_the_criterion_judges_every_row_the_same_way():
 
 def test_best_fit_column_names_the_choice_behind_a_flip():
     data = _data()
-    data["best_fit"] = {**_data(cac_alpha1=(2e-3, 0.3)), "choices": {"fd_frame": "world_x"}}
+    # the best fit differs in two choices; applied alone, fd_frame flips the CAC's alpha = 1 verdict, K_s does not
+    single = {"fd_frame": {"experiments": _data(cac_alpha1=(2e-3, 0.3))["experiments"]},
+              "K_s": {"experiments": _data()["experiments"]}}
+    data["best_fit"] = {**_data(cac_alpha1=(2e-3, 0.3)), "choices": {"fd_frame": "world_x", "K_s": 1.5},
+                        "single": single}
     text = "\n".join(claims_markdown(data))
     assert CRITERION in text and "under the best-fit setup" in text
     flipped = [line for line in text.splitlines() if "**flips**" in line]
-    assert len(flipped) >= 1 and all("fd_frame" in line for line in flipped)
+    assert len(flipped) >= 1 and all("alone, fd_frame flips it" in line for line in flipped)
+    assert not any("K_s flips" in line for line in flipped)
     assert any(line.startswith("| CAC, alpha = 1") for line in flipped)
     assert "| CAC, alpha = 0" not in "\n".join(flipped)

@@ -193,18 +193,31 @@ def best_fit_runs(calibration_json, runs_dir: Path, alphas, *, quick: bool, proc
                        setup_config(best, c, alpha=a)) for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
     sweep = [(setup_config(best, c, alpha=float(a)), f"best_sweep_{c}_alpha{a:.3f}")
              for c in ("cac", "afc", "hic") for a in alphas if a not in (0.0, 1.0)]
-    jobs = [(e.config, e.id) for e in exps] + sweep
-    print(f"coopsym reproduce: {len(jobs)} runs under the best-fit setup ({best.label()})", file=sys.stderr)
+    # One choice at a time (the default with only that choice of the best fit): which choice flips a verdict.
+    singles = {}
+    for k in choices:
+        s = dataclasses.replace(default, **{k: getattr(best, k)},
+                                **({"fd_frame": best.fd_frame} if k == "fd_angle" else {}))
+        singles[k] = [Experiment(f"single_{k}_{c}_alpha{a:g}", f"{c.upper()}, alpha = {a:g}, default with {k} of "
+                                 "the best fit", "(one choice)", setup_config(s, c, alpha=a))
+                      for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
+    jobs = [(e.config, e.id) for e in exps] + sweep + [(e.config, e.id) for v in singles.values() for e in v]
+    print(f"coopsym reproduce: {len(jobs)} runs under the best-fit setup ({best.label()}) and its choices one at a "
+          f"time", file=sys.stderr)
     summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
     results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in exps}
     records = experiment_records(exps, results)
     records = {k.replace("best_", "", 1): v for k, v in records.items()}
+    single_records = {}
+    for k, v in singles.items():
+        rec = experiment_records(v, {e.id: run_cached(e.config, str(runs_dir), e.id) for e in v})
+        single_records[k] = {"experiments": {i.replace(f"single_{k}_", "", 1): r for i, r in rec.items()}}
     rows = [{"controller": c, "alpha": float(a), "summary": records[f"{c}_alpha{a:g}"]["summary"],
              "diverged": records[f"{c}_alpha{a:g}"]["diverged"]} for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
     rows += [{"controller": cfg.controller, "alpha": cfg.alpha, "summary": summaries[name][0],
               "diverged": summaries[name][1]} for cfg, name in sweep]
     return {"choices": choices, "label": best.label(), "calibration": str(calibration_json),
-            "experiments": records, "sweep": rows}
+            "experiments": records, "sweep": rows, "single": single_records}
 
 
 def experiment_records(experiments, results: dict) -> dict:

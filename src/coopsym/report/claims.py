@@ -109,6 +109,24 @@ def claim_rows(data: dict) -> list[dict]:
     return rows
 
 
+def _flipped_by(best: dict, row: dict) -> str:
+    """Which of the best fit's choices, applied alone to the default, flip ``row``'s verdict too."""
+    singles = best.get("single") or {}
+    alone = []
+    for k, sd in singles.items():
+        try:
+            rows = {r["key"]: r for r in claim_rows({**sd, "sweep": []})}
+        except KeyError:  # a claim that needs runs the one-choice set does not have
+            continue
+        if row["key"] in rows and rows[row["key"]]["holds"] != row["holds"]:
+            alone.append(k)
+    if alone:
+        return f"alone, {alone[0]} flips it" if len(alone) == 1 else f"alone, each of {', '.join(alone)} flips it"
+    if singles:
+        return f"no single choice flips it alone: the combination of {', '.join(best['choices'])}"
+    return f"by {', '.join(best['choices'])} (not separated)"
+
+
 def _yes(b) -> str:
     return "-" if b is None else ("yes" if b else "**no**")
 
@@ -128,8 +146,9 @@ def claims_markdown(data: dict) -> list[str]:
                             for k, v in best["choices"].items())
         label = f" ({best['label']})" if best.get("label") else ""
         L += [f"Best-fit setup (from [CALIBRATION.md](CALIBRATION.md)){label}: the default with {changed} (gains "
-              "as scale factors on the default's, fd_angle in rad). A flipped verdict names these choices; which "
-              "single one flips it is not separated (one best-fit set of runs).", "",
+              "as scale factors on the default's, fd_angle in rad). A flipped verdict names the choices that flip "
+              "it alone (the default with that one choice of the best fit, runs at alpha 0 and 1; the sweep's "
+              "claim is not separated).", "",
               "| thesis says | we measured (default setup) | holds? | under the best-fit setup | figure |",
               "|---|---|---|---|---|"]
     else:
@@ -142,8 +161,8 @@ def claims_markdown(data: dict) -> list[str]:
                 cells.append("(not a calibrated choice: as default)")
             else:
                 flip = b["holds"] != r["holds"]
-                cells.append(f"{b['measured']}: {_yes(b['holds'])}"
-                             + (f" (**flips**, by {', '.join(best['choices'])})" if flip else ""))
+                cells.append(f"{b['measured']}: {_yes(b['holds'])}" + (f" (**flips**; {_flipped_by(best, r)})"
+                                                                        if flip else ""))
         cells.append(r["figure"])
         L.append("| " + " | ".join(cells) + " |")
     L.append("")
