@@ -249,8 +249,10 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "* Which end each arm holds: arm 1 the end at -d/2, arm 2 at +d/2, each end effector pointing at the "
           "payload's centre. f_d: 10 N along the line joining the end effectors, squeezing the payload (the "
           "default, `fd_frame = grasp_line`; `coopsym calibrate` fits the other reading, a world line, much better "
-          "to Tables 6.1/7.1, see CALIBRATION.md; it is not adopted as the default here: no claim's verdict "
-          "changes under it, and the committed references of the tests are on the current default).",
+          "to Tables 6.1/7.1, see CALIBRATION.md; the best fit is not adopted as the default here: two of its "
+          "gains sit at the searched range's bound (x2), its elbow branch and squeeze sign are weakly determined "
+          "(cost 1.48 against 1.72 for the printed elbows), the claims table shows what it changes, and the "
+          "tests' committed references are on the current default).",
           "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
           "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
           "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each, then the last level is held "
