@@ -217,7 +217,10 @@ def best_fit_runs(calibration_json, runs_dir: Path, alphas, *, quick: bool, proc
     rows += [{"controller": cfg.controller, "alpha": cfg.alpha, "summary": summaries[name][0],
               "diverged": summaries[name][1]} for cfg, name in sweep]
     return {"choices": choices, "label": best.label(), "calibration": str(calibration_json),
-            "experiments": records, "sweep": rows, "single": single_records}
+            "experiments": records, "sweep": rows, "single": single_records, "cost": cal["best"]["cost"],
+            "default_cost": cal["default"]["cost"],
+            "printed_elbows_cost": min((a["cost"] for a in cal["alternatives"] if a.get("elbows") == "printed"),
+                                       default=None)}
 
 
 def experiment_records(experiments, results: dict) -> dict:

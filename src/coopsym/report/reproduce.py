@@ -40,6 +40,17 @@ def _fmt(x, digits=3):
     return f"{x:.{digits}g}"
 
 
+def _adoption(best: dict | None) -> str:
+    """Why the calibration's best fit is not the default (the numbers from the calibration)."""
+    if not best or best.get("cost") is None:
+        return ""
+    elbows = (f", its elbow branch and squeeze sign weakly determined (with the printed elbows the best "
+              f"alternative costs {best['printed_elbows_cost']:.3g})" if best.get("printed_elbows_cost") else "")
+    return (f"; its best fit (cost {best['cost']:.3g} against the default's {best['default_cost']:.3g}) is not "
+            f"adopted as the default here: some gains at the searched range's bounds{elbows}; the claims table shows "
+            "what it changes, and the tests' committed references are on the current default")
+
+
 def _metrics(summary: dict) -> tuple[str, str, str]:
     """Which errors judge a run: the largest over the last 5 s for runs of 15 s or more, else the final ones
     (a 5 s window would then contain the whole transient)."""
@@ -249,10 +260,7 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           "* Which end each arm holds: arm 1 the end at -d/2, arm 2 at +d/2, each end effector pointing at the "
           "payload's centre. f_d: 10 N along the line joining the end effectors, squeezing the payload (the "
           "default, `fd_frame = grasp_line`; `coopsym calibrate` fits the other reading, a world line, much better "
-          "to Tables 6.1/7.1, see CALIBRATION.md; the best fit is not adopted as the default here: two of its "
-          "gains sit at the searched range's bound (x2), its elbow branch and squeeze sign are weakly determined "
-          "(cost 1.48 against 1.72 for the printed elbows), the claims table shows what it changes, and the "
-          "tests' committed references are on the current default).",
+          "to Tables 6.1/7.1, see CALIBRATION.md" + _adoption(data.get("best_fit")) + ").",
           "* sign(qd) in the Coulomb friction, unsmoothed; tau_d^ = 0 in the CAC and HIC.",
           "* The AFC's input qdd_i: the backward difference of qd over the previous sample (causal).",
           "* FL: the 10 steps are equal increments from x_d(0) to x_d(30 s), 3 s each, then the last level is held "
