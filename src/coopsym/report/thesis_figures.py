@@ -18,9 +18,11 @@ from .figures import plt
 COLORS = {"cac": "C0", "afc": "C1", "hic": "C2", "fl": "C3"}
 
 NOT_MADE = (
-    ("Fig. 4.6-4.7, 6.1-6.2, 7.1-7.3", "block diagrams and schematics, not results"),
-    ("Fig. 6.10, 7.10 (exact)", "the thesis's sweep values are not published as numbers; ours is on our alpha grid "
-                                "(robustness_sweep.png)"),
+    ("Fig. 4.1, 4.6, 4.7, 6.1, 6.2, 7.1, 7.2, 7.3", "block diagrams (FL, model-reference adaptive control, the CAC, "
+     "the AFC and its fuzzy modules, a hierarchical expert controller, the HIC), not results"),
+    ("Fig. 4.2-4.11, 6.4-6.10, 7.4-7.10, their exact axes", "the figures are images in the thesis; the text names "
+     "the quantities (tracking performance, tracking errors, computed torques, the sensitivity over alpha) but not "
+     "every plotted component, so ours plot the position and internal-force errors and the torques per joint"),
 )
 
 
