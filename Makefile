@@ -20,7 +20,7 @@ $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
 	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
-	@echo "make demo: the audit, the closed-chain study and every experiment; roughly an hour on 2 cores the first time (~16 min runs, ~34 min Lyapunov analyses)"
+	@echo "make demo: the audit, the closed-chain study and every experiment; up to ~50 min on 2 cores the first time, most of it the 7 Lyapunov analyses"
 	@echo "(a line per run as it finishes; a rerun reads reports/runs/, 0.7-1.3 GB, and takes a minute)"
 	$(VENV)/bin/coopsym audit thesis --out reports/
 	$(PY) analysis/closed_chain.py --out reports/
