@@ -74,3 +74,19 @@ def test_elbow_branches_reach_the_same_grasp():
             assert tip == pytest.approx(target[:2], abs=1e-12)
     assert any("run.elbows" in p for p in make_config("cac", elbows="sideways").problems())
     assert not make_config("cac", elbows="flip1").problems()
+
+
+def test_swapped_grasps_start_on_the_constraint():
+    # The other assignment of the held ends: arm 1 holds +d/2; the initial state must satisfy both grasps
+    # (|phi_i(q_i) - x0| at round-off), and the option is refused for a system file
+    import numpy as np
+
+    from coopsym.runs import initial_state, make_config, setup_run
+
+    setup = setup_run(make_config("cac", grasps="swapped", duration=0.01))
+    X0 = initial_state(setup)
+    g = np.asarray(setup.plant.constraint(X0))
+    assert np.abs(g).max() < 1e-12
+    assert setup.description.grasps[0].offset_x > 0 > setup.description.grasps[1].offset_x
+    cfg = make_config("cac", grasps="swapped", model="src/coopsym/models/data/two_ur5.toml")
+    assert any("run.grasps" in p for p in cfg.problems())

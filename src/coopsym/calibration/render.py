@@ -17,7 +17,7 @@ def to_dict(cal: Calibration) -> dict:
     t = cal.targets
     best_res = residuals(cal.efforts, t.values[t.fit])
     return {"coopsym": __version__, "targets": {"source": t.source, "values": t.values, "fit": t.fit,
-                                                "elbows": t.elbows,
+                                                "elbows": t.elbows, "grasps": t.grasps,
                                                 "fd_frames": t.fd_frames, "squeeze_signs": t.squeeze_signs,
                                                 "durations": t.durations, "gains": t.gains},
             "best": {"setup": dataclasses.asdict(cal.best), "label": cal.best.label(), "cost": cal.cost,
@@ -65,11 +65,13 @@ def calibration_markdown(cal: Calibration) -> str:
         else:
             L += [f"{c.upper()} at the best fit: diverged.", ""]
     L += ["## How well each discrete choice is determined (at the best gains)", "",
-          "| elbows | f_d frame | squeeze | T [s] | cost | total beta | converges |", "|---|---|---|---|---|---|---|"]
+          "| grasps | elbows | f_d frame | squeeze | T [s] | cost | total beta | converges |",
+          "|---|---|---|---|---|---|---|---|"]
     for a in sorted(cal.alternatives, key=lambda a: a["cost"]):
-        L.append(f"| {a.get('elbows', 'printed')} | {a['fd_frame']} | {'+' if a['squeeze_sign'] > 0 else '-'}10 N | {a['duration']:g} | "
+        L.append(f"| {a.get('grasps', 'printed')} | {a.get('elbows', 'printed')} | {a['fd_frame']} | {'+' if a['squeeze_sign'] > 0 else '-'}10 N | {a['duration']:g} | "
                  f"{a['cost']:.4g} | {a['total']:.1f} | {'yes' if a['converged'] else 'no'} |"
-                 if a["total"] is not None else f"| {a.get('elbows', 'printed')} | {a['fd_frame']} | {a['squeeze_sign']} | {a['duration']:g} | "
+                 if a["total"] is not None else f"| {a.get('grasps', 'printed')} | {a.get('elbows', 'printed')} | "
+                 f"{a['fd_frame']} | {a['squeeze_sign']} | {a['duration']:g} | "
                  f"diverged | | no |")
     if cal.sensitivity:
         L += ["", "## Local sensitivity of each gain (central differences in ln(gain); in rad for fd_angle)", "",
@@ -81,9 +83,10 @@ def calibration_markdown(cal: Calibration) -> str:
             L.append(f"| {g} | {s['dcost_dln']:.3g} | {e.get('total', float('nan')):.3g} | "
                      + (f"{big}: {e[big]:.3g}" if big else "-") + " |")
     L += ["", "## What was not searched", "",
-          "* The grasp assignment (which end each arm holds): a structural choice of the model, not an option of "
-          "a run yet" + ("; the elbow branches were searched." if len(t.elbows) > 1 else "; nor the elbow "
-                                                                                        "branches (one given)."),
+          "* " + ("The grasp assignment and the elbow branches were searched; beyond them, the geometry itself "
+                  "(grasp offsets, bases) is the thesis's." if len(t.elbows) > 1 and len(t.grasps) > 1 else
+                  "Not every structural choice: grasps " + ", ".join(t.grasps) + "; elbows " + ", ".join(t.elbows)
+                  + "."),
           "* The AFC's and HIC's own rates (their loops are too costly to search here); Gamma of the CAC (its "
           "adaptation moves the payload mass estimate, not the static squeeze that dominates the effort).",
           "", f"Every evaluated point, its configuration and efforts: `calibration.json` ({len(cal.evaluated)} "
@@ -95,5 +98,6 @@ def write_calibration(cal: Calibration, out: str | Path) -> Path:
     """``out``/CALIBRATION.md and ``out``/calibration.json; returns the markdown's path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "calibration.json", json.dumps(to_dict(cal), indent=2, default=str) + "\n")
+    # one line: every evaluated point is kept (~1000 of them), so no indentation
+    atomic_write_text(out / "calibration.json", json.dumps(to_dict(cal), default=str) + "\n")
     return atomic_write_text(out / "CALIBRATION.md", calibration_markdown(cal))

@@ -1,6 +1,7 @@
 """The search: discrete choices enumerated, continuous gains optimized, against published efforts.
 
-A *setup* (:class:`Setup`) is what the thesis leaves open and this search varies: the elbow branches of the
+A *setup* (:class:`Setup`) is what the thesis leaves open and this search varies: which end each arm holds
+(``RunOptions.grasps``), the elbow branches of the
 printed inverse kinematics (``RunOptions.elbows``: the initial configuration, hence J^T f_d), the frame of f_d
 (:data:`~coopsym.control.reference.FD_FRAMES`), the squeeze's sign, the run length T [s] over which the effort
 beta_i^(j) = int_0^T tau_i^(j)^2 dt is integrated, and log-scale factors on the CAC's gamma, K_s and K_i (every
@@ -28,7 +29,7 @@ import numpy as np
 
 from ..control.reference import FD_FRAMES
 from ..errors import ConfigError, SimulationDiverged
-from ..runs.config import ELBOWS
+from ..runs.config import ELBOWS, GRASP_ASSIGNMENTS
 from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, make_config, simulate
 from ..verdicts import FORCE_TOL, POS_TOL, WINDOW, error_signals
 
@@ -54,6 +55,7 @@ class Targets:
     squeeze_signs: tuple[int, ...] = (1, -1)
     durations: tuple[float, ...] = (30.0,)
     elbows: tuple[str, ...] = ("printed",)
+    grasps: tuple[str, ...] = ("printed",)
     gains: tuple[str, ...] = GAINS
     fit: str = "cac"
     gain_range: float = 2.0  # the scale factors searched lie in [1 / gain_range, gain_range]
@@ -84,17 +86,17 @@ def load_targets(path: str | Path | None = None) -> Targets:
     kw = {"fd_frames": tuple(s.get("fd_frames", FD_FRAMES)), "squeeze_signs": tuple(int(x) for x in
                                                                                      s.get("squeeze_signs", (1, -1))),
           "durations": tuple(float(x) for x in s.get("durations", (30.0,))), "gains": tuple(s.get("gains", GAINS)),
-          "elbows": tuple(s.get("elbows", ("printed",))),
+          "elbows": tuple(s.get("elbows", ("printed",))), "grasps": tuple(s.get("grasps", ("printed",))),
           "fit": fit, "gain_range": float(s.get("gain_range", 2.0))}
     if not kw["gain_range"] > 1.0:
         problems.append(f"[search].gain_range: expected a factor > 1, got {kw['gain_range']}")
     if fit not in values:
         problems.append(f"[search].fit = {fit!r}: no [{fit}] table of targets")
     bad = ([f for f in kw["fd_frames"] if f not in FD_FRAMES] + [g for g in kw["gains"] if g not in GAINS]
-           + [e for e in kw["elbows"] if e not in ELBOWS])
+           + [e for e in kw["elbows"] if e not in ELBOWS] + [g for g in kw["grasps"] if g not in GRASP_ASSIGNMENTS])
     if bad:
         problems.append(f"[search]: unknown {', '.join(map(repr, bad))}; frames {FD_FRAMES}, gains {GAINS}, "
-                        f"elbows {ELBOWS}")
+                        f"elbows {ELBOWS}, grasps {GRASP_ASSIGNMENTS}")
     if any(x not in (1, -1) for x in kw["squeeze_signs"]) or not kw["durations"] or min(kw["durations"]) <= WINDOW:
         problems.append(f"[search]: squeeze_signs must be 1 or -1 and durations > {WINDOW:g} s")
     if problems:
@@ -115,14 +117,16 @@ class Setup:
     K_i: float = 1.0
     fd_angle: float = 0.0  # [rad]: the world line's angle from x (fd_frame "world_x" only)
     elbows: str = "printed"  # which arms' IK elbow is flipped (RunOptions.elbows)
+    grasps: str = "printed"  # which end each arm holds (RunOptions.grasps)
 
     def gains_key(self) -> tuple:
-        return (self.elbows, self.fd_frame, self.squeeze_sign, round(self.gamma, 12), round(self.K_s, 12),
+        return (self.grasps, self.elbows, self.fd_frame, self.squeeze_sign, round(self.gamma, 12), round(self.K_s, 12),
                 round(self.K_i, 12),
                 round(self.fd_angle, 12) if self.fd_frame == "world_x" else 0.0)
 
     def label(self) -> str:
-        return ((f"elbows {self.elbows}, " if self.elbows != "printed" else "")
+        return ((f"grasps {self.grasps}, " if self.grasps != "printed" else "")
+                + (f"elbows {self.elbows}, " if self.elbows != "printed" else "")
                 + f"f_d {self.fd_frame}, squeeze {'+' if self.squeeze_sign > 0 else '-'}10 N, T = {self.duration:g} s, "
                 f"gamma x{self.gamma:.3g}, K_s x{self.K_s:.3g}, K_i x{self.K_i:.3g}"
                 + (f", f_d line at {math.degrees(self.fd_angle):.1f} deg" if self.fd_frame == "world_x" else ""))
@@ -145,7 +149,7 @@ def setup_config(setup: Setup, controller: str = "cac", *, alpha: float = 0.0, d
     else:
         raise ConfigError(f"controller: expected one of {', '.join(CONTROLLERS)}, got {controller!r}")
     return make_config(controller, gains=gains, alpha=alpha, duration=duration or setup.duration,
-                       elbows=setup.elbows)
+                       elbows=setup.elbows, grasps=setup.grasps)
 
 
 def efforts_of(result, duration: float) -> dict:
@@ -234,11 +238,12 @@ class _Runs:
 
 
 def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: tuple[str, ...] = ("afc", "hic"),
-              sensitivity_step: float = 0.1, progress: bool = True) -> Calibration:
+              sensitivity_step: float = 0.1, starts: int = 3, progress: bool = True) -> Calibration:
     """Fit the open choices to ``targets`` (default: the thesis's tables); see the module docstring.
 
     Stages: (1) every discrete alternative (frame x sign x duration) at the default gains; (2) from the best of
-    them, Nelder-Mead on the log-scales of ``targets.gains`` (at most ``max_evals`` cost evaluations; 0: skip),
+    them and from the next ``starts - 1``, Nelder-Mead on the log-scales of ``targets.gains`` (at most
+    ``max_evals`` cost evaluations each; 0: skip),
     the duration re-chosen at each point (free), each factor within [1 / gain_range, gain_range] and the angle
     within +-90 deg; (3) every discrete alternative again at the best gains; (4) the
     local sensitivity by central differences of +-``sensitivity_step`` in ln(gain) (in rad for fd_angle); (5) the controllers in
@@ -268,10 +273,10 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
     default_setup = Setup(duration=30.0 if 30.0 in targets.durations else targets.durations[0])
     d_cost, d_eff, d_conv = score(default_setup)
     default = {"setup": dataclasses.asdict(default_setup), "cost": d_cost, "efforts": d_eff, "converged": d_conv}
-    discrete = [Setup(fd_frame=f, squeeze_sign=sg, elbows=el) for f in targets.fd_frames
-                for sg in targets.squeeze_signs for el in targets.elbows]
-    best, best_cost = min((best_duration(s) for s in discrete), key=lambda p: p[1])
-
+    discrete = [Setup(fd_frame=f, squeeze_sign=sg, elbows=el, grasps=gr) for f in targets.fd_frames
+                for sg in targets.squeeze_signs for el in targets.elbows for gr in targets.grasps]
+    ranked = sorted((best_duration(s) for s in discrete), key=lambda p: p[1])
+    best, best_cost = ranked[0]
     names = [g for g in targets.gains if g not in LINEAR or best.fd_frame == "world_x"]
     bound = {n: (math.pi / 2 if n in LINEAR else math.log(targets.gain_range)) for n in names}
 
@@ -280,25 +285,31 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
         return {n: (v if n in LINEAR else math.exp(v)) for n, v in zip(names, z)}
 
     if max_evals > 0 and names:
-        def f(z):
-            return best_duration(dataclasses.replace(best, **point(z)))[1]
+        # The gain search from each of the ``starts`` best discrete choices (the cost is not convex across
+        # them: a choice second at the default gains may be first at its own), the best of the results kept.
+        for start_setup, _ in ranked[:starts]:
+            def f(z, s0=start_setup):
+                return best_duration(dataclasses.replace(s0, **point(z)))[1]
 
-        x0 = np.array([getattr(best, n) if n in LINEAR else math.log(getattr(best, n)) for n in names])
-        res = minimize(f, x0, method="Nelder-Mead", options={"maxfev": max_evals, "xatol": 0.02, "fatol": 1e-3,
-                                                             "initial_simplex": [x0] + [x0 + 0.3 * np.eye(len(x0))[i]
-                                                                                        for i in range(len(x0))]})
-        cand, c = best_duration(dataclasses.replace(best, **point(res.x)))
-        if c < best_cost:
-            best, best_cost = cand, c
+            x0 = np.array([getattr(start_setup, n) if n in LINEAR else math.log(getattr(start_setup, n))
+                           for n in names])
+            res = minimize(f, x0, method="Nelder-Mead",
+                           options={"maxfev": max_evals, "xatol": 0.02, "fatol": 1e-3,
+                                    "initial_simplex": [x0] + [x0 + 0.3 * np.eye(len(x0))[i] for i in range(len(x0))]})
+            cand, c = best_duration(dataclasses.replace(start_setup, **point(res.x)))
+            if c < best_cost:
+                best, best_cost = cand, c
     alternatives = []
-    for el in targets.elbows:
-        for fr in targets.fd_frames:
-            for sg in targets.squeeze_signs:
-                for T in targets.durations:
-                    s = dataclasses.replace(best, fd_frame=fr, squeeze_sign=sg, duration=T, elbows=el)
-                    c, e, conv = score(s)
-                    alternatives.append({"elbows": el, "fd_frame": fr, "squeeze_sign": sg, "duration": T,
-                                         "cost": c, "converged": conv, "total": e["total"] if e else None})
+    for gr in targets.grasps:
+        for el in targets.elbows:
+            for fr in targets.fd_frames:
+                for sg in targets.squeeze_signs:
+                    for T in targets.durations:
+                        s = dataclasses.replace(best, fd_frame=fr, squeeze_sign=sg, duration=T, elbows=el, grasps=gr)
+                        c, e, conv = score(s)
+                        alternatives.append({"grasps": gr, "elbows": el, "fd_frame": fr, "squeeze_sign": sg,
+                                             "duration": T, "cost": c, "converged": conv,
+                                             "total": e["total"] if e else None})
     sens = {}
     base_eff = flat(efforts_of(runs(best), best.duration))
     for n in names:

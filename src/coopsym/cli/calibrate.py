@@ -7,8 +7,9 @@ import sys
 
 
 def add_calibrate_parser(sub) -> None:
-    p = sub.add_parser("calibrate", help="fit the open choices (f_d frame, squeeze sign, run length, gains) to "
-                                         "published efforts; writes CALIBRATION.md and calibration.json",
+    p = sub.add_parser("calibrate", help="fit the open choices (held ends, elbows, f_d frame, squeeze sign, run "
+                                         "length, gains) to published efforts; writes CALIBRATION.md and "
+                                         "calibration.json",
                        description="Search the choices the thesis leaves open to match the efforts of a targets "
                                    "file (default: the thesis's Tables 6.1/7.1). Writes OUT/CALIBRATION.md and "
                                    "OUT/calibration.json (default OUT: coopsym-out/calibration, not the tracked reports/).")

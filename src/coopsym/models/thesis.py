@@ -182,10 +182,11 @@ def desired_payload_pose(t: float) -> np.ndarray:
     return np.array([a + b * math.exp(-t / tb) + c * math.exp(-t / tc) for a, b, tb, c, tc in TRAJECTORY])
 
 
-def end_effector_pose(payload_pose: np.ndarray, index: int) -> np.ndarray:
-    """Pose of arm ``index``'s end effector when it holds the payload at ``payload_pose`` (rigid grasp)."""
+def end_effector_pose(payload_pose: np.ndarray, index: int, offsets=GRASP_OFFSETS) -> np.ndarray:
+    """Pose of arm ``index``'s end effector when it holds the payload at ``payload_pose`` (rigid grasp) with the
+    grasps ``offsets`` (default: :data:`GRASP_OFFSETS`; reversed: the other assignment of the ends)."""
     x, y, psi = (float(v) for v in payload_pose)
-    ox, oy, opsi = GRASP_OFFSETS[index - 1]
+    ox, oy, opsi = offsets[index - 1]
     c, s = math.cos(psi), math.sin(psi)
     return np.array([x + c * ox - s * oy, y + s * ox + c * oy, psi + opsi])
 

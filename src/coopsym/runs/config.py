@@ -42,7 +42,8 @@ PLANTS = ("rigid", "compliant")
 STARTS = ("thesis", "moving")
 BACKENDS = ("c", "vm")
 FUZZY_KERNELS = ("exact", "fast", "casadi")
-ELBOWS = ("printed", "flip1", "flip2", "flip_both")  # RunOptions.elbows: which arms' IK elbow is flipped  # sim.build_loop(kernel=...)
+ELBOWS = ("printed", "flip1", "flip2", "flip_both")
+GRASP_ASSIGNMENTS = ("printed", "swapped")  # RunOptions.grasps: which end of the payload each arm holds  # RunOptions.elbows: which arms' IK elbow is flipped  # sim.build_loop(kernel=...)
 
 THESIS_CAC_GAINS = CACGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), Gamma=(1e-4,), squeeze=10.0)
 # The AFC and HIC share the CAC's sliding-surface and coupling gains, so the comparison isolates what models the
@@ -107,6 +108,7 @@ class RunOptions:
     backend: str = "c"
     fuzzy_kernel: str = "exact"
     elbows: str = "printed"  # the thesis system's IK branches: "printed" (mirror elbows), "flip1", "flip2", "flip_both"
+    grasps: str = "printed"  # the thesis system's held ends: "printed" (arm 1 at -d/2) or "swapped" (arm 1 at +d/2)
 
     @property
     def n_steps(self) -> int:
@@ -184,6 +186,10 @@ class SimulationConfig:
             out.append(f"run.substeps: must be >= 1, got {r.substeps}")
         if r.backend not in BACKENDS:
             out.append(f"run.backend: 'c' or 'vm', got {r.backend!r}")
+        if r.grasps not in GRASP_ASSIGNMENTS:
+            out.append(f"run.grasps: one of {', '.join(GRASP_ASSIGNMENTS)}, got {r.grasps!r}")
+        if r.grasps != "printed" and self.model is not None:
+            out.append("run.grasps: the assignment of the held ends applies to the thesis system only")
         if r.elbows not in ELBOWS:
             out.append(f"run.elbows: one of {', '.join(ELBOWS)}, got {r.elbows!r}")
         if r.fuzzy_kernel not in FUZZY_KERNELS:
@@ -205,8 +211,10 @@ class SimulationConfig:
         run = asdict(self.run)
         if run["fuzzy_kernel"] == "exact":  # it reproduces the runs before it bit for bit: their keys hold
             del run["fuzzy_kernel"]
-        if run["elbows"] == "printed":  # likewise the printed IK branches
+        if run["elbows"] == "printed":  # likewise the printed IK branches and held ends
             del run["elbows"]
+        if run["grasps"] == "printed":
+            del run["grasps"]
         gains = asdict(self.gains)
         for g in (gains, gains.get("cac") or {}):  # the default f_d frame: the keys of the runs before it hold
             if g.get("fd_frame") == "grasp_line":

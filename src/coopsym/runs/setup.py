@@ -187,6 +187,8 @@ def setup_run(config: SimulationConfig) -> RunSetup:
     key = config.structural()
     if key not in _SETUPS:
         desc, scenario = resolve_system(config.model)
+        if config.run.grasps == "swapped":  # the other assignment of the held ends (thesis system only)
+            desc = dataclasses.replace(desc, grasps=desc.grasps[::-1])
         if not config.plant.friction:
             desc = without_friction(desc)
         model = derive_cooperative(desc)

@@ -32,7 +32,8 @@ def initial_state(setup: RunSetup) -> np.ndarray:
     velocity = traj.velocity(0.0) if setup.config.run.start == "moving" else np.zeros(plant.layout.k0)
     if setup.config.model is None:
         flip = {"printed": (), "flip1": (1,), "flip2": (2,), "flip_both": (1, 2)}[setup.config.run.elbows]
-        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1, -1 if i + 1 in flip else 1)
+        offsets = th.GRASP_OFFSETS[::-1] if setup.config.run.grasps == "swapped" else th.GRASP_OFFSETS
+        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1, offsets), i + 1, -1 if i + 1 in flip else 1)
               for i in range(plant.model.m)]
     else:
         guesses = [None] * plant.model.m if sc is None or sc.ik_guess is None else [np.asarray(g) for g in sc.ik_guess]
