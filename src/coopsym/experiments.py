@@ -20,10 +20,12 @@ from .io import atomic_write_text
 from .linear.study import linear_study
 from .lyapunov import analyse
 from .report.reproduce import save_lyapunov_figure, save_run_figures, write_report
-from .runs.config import SimulationConfig, make_config
+from .report.thesis_figures import save_thesis_figures
+from .runs.config import THESIS_AFC_GAINS, THESIS_HIC_GAINS, SimulationConfig, make_config
 from .runs.runner import config_key, run_cached, run_many
 from .runs.setup import setup_run
 from .runs.simulate import initial_state
+from .verdicts import chattering, judge
 
 
 # ------------------------------------------------------------------------------------ the thesis's experiments
@@ -40,10 +42,29 @@ class Experiment:
 def thesis_experiments(*, quick: bool = False) -> tuple[Experiment, ...]:
     """Every run of Chapters 4, 6 and 7, the ablations (adaptation frozen) and the compliant-plant repeats."""
     T = 5.0 if quick else 30.0
+    # FL (Sec. 4.2.3): the law as printed, (4.5) with the measured internal force, over 60 s (the 10 steps span the
+    # trajectory's 30 s, then the last level is held, so growth after the motion shows); both readings of the
+    # 1.01 x model (the force term scaled or not), on the rigid and the compliant plant; the f_d-feedforward law
+    # (before step 10) as a named variant.
+    T_fl = 5.0 if quick else 60.0
+    fl = dict(duration=T_fl, fl_staircase_duration=T_fl / 2)
     out = [
-        Experiment("fl_exact", "FL, exact model", "Fig. 4.2-4.3", make_config("fl", duration=T)),
-        Experiment("fl_model_1.01", "FL, model 1.01 x nominal", "Fig. 4.4-4.5",
-                   make_config("fl", duration=T, fl_model_scale=1.01)),
+        Experiment("fl_exact", "FL (4.5), measured f_i, exact model", "Fig. 4.2-4.3", make_config("fl", **fl)),
+        Experiment("fl_model_1.01", "FL (4.5), measured f_i, model 1.01 x nominal (force term unscaled)",
+                   "Fig. 4.4-4.5", make_config("fl", fl_model_scale=1.01, **fl)),
+        Experiment("fl_model_1.01_force_scaled", "FL (4.5), measured f_i, 1.01 x (D^ qdd + C^ qd + G^ - J^T f_i)",
+                   "Fig. 4.4-4.5 (other reading)", make_config("fl", fl_model_scale=1.01, fl_force_scaled=True, **fl)),
+        Experiment("fl_exact_compliant", "FL (4.5), measured f_i (springs), exact model, compliant grasp",
+                   "Fig. 4.2-4.3 (plant reading)", make_config("fl", grasp="compliant", **fl)),
+        Experiment("fl_model_1.01_compliant", "FL (4.5), measured f_i (springs), model 1.01 x, compliant grasp",
+                   "Fig. 4.4-4.5 (plant reading)", make_config("fl", fl_model_scale=1.01, grasp="compliant", **fl)),
+        Experiment("fl_model_1.01_force_scaled_compliant", "FL (4.5), measured f_i (springs), 1.01 x incl. the "
+                   "force term, compliant grasp", "Fig. 4.4-4.5 (plant reading)",
+                   make_config("fl", fl_model_scale=1.01, fl_force_scaled=True, grasp="compliant", **fl)),
+        Experiment("fl_ff_exact", "FL variant: f_d fed forward, exact model", "(variant)",
+                   make_config("fl", fl_force="desired", **fl)),
+        Experiment("fl_ff_model_1.01", "FL variant: f_d fed forward, model 1.01 x nominal", "(variant)",
+                   make_config("fl", fl_force="desired", fl_model_scale=1.01, **fl)),
     ]
     figs = {"cac": ("Fig. 4.8-4.9", "Fig. 4.10-4.11"), "afc": ("Fig. 6.4-6.6", "Fig. 6.7-6.9"),
             "hic": ("Fig. 7.4-7.6", "Fig. 7.7-7.9")}
@@ -55,6 +76,14 @@ def thesis_experiments(*, quick: bool = False) -> tuple[Experiment, ...]:
         for alpha in (0.0, 1.0):
             out.append(Experiment(f"{c}_frozen_alpha{alpha:g}", f"{c.upper()} with adaptation frozen, alpha = "
                                   f"{alpha:g}", "(ablation)", make_config(c, duration=T, alpha=alpha, adapt=False)))
+    # The robust term -W sgn(s) of (6.24) and (7.35), W = diag(2, 2, 0.5) N m (the thesis gives no W), alpha = 1.
+    W = (2.0, 2.0, 0.5)
+    out.append(Experiment("afc_robust_alpha1", "AFC with the robust term (6.24), W = diag(2, 2, 0.5), alpha = 1",
+                          "(6.24)", make_config("afc", gains=dataclasses.replace(THESIS_AFC_GAINS, robust=W),
+                                                duration=T, alpha=1.0)))
+    out.append(Experiment("hic_robust_alpha1", "HIC with the robust term (7.35), W = diag(2, 2, 0.5), alpha = 1",
+                          "(7.35)", make_config("hic", gains=dataclasses.replace(THESIS_HIC_GAINS, robust=W),
+                                                duration=T, alpha=1.0)))
     for c in ("cac", "afc", "hic"):
         out.append(Experiment(f"{c}_compliant", f"{c.upper()}, alpha = 0, compliant grasp k_c = 300 N/m",
                               "(plant reading)", make_config(c, duration=T, grasp="compliant")))
@@ -94,9 +123,15 @@ def controller_cpu_time(controllers=("afc", "hic"), *, duration: float = 5.0) ->
 
 # ------------------------------------------------------------------------------ coopsym reproduce
 def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: int | None = None,
-              progress: bool = True, only: list[str] | None = None) -> Path:
+              progress: bool = True, only: list[str] | None = None, best_fit: str | Path | None = None,
+              reuse_analyses: str | Path | None = None) -> Path:
     """Run everything and write ``out``/REPORT.md; returns its path. With ``only`` (experiment ids), run just
-    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones."""
+    those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones.
+
+    ``best_fit``: a calibration.json (:mod:`coopsym.calibration`): the adaptive controllers' runs and the sweep
+    are repeated under its best-fit setup for the claims table's second column. ``reuse_analyses``: an earlier
+    reproduce.json whose Lyapunov analyses and CPU timings are taken instead of recomputed (they do not depend on
+    what the calibration varies; the report says so)."""
     out = Path(out)
     runs_dir = out / "runs"
     experiments = thesis_experiments(quick=quick)
@@ -115,25 +150,97 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     runs_dir.mkdir(parents=True, exist_ok=True)
     alphas = np.linspace(0.0, 2.5, 3 if quick else 6)
     sweep = sweep_jobs(("cac", "afc", "hic"), alphas, duration=5.0 if quick else 30.0)
-    jobs = [(e.config, e.id) for e in experiments] + sweep
+    # No duplicate runs: a sweep point whose configuration is a main experiment's (alpha = 0 and 1) is that run.
+    by_key = {config_key(e.config): e.id for e in experiments}
+    sweep = [(cfg, by_key.get(config_key(cfg), name)) for cfg, name in sweep]
+    jobs = [(e.config, e.id) for e in experiments] + [j for j in sweep if j[1] not in {e.id for e in experiments}]
     print(f"coopsym reproduce: {len(jobs)} runs ({'quick' if quick else 'full'}), cache {runs_dir}", file=sys.stderr)
     summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
     results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
     sweep_rows = [(cfg.controller, cfg.alpha, summaries[name][0], summaries[name][1]) for cfg, name in sweep]
     save_run_figures(out, experiments, results, sweep_rows)
-    lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
-            for key, cfg in lyapunov_runs(experiments)}
-    cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
+    save_thesis_figures(out, results)
+    best = best_fit_runs(best_fit, runs_dir, alphas, quick=quick, processes=processes,
+                         progress=progress) if best_fit else None
+    reused = json.loads(Path(reuse_analyses).read_text()) if reuse_analyses else None
+    if reused:
+        print(f"coopsym reproduce: Lyapunov analyses and CPU timings reused from {reuse_analyses}", file=sys.stderr)
+        lyap, cpu = reused["lyapunov"], reused["cpu"]
+    else:
+        lyap = {key: lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
+                for key, cfg in lyapunov_runs(experiments)}
+        cpu = controller_cpu_time(duration=2.0)  # per-sample cost; short, so an unchanged rerun stays quick
     linear = linear_study(duration=5.0 if quick else 30.0)  # ~35 s: linearizations, designs, their runs
-    data = {"quick": quick, "lyapunov": lyap, "experiments": {e.id: {"title": e.title, "figures": e.figures,
-                                                   "config_key": config_key(e.config),
-                                                   "summary": results[e.id].summary,
-                                                   "diverged": results[e.id].diverged} for e in experiments},
+    data = {"quick": quick, "lyapunov": lyap, "experiments": experiment_records(experiments, results),
             "sweep": [{"controller": c, "alpha": a, "summary": s, "diverged": d} for c, a, s, d in sweep_rows],
-            "cpu": cpu, "linear": linear}
+            "cpu": cpu, "linear": linear, **({"best_fit": best} if best else {}),
+            **({"analyses_reused_from": str(reuse_analyses)} if reused else {})}
     path = write_report(out, data, experiments, results)
     print(f"wrote {path}", file=sys.stderr)
     return path
+
+
+def best_fit_runs(calibration_json, runs_dir: Path, alphas, *, quick: bool, processes, progress: bool) -> dict:
+    """The adaptive controllers at alpha 0 and 1 and the sweep under the best-fit setup of ``calibration_json``:
+    what the claims table's second column reads ({"choices", "experiments", "sweep"})."""
+    from .calibration.search import Setup, setup_config
+
+    cal = json.loads(Path(calibration_json).read_text())
+    best = Setup(**cal["best"]["setup"])
+    if quick:
+        best = dataclasses.replace(best, duration=5.0)
+    default = Setup()
+    choices = {k: v for k, v in dataclasses.asdict(best).items() if v != getattr(default, k)}
+    exps = [Experiment(f"best_{c}_alpha{a:g}", f"{c.upper()}, alpha = {a:g}, best-fit setup", "(best fit)",
+                       setup_config(best, c, alpha=a)) for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
+    sweep = [(setup_config(best, c, alpha=float(a)), f"best_sweep_{c}_alpha{a:.3f}")
+             for c in ("cac", "afc", "hic") for a in alphas if a not in (0.0, 1.0)]
+    # One choice at a time (the default with only that choice of the best fit): which choice flips a verdict.
+    singles = {}
+    for k in choices:
+        s = dataclasses.replace(default, **{k: getattr(best, k)},
+                                **({"fd_frame": best.fd_frame} if k == "fd_angle" else {}))
+        singles[k] = [Experiment(f"single_{k}_{c}_alpha{a:g}", f"{c.upper()}, alpha = {a:g}, default with {k} of "
+                                 "the best fit", "(one choice)", setup_config(s, c, alpha=a))
+                      for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
+    jobs = [(e.config, e.id) for e in exps] + sweep + [(e.config, e.id) for v in singles.values() for e in v]
+    print(f"coopsym reproduce: {len(jobs)} runs under the best-fit setup ({best.label()}) and its choices one at a "
+          f"time", file=sys.stderr)
+    summaries = run_many(jobs, str(runs_dir), processes=processes, progress=progress)
+    results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in exps}
+    records = experiment_records(exps, results)
+    records = {k.replace("best_", "", 1): v for k, v in records.items()}
+    single_records = {}
+    for k, v in singles.items():
+        rec = experiment_records(v, {e.id: run_cached(e.config, str(runs_dir), e.id) for e in v})
+        single_records[k] = {"experiments": {i.replace(f"single_{k}_", "", 1): r for i, r in rec.items()}}
+    rows = [{"controller": c, "alpha": float(a), "summary": records[f"{c}_alpha{a:g}"]["summary"],
+             "diverged": records[f"{c}_alpha{a:g}"]["diverged"]} for c in ("cac", "afc", "hic") for a in (0.0, 1.0)]
+    rows += [{"controller": cfg.controller, "alpha": cfg.alpha, "summary": summaries[name][0],
+              "diverged": summaries[name][1]} for cfg, name in sweep]
+    return {"choices": choices, "label": best.label(), "calibration": str(calibration_json),
+            "experiments": records, "sweep": rows, "single": single_records, "cost": cal["best"]["cost"],
+            "default_cost": cal["default"]["cost"],
+            "printed_elbows_cost": min((a["cost"] for a in cal["alternatives"] if a.get("elbows") == "printed"),
+                                       default=None)}
+
+
+def experiment_records(experiments, results: dict) -> dict:
+    """What the report reads of each run: its summary, divergence, the criterion's numbers
+    (:func:`coopsym.verdicts.judge`) and, for FL, the effort over the trajectory's 30 s (Sec. 4.3.3 compares it
+    with the CAC's)."""
+    out = {}
+    for e in experiments:
+        r = results[e.id]
+        rec = {"title": e.title, "figures": e.figures, "config_key": config_key(e.config), "summary": r.summary,
+               "diverged": r.diverged, "criterion": judge(r),
+               "chattering": chattering(r) if r.time.size > 1 else None}
+        if e.config.controller == "fl" and r.diverged is None:
+            first = r.time < 30.0 - 1e-9
+            rec["effort_first_30s"] = {f"arm{i}": (np.sum(r[f"tau{i}"][first] ** 2, axis=0) * r.summary["dt"]).tolist()
+                                       for i in (1, 2)}
+        out[e.id] = rec
+    return out
 
 
 def lyapunov_runs(experiments) -> list[tuple[str, object]]:

@@ -41,7 +41,9 @@ from ..symbolic.closed_chain import PLANT_PARAMETERS
 PLANTS = ("rigid", "compliant")
 STARTS = ("thesis", "moving")
 BACKENDS = ("c", "vm")
-FUZZY_KERNELS = ("exact", "fast", "casadi")  # sim.build_loop(kernel=...)
+FUZZY_KERNELS = ("exact", "fast", "casadi")
+ELBOWS = ("printed", "flip1", "flip2", "flip_both")
+GRASP_ASSIGNMENTS = ("printed", "swapped")  # RunOptions.grasps: which end of the payload each arm holds  # RunOptions.elbows: which arms' IK elbow is flipped  # sim.build_loop(kernel=...)
 
 THESIS_CAC_GAINS = CACGains(gamma=2.0, K_s=(20.0, 20.0, 5.0), K_i=(100.0, 100.0, 10.0), Gamma=(1e-4,), squeeze=10.0)
 # The AFC and HIC share the CAC's sliding-surface and coupling gains, so the comparison isolates what models the
@@ -54,11 +56,17 @@ THESIS_HIC_GAINS = HICGains(cac=THESIS_CAC_GAINS, rates=(50.0, 50.0), afc_every=
 @dataclass(frozen=True)
 class FLGains:
     """Feedback linearization (Sec. 4.2): the outer loop's natural frequency ``omega`` [rad/s], the model's scale
-    (D^, C^, G^ = model_scale x nominal; experiment 2: 1.01) and the squeeze f_d fed forward [N]."""
+    (D^, C^, G^ = model_scale x nominal; experiment 2: 1.01), the squeeze f_d [N], which internal force the law's
+    -J^T f term of (4.5) uses (``force``: "measured", the printed law; "desired", f_d fed forward; "none"), whether
+    the model scale multiplies that term too (``force_scaled``), and the span the reference's 10 steps cover
+    (``staircase_duration`` [s], None: the run's duration; a longer run then holds the last level)."""
 
     omega: float = 3.6
     model_scale: float = 1.0
     squeeze: float = 10.0
+    force: str = "measured"
+    force_scaled: bool = False
+    staircase_duration: float | None = None
 
 
 @dataclass(frozen=True)
@@ -99,6 +107,8 @@ class RunOptions:
     start: str = "thesis"
     backend: str = "c"
     fuzzy_kernel: str = "exact"
+    elbows: str = "printed"  # the thesis system's IK branches: "printed" (mirror elbows), "flip1", "flip2", "flip_both"
+    grasps: str = "printed"  # the thesis system's held ends: "printed" (arm 1 at -d/2) or "swapped" (arm 1 at +d/2)
 
     @property
     def n_steps(self) -> int:
@@ -176,6 +186,12 @@ class SimulationConfig:
             out.append(f"run.substeps: must be >= 1, got {r.substeps}")
         if r.backend not in BACKENDS:
             out.append(f"run.backend: 'c' or 'vm', got {r.backend!r}")
+        if r.grasps not in GRASP_ASSIGNMENTS:
+            out.append(f"run.grasps: one of {', '.join(GRASP_ASSIGNMENTS)}, got {r.grasps!r}")
+        if r.grasps != "printed" and self.model is not None:
+            out.append("run.grasps: the assignment of the held ends applies to the thesis system only")
+        if r.elbows not in ELBOWS:
+            out.append(f"run.elbows: one of {', '.join(ELBOWS)}, got {r.elbows!r}")
         if r.fuzzy_kernel not in FUZZY_KERNELS:
             out.append(f"run.fuzzy_kernel: one of {', '.join(FUZZY_KERNELS)}, got {r.fuzzy_kernel!r}")
         for name, value in self.parameters:
@@ -195,7 +211,17 @@ class SimulationConfig:
         run = asdict(self.run)
         if run["fuzzy_kernel"] == "exact":  # it reproduces the runs before it bit for bit: their keys hold
             del run["fuzzy_kernel"]
-        return {"controller": self.controller, "gains": asdict(self.gains), "plant": asdict(self.plant),
+        if run["elbows"] == "printed":  # likewise the printed IK branches and held ends
+            del run["elbows"]
+        if run["grasps"] == "printed":
+            del run["grasps"]
+        gains = asdict(self.gains)
+        for g in (gains, gains.get("cac") or {}):  # the default f_d frame: the keys of the runs before it hold
+            if g.get("fd_frame") == "grasp_line":
+                del g["fd_frame"]
+            if g.get("fd_angle") == 0.0:
+                del g["fd_angle"]
+        return {"controller": self.controller, "gains": gains, "plant": asdict(self.plant),
                 "run": run, "model": self.model, "arm_gamma": self.arm_gamma, "adapt": self.adapt,
                 "monitor": self.monitor, "parameters": dict(self.parameters)}
 
@@ -204,7 +230,8 @@ class SimulationConfig:
 _TOP = ("model", "arm_gamma", "adapt", "monitor")
 _PLANT = tuple(f.name for f in dataclasses.fields(PlantOptions))
 _RUN = tuple(f.name for f in dataclasses.fields(RunOptions))
-_FL = {"fl_omega": "omega", "fl_model_scale": "model_scale"}  # FL's gains by flat name (no effect on the others)
+_FL = {"fl_omega": "omega", "fl_model_scale": "model_scale", "fl_force": "force", "fl_force_scaled": "force_scaled",
+       "fl_staircase_duration": "staircase_duration"}  # FL's gains by flat name (no effect on the others)
 OPTION_NAMES = (*_TOP, *_PLANT, *_RUN, *_FL, *_DECLARED)
 
 

@@ -38,7 +38,10 @@ def state_at(setup: RunSetup, pose, velocity) -> np.ndarray:
     :func:`initial_state`: the printed IK for the thesis, numeric IK from the scenario's starts otherwise)."""
     plant, sc = setup.plant, setup.scenario
     if setup.config.model is None:
-        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1), i + 1) for i in range(plant.model.m)]
+        flip = {"printed": (), "flip1": (1,), "flip2": (2,), "flip_both": (1, 2)}[setup.config.run.elbows]
+        offsets = th.GRASP_OFFSETS[::-1] if setup.config.run.grasps == "swapped" else th.GRASP_OFFSETS
+        qs = [th.printed_ik(th.end_effector_pose(pose, i + 1, offsets), i + 1, -1 if i + 1 in flip else 1)
+              for i in range(plant.model.m)]
     else:
         guesses = [None] * plant.model.m if sc is None or sc.ik_guess is None else [np.asarray(g) for g in sc.ik_guess]
         qs = ik_for_grasps(plant.model, pose, guesses)
