@@ -148,7 +148,12 @@ def check_approximation_error(lt: LyapunovTerms, *, tolerance: float = 0.01) -> 
 
 def check_nonincreasing(lt: LyapunovTerms, *, tolerance: float = 1e-5) -> CheckResult:
     """Total rise of V over the run relative to V's range (max V - min V); the detail lists the largest rise intervals and their
-    dominant term (Vdot_6, the disturbance, when alpha > 0)."""
+    dominant term (Vdot_6, the disturbance, when alpha > 0). A V with non-finite samples fails: nothing is known
+    of its rise."""
+    bad = int(np.size(lt.V) - np.count_nonzero(np.isfinite(lt.V)))
+    if bad or np.size(lt.V) == 0:
+        return result("lyap.nonincreasing", np.inf, tolerance, f"V has {bad} non-finite sample(s) of "
+                      f"{np.size(lt.V)}: the run diverged, its rise is unknown", lt.time.size, "V is non-increasing")
     iv = rise_intervals(lt)
     total = sum(x["rise"] for x in iv)
     span = float(np.max(lt.V) - np.min(lt.V))  # not max V: the fuzzy controllers' V carries 1/2 Gamma |Theta*|^2

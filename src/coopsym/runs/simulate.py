@@ -15,6 +15,7 @@ import numpy as np
 from .. import __version__
 from ..errors import SimulationDiverged
 from ..models import thesis as th
+from ..sim.engine import DIVERGENCE_CAUSES
 from ..sim.results import SimResult, git_revision, summarize
 from ..symbolic.cooperative import internal_forces
 from ..symbolic.ik import solve_ik
@@ -114,6 +115,38 @@ def desired_poses(trajectory, time: np.ndarray) -> np.ndarray:
                     axis=-1).reshape(-1, trajectory.k0)
 
 
+def divergence(logs: np.ndarray, slices: dict, dt: float) -> tuple[dict | None, int]:
+    """(what stopped the run, or None; how many log rows to keep, all finite) from the loop's log.
+
+    Flag row k set (:data:`coopsym.sim.engine.DIVERGENCE_CAUSES`): the sample from X_k (finite) produced a
+    non-finite or out-of-bound state at t_(k+1), and the loop froze at X_k: keep samples 0..k, report t_(k+1).
+    When row k's own log holds a non-finite signal, that row goes too and the signal is named, at t_k."""
+    flags = logs[:, slices["diverged"]][:, 0]
+    if not flags.any():
+        return None, logs.shape[0]
+    k = int(np.argmax(flags > 0))
+    cause = DIVERGENCE_CAUSES.get(int(flags[k]), DIVERGENCE_CAUSES[2])
+    if int(flags[k]) != 3:
+        return {"time": float((k + 1) * dt), "reason": cause, "signal": "X", "last_good_time": float(k * dt),
+                "last_state": logs[k, slices["X"]].tolist()}, k + 1
+    bad = [(name, int(np.flatnonzero(~np.isfinite(logs[k, sl]))[0])) for name, sl in slices.items()
+           if name != "diverged" and not np.isfinite(logs[k, sl]).all()]
+    name, index = bad[0]
+    return {"time": float(k * dt), "reason": f"{cause} {name}[{index}]", "signal": name,
+            "last_good_time": float(max(k - 1, 0) * dt), "last_state": logs[max(k - 1, 0), slices["X"]].tolist()}, k
+
+
+def guard_summary(summary: dict, signals: dict, diverged: dict | None) -> dict:
+    """A summary that claims no convergence it has not seen: a run that diverged, or with any non-finite sample,
+    has no settling time, and its count of non-finite samples is stated."""
+    bad = sum(int(np.size(v) - np.count_nonzero(np.isfinite(v))) for v in signals.values())
+    if diverged is not None or bad:
+        summary = dict(summary, settling_time_1mm=None)
+    if bad:
+        summary["non_finite_samples"] = bad
+    return summary
+
+
 def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float) -> SimResult:
     """Split the loop's log into named signals (errors x - x_d against the setup's trajectory), compute the
     summary, and attach the configuration."""
@@ -122,16 +155,7 @@ def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float)
     L = plant.layout
     m, k0 = len(L.dofs), L.k0
     sl = loop.layout.log_slices()
-    flags = logs[:, sl["diverged"]][:, 0]
-    diverged = None
-    n = logs.shape[0]
-    if flags.any():
-        # Flag row k set: the sample from X_k (finite, kept) produced a non-finite or out-of-bound state at
-        # t_(k+1); the loop froze at X_k. Keep samples 0..k, report t_(k+1) as the divergence time.
-        k = int(np.argmax(flags > 0))
-        n = k + 1
-        diverged = {"time": float(n * loop.dt), "reason": "non-finite state or |X| above bound",
-                    "last_good_time": float(k * loop.dt), "last_state": logs[k, sl["X"]].tolist()}
+    diverged, n = divergence(logs, sl, loop.dt)
     logs = logs[:n]
     time = np.arange(logs.shape[0]) * loop.dt
     X = logs[:, sl["X"]]
@@ -168,7 +192,7 @@ def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float)
             put(name + k, logs[:, sl[name + k]], unit)
         f_d = signals.get("f_d" + k, np.zeros_like(f[:, i]))
         put("f_err" + k, f[:, i] - f_d, wrench_units)
-    summary = summarize(time, signals, m, loop.dt) if logs.shape[0] else {}
+    summary = guard_summary(summarize(time, signals, m, loop.dt) if logs.shape[0] else {}, signals, diverged)
     summary.update({"wall_time_s": wall, "steps": int(logs.shape[0]), "dt": loop.dt, "compile_s": loop.compile_s,
                     "build_s": loop.build_s, "backend": loop.backend})
     if config.controller == "none":

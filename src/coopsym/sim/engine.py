@@ -13,8 +13,8 @@ loop over the samples (:func:`coopsym.codegen.compile_time_loop`, cached) whose 
 controllers adapt ~10^5 parameters) while it logs a small vector per sample. Without a compiler, or with
 ``backend='vm'``, the same step runs under ``Function.mapaccum`` on CasADi's virtual machine.
 
-Divergence: a sample whose next state is non-finite or leaves ``bound`` (max |X|) sets a flag carried in the loop
-state; from then on the state is frozen. The run returns everything up to the last finite sample and raises
+Divergence: a sample whose next state or log is non-finite (NaN, inf), or whose next state leaves ``bound``
+(max |X|), sets a flag carried in the loop state; from then on the state is frozen. The run returns everything up to the last finite sample and raises
 :class:`~coopsym.errors.SimulationDiverged` with the time, the last good state and the partial result.
 """
 from __future__ import annotations
@@ -59,7 +59,8 @@ class LoopLayout:
 @dataclass(frozen=True)
 class CompiledLoop:
     """A simulation loop ready to run: ``run(X0, alpha, t0)`` -> (Z_final (n_z,), logs (n_steps, n_log)); the log's
-    last field ``diverged`` is 1 from the first sample whose successor state was non-finite or out of bound.
+    last field ``diverged`` is non-zero from the first sample whose log or successor state was non-finite or whose
+    successor state was out of bound (at that sample: the cause's code, :data:`DIVERGENCE_CAUSES`).
     ``alpha``: the disturbance amplitude (the other run-time plant parameters nominal), a dict of run-time plant
     parameters, or the whole vector w (``plant.parameter_vector``)."""
 
@@ -98,6 +99,18 @@ class CompiledLoop:
             return self.runner.run(Z0, self.n_steps, t0, self.dt, w)
         Z_all, logs = self.runner(Z0, t0, w)
         return np.asarray(Z_all)[:, -1], np.asarray(logs).T
+
+
+DIVERGENCE_CAUSES = {1: "|X| above bound", 2: "non-finite state", 3: "non-finite signal"}
+"""The log's ``diverged`` value at the first bad sample -> its cause."""
+
+_LARGEST = float(np.finfo(float).max)
+
+
+def all_finite(v) -> ca.MX:
+    """1 when every entry of ``v`` is finite. ``|v| <= DBL_MAX`` is false for NaN and +-inf, and CasADi keeps the
+    comparison in the generated C (``x - x == 0`` it folds to a constant, and ``mmax`` skips NaN)."""
+    return ca.mmin(ca.fabs(v) <= _LARGEST)
 
 
 def _rk4(ode: ca.Function, X, tau, t, w, h: float, substeps: int, first_stage=None):
@@ -157,14 +170,18 @@ def build_loop(plant: ClosedChainPlant, controller: DecentralizedController, n_s
         X_next = _rk4(plant.ode, X, tau, t, w, controller.dt / substeps, substeps, first_stage=Xdot)
         Tk, Vk = plant.energy(X, w)
         g = plant.constraint(X)
-        # Divergence: X_next non-finite or out of bound (a non-finite controller state reaches X through tau).
-        # Only the plant state is frozen: controller states may be large (fuzzy parameters), and after divergence
-        # nothing but the last good plant state is kept.
-        finite = ca.logic_and(ca.mmin(ca.fabs(X_next - X_next) == 0), ca.mmax(ca.fabs(X_next)) < bound)
-        ok = ca.logic_and(flag == 0, finite)
+        # Divergence: X_next or this sample's log non-finite, or X_next out of bound (a non-finite controller
+        # state reaches X through tau). Only the plant state is frozen: controller states may be large (fuzzy
+        # parameters), and after divergence nothing but the last good plant state is kept. The flags add to the
+        # loop and touch no state arithmetic (the exact fuzzy mode stays bit for bit).
+        body = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs)
+        state_finite, log_finite = all_finite(X_next), all_finite(body)
+        ok = ca.logic_and(ca.logic_and(flag == 0, ca.mmax(ca.fabs(X_next)) < bound),
+                          ca.logic_and(state_finite, log_finite))
         Z_next = ca.vertcat(ca.if_else(ok, X_next, X), *next_states, 1 - ok)
-        log = ca.vertcat(X, tau, ca.reshape(F_ce, -1, 1), tau_d, ca.reshape(g, -1, 1), Tk, Vk, *ctrl_logs,
-                         Z_next[Z_next.shape[0] - 1])
+        # the log's flag: 0 running; at the first bad sample its cause (DIVERGENCE_CAUSES); 1 after it
+        cause = ca.if_else(log_finite, ca.if_else(state_finite, 1, 2), 3)
+        log = ca.vertcat(body, ca.if_else(ok, 0, ca.if_else(flag == 0, cause, 1)))
         return Z_next, log
 
     Z_next, log = finish(X, t, w, flag, taus, next_states, ctrl_logs)

@@ -59,6 +59,9 @@ def execute(spec: RunSpec) -> dict:
     try:
         setup = setup_run(spec.config)
         result = simulate(setup)
+        if result.summary.get("non_finite_samples"):  # never an "ok" row with NaN in it
+            row["status"] = "diverged"
+            row["error"] = f"{result.summary['non_finite_samples']} non-finite samples"
     except SimulationDiverged as err:
         result = err.result
         row["status"] = "diverged"
