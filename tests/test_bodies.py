@@ -86,10 +86,14 @@ def test_toml_unknown_keys_and_bad_values_reported_together():
     }
     with pytest.raises(ModelError) as exc:
         arm_from_dict(data)
-    text = str(exc.value)
-    assert "unknown key(s) colour" in text
-    assert "links[0].joint: unknown key(s) axes" in text
-    assert "mass: must be >= 0" in text
+    text = str(exc.value)  # keys and types first (the schema), every one at once
+    assert "arm: unknown key 'colour'" in text
+    assert "arm.links[0].joint: unknown key 'axes' (did you mean 'axis'?)" in text
+    data["colour"], data["links"][0]["joint"]["axis"] = "red", data["links"][0]["joint"].pop("axes")
+    data.pop("colour")
+    with pytest.raises(ModelError) as exc:  # then the values, every one at once
+        arm_from_dict(data)
+    assert "mass: must be >= 0" in str(exc.value)
 
 
 def test_missing_or_malformed_file(tmp_path):

@@ -46,9 +46,8 @@ grasp = {{ offset = [0.1, 0.0] }}
     with pytest.raises(ModelError) as exc:
         load_system(bad)
     text = str(exc.value)
-    assert "unknown key(s) colour" in text
-    assert "payload.mass: must be a finite number > 0" in text
-    assert "system.arms[0]: missing 'grasp' table" in text
+    assert "system: unknown key 'colour'" in text
+    assert "system.arms[0]: missing required key 'grasp'" in text
     assert "system.arms[1]" in text and "does not exist" in text
     assert main(["check", str(bad)]) == 2
 

@@ -8,20 +8,29 @@
     coopsym study STUDY.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--fresh] [--save-runs]
     coopsym animate RUN.npz --out FILE.gif [--fps F] [--speed S]   the run as an animation
 
-Errors in the input are reported in one message, with exit status 2 and no traceback. The parser is
-:mod:`coopsym.cli.parser`, the commands :mod:`coopsym.cli.commands`.
+Exit status: 0 success, 1 a check or run failed (a diverged run: the time and cause named, the partial result
+saved), 2 bad input (one message, every problem, no traceback), 70 an internal error ("please report"; the
+traceback only with ``--debug``). The parser is :mod:`coopsym.cli.parser`, the commands
+:mod:`coopsym.cli.commands`.
 """
 from __future__ import annotations
 
 import os
 import sys
+import traceback
 
 from ..errors import CoopsymError
 from .parser import build_parser
 
+INTERNAL_ERROR = 70
+"""The exit status of an exception coopsym did not raise on purpose (a bug: EX_SOFTWARE of sysexits.h)."""
+
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``coopsym`` with ``argv`` (default: the process's); an input error is one message and exit status 2."""
+    """Run ``coopsym`` with ``argv`` (default: the process's); see the module docstring for the exit statuses."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # anywhere on the line, before or after the command
+    argv = [a for a in argv if a != "--debug"]
     parser = build_parser()
     args = parser.parse_args(argv)
     # The commands write figures to files and show none: a headless backend, unless the user chose one.
@@ -33,3 +42,15 @@ def main(argv: list[str] | None = None) -> int:
     except CoopsymError as err:
         print(f"coopsym: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("coopsym: interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("coopsym: error: out of memory (make the run smaller: --duration, --dt, fewer runs)", file=sys.stderr)
+        return 2
+    except Exception as err:  # noqa: BLE001 - the one place an unexpected exception becomes a message
+        if debug:
+            traceback.print_exc()
+        print(f"coopsym: internal error, please report (with the command line; --debug shows the traceback): "
+              f"{type(err).__name__}: {err}", file=sys.stderr)
+        return INTERNAL_ERROR

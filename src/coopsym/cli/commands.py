@@ -180,7 +180,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     try:
         result = simulate(config)
     except SimulationDiverged as err:
-        result, status = err.result, 3
+        result, status = err.result, 1
         print(f"coopsym: {err}", file=sys.stderr)
     if args.out:
         npz, side = result.save(args.out)
@@ -317,6 +317,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
     failed = sum(1 for r in outcome.rows if r["status"] != "ok")
     print(f"{len(outcome.rows)} runs in {out / 'results.csv'} ({outcome.ran} now, {outcome.skipped} done before; "
           f"{failed} diverged or failed); report {out / 'STUDY.md'}", file=sys.stderr)
+    if outcome.rows and failed == len(outcome.rows):
+        print("coopsym: every run of the study diverged or failed (see the error column of results.csv)",
+              file=sys.stderr)
+        return 1
     return 0
 
 

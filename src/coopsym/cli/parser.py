@@ -4,8 +4,17 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
+from .values import finite_float, nonnegative_int, positive_float, positive_int
 from .commands import (BUILTIN_MODELS, _cmd_animate, _cmd_audit, _cmd_check, _cmd_derive, _cmd_lyapunov, _cmd_reproduce,
                        _cmd_simulate, _cmd_study, _cmd_sweep)
+
+
+EXIT_STATUSES = """exit status:
+  0  success
+  1  a check or a run failed (e.g. a simulation diverged: the message names the time and the cause, and the
+     partial result is still saved; a study whose every run failed)
+  2  bad input: an option, a file or an output location that cannot be used (one message, every problem)
+  70 internal error: a bug in coopsym, please report it (the traceback with --debug)"""
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
@@ -13,9 +22,9 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", metavar="SYSTEM.toml",
                    help="a cooperative-system file instead of the thesis's system (its [system.scenario] gives the "
                         "trajectory, initial pose and gains, else the thesis's; joint angles by IK per grasp)")
-    p.add_argument("--alpha", type=float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
-    p.add_argument("--dt", type=float, default=1e-3, help="controller sample period [s] (default 0.001)")
+    p.add_argument("--alpha", type=finite_float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
+    p.add_argument("--duration", type=positive_float, default=30.0, help="simulated time [s] (default 30)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="controller sample period [s] (default 0.001)")
     p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
                                                         "cancellation: allowed, with a warning)")
     p.add_argument("--gain", action="append", metavar="NAME=VALUE",
@@ -31,13 +40,13 @@ def _chain_links(p: argparse.ArgumentParser) -> None:
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--samples", type=int, default=20, help="random states per numeric check (default 20)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random states (default 0)")
+    p.add_argument("--samples", type=positive_int, default=20, help="random states per numeric check (default 20)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random states (default 0)")
 
 
 def _parallel(p: argparse.ArgumentParser) -> None:
     """Options of the commands that run many simulations over local processes."""
-    p.add_argument("--jobs", type=int, default=None, help="local processes (default: all cores)")
+    p.add_argument("--jobs", type=positive_int, default=None, help="local processes (default: all cores)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -45,8 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="coopsym",
         description="Symbolic models, compiled simulation and proof-term checks for cooperative manipulators.",
+        epilog=EXIT_STATUSES, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"coopsym {__version__}")
+    parser.add_argument("--debug", action="store_true", help="on an internal error, print the traceback")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -84,17 +95,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="simulate the thesis system (closed chain, compiled loop)",
                        description="Simulate the two thesis arms (or the system of --model) carrying the payload "
                                    "along the desired trajectory of Sec. 3.5 (or the file's scenario), in one compiled "
-                                   "call. Prints the summary; exit status 3 "
-                                   "if the run diverged (the partial result is still saved).")
+                                   "call. Prints the summary; exit status 1 "
+                                   "if the run diverged (the message names the time and the cause; the partial "
+                                   "result is still saved).")
     p.add_argument("--controller", choices=("fl", "cac", "afc", "hic", "none"), default="cac",
                    help="fl (Sec. 4.2), cac (Sec. 4.3), afc (Ch. 6), hic (Ch. 7), or none (zero torque, chain "
                         "started moving: the plant's sanity check)")
     _run_options(p)
-    p.add_argument("--fl-model-scale", type=float,
+    p.add_argument("--fl-model-scale", type=finite_float,
                    help="FL only: its model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01; default 1)")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps of the plant per sample (default 1)")
+    p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps of the plant per sample (default 1)")
     p.add_argument("--plant", choices=("rigid", "compliant"), default="rigid", help="grasp model (default rigid)")
-    p.add_argument("--k-c", dest="k_c", type=float, help="compliant grasp stiffness [N/m] (with --plant compliant; "
+    p.add_argument("--k-c", dest="k_c", type=positive_float, help="compliant grasp stiffness [N/m] (with --plant compliant; "
                                                           "default 300, Table 3.1)")
     p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
     p.add_argument("--frozen", action="store_true", help="cac, afc, hic: freeze the adaptation at its initial "
@@ -130,7 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", type=int, choices=(1, 2, 3, 5),
                    help="AFC/HIC: fuzzy labels per input (5: the thesis; 3, 2: coarser; 1: every fuzzy system a "
                         "constant, the coarsest partition)")
-    p.add_argument("--n-fit", type=int, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
+    p.add_argument("--n-fit", type=positive_int, help="AFC/HIC: samples the Theta* fit uses (default 1500)")
     p.add_argument("--out", default="reports", help="folder for the plot and JSON (default reports/)")
     p.add_argument("--json", action="store_true", help='print {"checks": [...]} as JSON')
     p.set_defaults(func=_cmd_lyapunov)
@@ -140,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and OUT/sweep.png (Fig. 6.10/7.10 style).")
     p.add_argument("--controller", default="cac,afc,hic", help="comma list (default cac,afc,hic)")
     p.add_argument("--alpha", default="0:2.5:0.5", help="START:STOP:STEP or a comma list (default 0:2.5:0.5)")
-    p.add_argument("--duration", type=float, default=30.0, help="simulated time per run [s]")
+    p.add_argument("--duration", type=positive_float, default=30.0, help="simulated time per run [s]")
     p.add_argument("--out", default="reports", help="output folder (default reports/)")
     _parallel(p)
     p.set_defaults(func=_cmd_sweep)
@@ -154,8 +166,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the plane, spatial ones in 3-D.")
     p.add_argument("run", metavar="RUN.npz", help="a saved run (RUN.npz and RUN.json side by side)")
     p.add_argument("--out", metavar="FILE.gif", required=True, help="the animation: .gif, or .mp4 (needs ffmpeg)")
-    p.add_argument("--fps", type=float, default=15.0, help="frames per second of the animation (default 15)")
-    p.add_argument("--speed", type=float, default=1.0, help="play the run this many times faster than real time")
+    p.add_argument("--fps", type=positive_float, default=15.0, help="frames per second of the animation (default 15)")
+    p.add_argument("--speed", type=positive_float, default=1.0, help="play the run this many times faster than real time")
     p.set_defaults(func=_cmd_animate)
     return parser
 
@@ -176,6 +188,6 @@ def _add_study(sub) -> None:
     p.add_argument("--save-runs", action="store_true", help="also save each run's result (OUT/runs/<id>.npz)")
     p.add_argument("--report-only", action="store_true", help="write the report from the runs in OUT, run nothing "
                                                               "(e.g. of a partial study)")
-    p.add_argument("--retries", type=int, default=2, help="times a run is retried after its worker died (default 2)")
+    p.add_argument("--retries", type=nonnegative_int, default=2, help="times a run is retried after its worker died (default 2)")
     _parallel(p)
     p.set_defaults(func=_cmd_study, fresh=False)

@@ -5,6 +5,10 @@
 """
 from __future__ import annotations
 
+import codecs
+import os
+import stat
+from pathlib import Path
 from typing import Any, Mapping
 
 try:
@@ -14,6 +18,7 @@ except ModuleNotFoundError:  # Python 3.10
 
 from ..errors import ModelError
 from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin, Rotor
+from .schema import ARM, ARM_FILE, check, unknown_key_message
 
 _ARM_KEYS = {"name", "links", "coordinates", "joint_map", "rotors", "gravity", "base", "tool"}
 _LINK_KEYS = {"name", "joint", "mass", "com", "inertia"}
@@ -62,6 +67,9 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
     problems: list[str] = []
     if not isinstance(data, Mapping):
         raise ModelError(f"expected a table describing an arm, got {type(data).__name__}")
+    typed = check(data, ARM, "arm")  # types, shapes and keys first: the constructors below receive numbers
+    if typed:
+        raise ModelError(typed, context=f"arm description {str(data.get('name', 'arm'))!r}")
     unknown_keys(data, _ARM_KEYS, "arm", problems)
     name = data.get("name", "arm")
     links = []
@@ -120,15 +128,74 @@ def arm_from_dict(data: Mapping[str, Any]) -> ArmDescription:
     return desc
 
 
-def read_toml(path) -> dict:
-    """A model file's TOML as a dict; a missing or malformed file is a ModelError."""
+MAX_FILE_BYTES = 4 * 2**20
+"""The largest TOML file read (a model, system or study file is a few kB; this bounds the work on a wrong one)."""
+MAX_DEPTH = 32
+"""The deepest nesting of arrays and tables accepted (the formats need 4)."""
+
+
+def read_bytes(path, what: str = "model file", limit: int = MAX_FILE_BYTES) -> bytes:
+    """A file's bytes, refused (ModelError) when it is missing, not a regular file, unreadable or over ``limit``."""
+    p = Path(path)
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
+        st = os.stat(p)
     except FileNotFoundError:
-        raise ModelError(f"model file {str(path)!r} does not exist", context="model file") from None
+        raise ModelError(f"{what} {str(path)!r} does not exist", context=what) from None
+    except OSError as err:
+        raise ModelError(f"{path}: cannot read it: {err.strerror}", context=what) from None
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise ModelError(f"{path}: is {kind}; expected a {what} (.toml)", context=what)
+    if st.st_size > limit:
+        raise ModelError(f"{path}: {st.st_size} bytes; a {what} may have at most {limit} bytes", context=what)
+    try:
+        with open(p, "rb") as fh:
+            return fh.read(limit + 1)
+    except OSError as err:
+        raise ModelError(f"{path}: cannot read it: {err.strerror}", context=what) from None
+
+
+def decode_text(data: bytes, path, what: str = "model file") -> str:
+    """UTF-8 text (a UTF-8 byte-order mark allowed); binary, UTF-16 and other encodings refused clearly."""
+    if data.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        raise ModelError(f"{path}: UTF-16 text; save it as UTF-8", context=what)
+    if b"\0" in data:
+        raise ModelError(f"{path}: a binary file (it holds NUL bytes); expected a {what} in UTF-8 text", context=what)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        raise ModelError(f"{path}: not UTF-8 text (byte {err.start} is {data[err.start]:#04x}); save it as UTF-8",
+                         context=what) from None
+
+
+def _depth(value, limit: int) -> int:
+    """How deep ``value`` nests (stops counting past ``limit``, iteratively: no recursion on hostile input)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > limit:
+            break
+        if isinstance(v, Mapping):
+            stack += [(x, d + 1) for x in v.values()]
+        elif isinstance(v, list):
+            stack += [(x, d + 1) for x in v]
+    return deepest
+
+
+def read_toml(path, what: str = "model file") -> dict:
+    """A TOML file as a dict, read as bytes with a size limit and decoded as UTF-8; a missing, oversized,
+    binary, non-UTF-8, malformed or too deeply nested file is a ModelError naming it."""
+    text = decode_text(read_bytes(path, what), path, what)
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ModelError(f"{path}: not valid TOML: {err}", context="model file") from None
+        raise ModelError(f"{path}: not valid TOML: {err}", context=what) from None
+    except RecursionError:
+        raise ModelError(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)", context=what) from None
+    if _depth(data, MAX_DEPTH) > MAX_DEPTH:
+        raise ModelError(f"{path}: nested too deeply (at most {MAX_DEPTH} levels)", context=what)
+    return data
 
 
 def load_arm(path: str) -> ArmDescription:
@@ -136,4 +203,7 @@ def load_arm(path: str) -> ArmDescription:
     data = read_toml(path)
     if "arm" not in data:
         raise ModelError(f"{path}: expected an [arm] table, found tables {sorted(data) or 'none'}", context="model file")
+    problems = [unknown_key_message(k, ARM_FILE, "") for k in data if k != "arm"]  # [arm]: arm_from_dict
+    if problems:
+        raise ModelError(problems, context=f"arm file {path}")
     return arm_from_dict(data["arm"])

@@ -59,6 +59,7 @@ from typing import Any, Mapping
 from ..errors import CoopsymError, ModelError
 from ..symbolic.bodies import Origin
 from .files import arm_from_dict, load_arm, read_toml, table_entries, unknown_keys
+from .schema import SCENARIO, SYSTEM, SYSTEM_FILE, check, shown, unknown_key_message
 from .urdf import example_robot_data_dir
 from ..symbolic.cooperative import CooperativeDescription
 from ..symbolic.payload import Grasp, PayloadDescription, SpatialGrasp
@@ -152,6 +153,13 @@ def _grasp(entry: Mapping, where: str, problems: list[str], kind: str) -> Grasp 
 
 def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDescription:
     """A :class:`CooperativeDescription` from the ``[system]`` table (paths relative to ``folder``)."""
+    typed = check(data, SYSTEM, "system")  # types, shapes and keys first, every problem at once
+    if typed:  # with the arm files that are missing, which the building below would have found too
+        entries = data.get("arms") if isinstance(data.get("arms"), list) else []
+        typed += [f"system.arms[{k}]: arm file {str(folder / e['model'])!r} does not exist"
+                  for k, e in enumerate(entries) if isinstance(e, Mapping) and isinstance(e.get("model"), str)
+                  and not e["model"].startswith(EXAMPLE_ROBOT_DATA) and not (folder / e["model"]).exists()]
+        raise ModelError(typed, context="cooperative system file")
     problems: list[str] = []
     unknown_keys(data, _SYSTEM_KEYS, "system", problems)
     entries = data.get("arms", [])
@@ -195,10 +203,19 @@ def system_from_dict(data: Mapping, folder: Path = Path(".")) -> CooperativeDesc
 def load_system(path: str | Path) -> CooperativeDescription:
     """Read a cooperative system from a TOML file with a ``[system]`` table."""
     path = Path(path)
-    data = read_toml(path)
+    data = _read_system(path)
+    return system_from_dict(data["system"], path.parent)
+
+
+def _read_system(path: Path) -> dict:
+    """The system file's TOML, its layout checked against :data:`~coopsym.models.schema.SYSTEM_FILE`."""
+    data = read_toml(path, "system file")
     if "system" not in data:
         raise CoopsymError(f"{path}: expected a [system] table")
-    return system_from_dict(data["system"], path.parent)
+    problems = [unknown_key_message(k, SYSTEM_FILE, "") for k in data if k != "system"]  # [system]: below
+    if problems:
+        raise ModelError(problems, context=f"cooperative system file {path}")
+    return data
 
 
 def is_system_file(path: str | Path) -> bool:
@@ -236,7 +253,9 @@ def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
     """A :class:`Scenario` from ``[system.scenario]`` for the system ``desc``; every problem reported at once."""
     problems: list[str] = []
     where = "system.scenario"
-    unknown_keys(raw, _SCENARIO_KEYS, where, problems)
+    if not isinstance(raw, Mapping):
+        raise ModelError(f"{where}: expected a table, got {shown(raw)}", context="cooperative system file")
+    problems += [unknown_key_message(k, SCENARIO, where) for k in raw if k not in SCENARIO.fields]
     k0, dofs = desc.k0, [a.dof for a in desc.arms]
     rows = raw.get("trajectory")
     traj = None
@@ -268,8 +287,10 @@ def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
         if not isinstance(table, Mapping):
             problems.append(f"{where}.{name}: expected a table of gains, got {table!r}")
             continue
-        unknown_keys(table, keys, f"{where}.{name}", problems)
-        tables[name] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in keys}
+        typed = check(table, SCENARIO.fields[name], f"{where}.{name}")  # keys and types of every gain
+        problems += typed
+        if not typed:
+            tables[name] = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in keys}
     if problems:
         raise ModelError(problems, context="cooperative system file")
     return Scenario(traj, pose, guess, tables.get("cac"), tables.get("hic"))
@@ -278,9 +299,7 @@ def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
 def load_system_and_scenario(path: str | Path) -> tuple[CooperativeDescription, Scenario | None]:
     """The file's system and its ``[system.scenario]`` (None when it has none), the file read and parsed once."""
     path = Path(path)
-    data = read_toml(path)
-    if "system" not in data:
-        raise CoopsymError(f"{path}: expected a [system] table")
+    data = _read_system(path)
     desc = system_from_dict(data["system"], path.parent)
     raw = data["system"].get("scenario")
     return desc, (None if raw is None else scenario_from_dict(raw, desc))

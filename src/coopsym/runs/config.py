@@ -243,12 +243,18 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
     if isinstance(gains, NoController):
         raise ConfigError(f"controller {config.controller!r} has no gains; gains exist for cac, afc, hic, fl")
 
+    def finite(text: str) -> float:
+        v = float(text)
+        if not math.isfinite(v):  # NaN or inf would reach the compiled loop: refused here, with the name
+            raise ValueError
+        return v
+
     def parse(value: str, current):
         if isinstance(current, tuple):
-            return tuple(float(v) for v in value.split(","))
+            return tuple(finite(v) for v in value.split(","))
         if isinstance(current, int) and not isinstance(current, bool):
             return int(value)
-        return None if value.lower() == "none" else float(value)
+        return None if value.lower() == "none" else finite(value)
 
     hic = isinstance(gains, HICGains)
     problems, updates, nested = [], {}, {}
@@ -264,7 +270,9 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
         try:
             target[key] = parse(value, current)
         except ValueError:
-            problems.append(f"gain {name!r}: cannot read {value!r} as {type(current).__name__}")
+            kind = "finite numbers" if isinstance(current, tuple) else type(current).__name__
+            kind = "a finite float" if kind == "float" or current is None else kind
+            problems.append(f"gain {name!r}: expected {kind}, got {value!r}")
     if problems:
         raise ConfigError("invalid gains:\n" + "\n".join(f"  - {p}" for p in problems))
     if nested:
