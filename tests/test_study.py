@@ -126,7 +126,7 @@ def test_validation_lists_every_problem_and_the_valid_names():
     with pytest.raises(ConfigError) as info:
         study_from_dict(data)
     text = str(info.value)
-    for expected in ("unknown table(s) extra", "study: unknown key(s) colour", "study.name", "unknown controller 'pid'",
+    for expected in ("unknown key 'extra'", "study: unknown key 'colour'", "study.name", "unknown controller 'pid'",
                      "study.draws: expected an integer >= 1", "unknown metric 'final_eror'",
                      "base: unknown key 'speed'", "unknown gain 'K_z'", "low must be < high",
                      "sigma: must be > 0", "log-uniform distribution needs low > 0", "unknown parameter 'gravity'",

@@ -39,6 +39,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .cache import CacheFallbackWarning, fingerprint, intact, usable_cache  # noqa: F401 (re-exported)
 from .errors import CompileError, ConfigError
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared")
@@ -311,10 +312,10 @@ class NumericFunction:
 def _library(name: str, source: str, flags: tuple[str, ...], directory, cc: str) -> Path:
     """Compile ``source`` into a shared library in the cache (a hit when the same source and flags were built)."""
     key = hashlib.sha256("\n".join([source, " ".join(flags), _compiler_version(cc), ca.__version__]).encode())
-    root = Path(directory) if directory is not None else cache_dir()
-    root.mkdir(parents=True, exist_ok=True)
+    root = usable_cache(Path(directory) if directory is not None else cache_dir())
     library = root / f"{name}_{key.hexdigest()[:20]}.so"
-    if not library.exists():
+    stamp = library.with_suffix(".so.sha256")
+    if not intact(library, stamp):  # missing, or truncated or altered since it was built: (re)built
         with tempfile.TemporaryDirectory(dir=root) as tmp:
             src = Path(tmp) / f"{name}.c"
             src.write_text(source)
@@ -325,6 +326,10 @@ def _library(name: str, source: str, flags: tuple[str, ...], directory, cc: str)
                     f"compiling {name} with {cc} {' '.join(flags)} failed (exit {proc.returncode}):\n"
                     f"{proc.stderr[-4000:]}"
                 )
+            # the stamp first, then the library, each atomically: a library in the cache always has its stamp
+            stamp_tmp = Path(tmp) / "stamp"
+            stamp_tmp.write_text(fingerprint(out))
+            os.replace(stamp_tmp, stamp)
             os.replace(out, library)  # atomic: a concurrent reader sees no library or the whole library
     return library
 

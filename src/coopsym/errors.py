@@ -61,3 +61,7 @@ class CompileError(CoopsymError):
 
 class SimulationDiverged(CoopsymError):
     """A simulation produced a non-finite state or left its bounds; carries the partial result."""
+
+
+class OutputError(ConfigError):
+    """An output location cannot be written (a folder where a file goes, a full disk, no permission, ...)."""

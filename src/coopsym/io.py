@@ -1,28 +1,112 @@
-"""Atomic file output, the one writer every stage uses: write to a temporary file in the target folder, then
-rename over the target, so readers see the old file or the whole new one, never a part."""
+"""File output, the one writer every stage uses: a file is written whole or not at all.
+
+* The destination is checked first (:func:`check_file_destination`, :func:`check_directory`): a folder where a
+  file goes, a regular file where a folder goes, a parent that cannot be created or written is an
+  :class:`~coopsym.errors.OutputError` naming the path and the cause, before any work is done.
+* The content goes to a temporary file beside the target, which is then renamed over it (readers see the old
+  file or the whole new one, never a part); on any failure the temporary file is removed.
+* Files get the permissions of the process's umask (``mkstemp`` alone would leave them 0600).
+* OS errors (a full disk, a read-only folder, ...) become one-line OutputErrors naming the path and the cause.
+"""
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Callable, Iterator
+
+from .errors import OutputError
+
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")
+"""The figure formats matplotlib writes without extra software."""
+
+
+def os_error(path, err: OSError, doing: str = "write") -> OutputError:
+    """One line: what could not be done to which path, and why (the OS's words)."""
+    why = err.strerror or str(err)
+    if err.errno == errno.ENOSPC:
+        why += " (the disk is full)"
+    return OutputError(f"cannot {doing} {path}: {why}")
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _existing_ancestor(path: Path) -> Path:
+    """The nearest ancestor of ``path`` (or ``path``) that exists."""
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_directory(path: str | os.PathLike, what: str = "output folder") -> Path:
+    """``path`` is, or can be created as, a writable folder (nothing is created here)."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"{what} {p}: is a file, expected a folder (give another path, or remove the file)")
+    base = _existing_ancestor(p.absolute())
+    if not base.is_dir():
+        raise OutputError(f"{what} {p}: {base} is a file, so no folder can be made below it")
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise OutputError(f"{what} {p}: {base} is not writable (permission denied)")
+    return p
+
+
+def check_file_destination(path: str | os.PathLike, what: str = "output file",
+                           suffixes: tuple[str, ...] = ()) -> Path:
+    """``path`` can be written as a file: not a folder, its folder creatable and writable, its suffix one of
+    ``suffixes`` when given."""
+    p = Path(path)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise OutputError(f"{what} {p}: unsupported extension {p.suffix or '(none)'!r}; expected one of "
+                          f"{', '.join(suffixes)}")
+    if p.is_dir():
+        raise OutputError(f"{what} {p}: is a folder, expected a file name (e.g. {p / ('out' + (suffixes or ('',))[0])})")
+    if p.exists() and not stat.S_ISREG(p.stat().st_mode):
+        raise OutputError(f"{what} {p}: exists and is not a regular file")
+    check_directory(p.parent, f"the folder of {what} {p}")
+    return p
+
+
+def make_directory(path: str | os.PathLike, what: str = "output folder") -> Path:
+    """Create the folder ``path`` (and its parents) or raise an OutputError that says why not."""
+    p = check_directory(path, what)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise os_error(p, err, "create the folder") from None
+    return p
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary path beside ``path`` (same suffix) to write to; renamed over ``path`` when the block ends
-    without an error, removed otherwise."""
+    without an error, removed otherwise. OS errors are OutputErrors naming ``path``."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
+    check_file_destination(path)
+    make_directory(path.parent, f"the folder of {path}")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+        os.close(fd)
+    except OSError as err:
+        raise os_error(path, err) from None
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
+    except OSError as err:
+        raise os_error(path, err) from None
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        with contextlib.suppress(OSError):
+            if os.path.exists(tmp):
+                os.unlink(tmp)
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], None]) -> Path:
@@ -45,6 +129,9 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def append_line(path: str | os.PathLike, line: str) -> None:
     """Append one line to ``path`` (a table that grows a row at a time; a crash loses at most that row)."""
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write(line if line.endswith("\n") else line + "\n")
-        fh.flush()
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(line if line.endswith("\n") else line + "\n")
+            fh.flush()
+    except OSError as err:
+        raise os_error(path, err, "append to") from None

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ConfigError, CoopsymError
-from ..io import atomic_write
+from ..io import FIGURE_SUFFIXES, atomic_write, check_directory, check_file_destination
 from .options import refuse_options_that_do_not_apply, run_title
 
 BUILTIN_MODELS = ("thesis",)
@@ -45,6 +45,8 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     from ..report.figures import thesis_configuration_figure
     from ..report.markdown import audit_markdown
 
+    if args.out:
+        check_directory(args.out)
     report = audit_thesis(samples=args.samples, seed=args.seed)
     if args.out:
         out = Path(args.out)
@@ -124,6 +126,8 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     from ..symbolic.lagrange import derive_arm
     from ..symbolic.regressor import base_parameters
 
+    if args.c_source:
+        check_directory(args.c_source, "--c-source folder")
     start = time.perf_counter()
     model = derive_arm(_load_model(args.model, args), inertial=args.inertial, method=args.method)
     derive_s = time.perf_counter() - start
@@ -165,6 +169,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..runs import make_config, simulate, with_gains, with_scenario
 
     refuse_options_that_do_not_apply(args)
+    if args.out:  # where the results go is checked before the run
+        npz = Path(args.out).with_suffix(".npz")
+        check_file_destination(npz, "--out")
+        check_file_destination(npz.with_suffix(".json"), "--out's sidecar")
+    if args.plot:
+        check_file_destination(args.plot, "--plot", FIGURE_SUFFIXES)
     fl = {} if args.fl_model_scale is None else {"fl_model_scale": args.fl_model_scale}
     k_c = {} if args.k_c is None else {"k_c": args.k_c}
     config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
@@ -204,6 +214,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..experiments import reproduce
 
     only = [x.strip() for x in args.only.split(",")] if args.only else None
+    check_directory(args.out)
     reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only)
     return 0
 
@@ -238,6 +249,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if bad:
         raise ConfigError(f"--controller: unknown {', '.join(bad)}; valid: {', '.join(CONTROLLERS)}")
     alphas = _parse_range(args.alpha)
+    check_directory(args.out)
     jobs = sweep_jobs(controllers, alphas, duration=args.duration)
     out = Path(args.out)
     res = run_many(jobs, str(out / "runs"), processes=args.jobs, progress=not args.no_progress)
@@ -266,6 +278,7 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
     from ..report.figures import lyapunov_figure
 
     refuse_options_that_do_not_apply(args)
+    check_directory(args.out)
     config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt, model=args.model,
                          arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None)
     config = with_scenario(config)
@@ -307,7 +320,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ..study import load_study, report_from_disk, run_study
 
     study = load_study(args.study)
-    out = Path(args.out) if args.out else Path("reports") / "study" / study.name
+    out = check_directory(Path(args.out) if args.out else Path("reports") / "study" / study.name)
     if args.report_only:
         outcome = report_from_disk(study, out)
         print(f"report of {len(outcome.rows)} of {len(study.runs)} runs: {out / 'STUDY.md'}", file=sys.stderr)
@@ -336,6 +349,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from ..runs.config import config_from_dict
     from ..sim.results import SimResult
 
+    check_file_destination(args.out, "--out", (".gif", ".mp4"))
     result = SimResult.load(args.run)
     # A saved run records the configuration that made it: the system is set up again from it, here at the top.
     setup = setup_run(config_from_dict(result.meta.get("config")))

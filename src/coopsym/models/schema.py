@@ -223,6 +223,20 @@ class Opaque(Table):
             self.wrong(value, path, problems)
 
 
+@dataclass(frozen=True)
+class Entries(Node):
+    """A table of any keys (another stage knows which), every value checked against ``item``."""
+
+    item: Node
+    what = "a table"
+
+    def check(self, value, path, problems):
+        if not isinstance(value, Mapping):
+            return self.wrong(value, path, problems)
+        for key, v in value.items():
+            self.item.check(v, f"{path}.{key}", problems)
+
+
 def check(value: Any, node: Node, path: str = "") -> list[str]:
     """Every problem of ``value`` against ``node``, one line each (empty: it conforms)."""
     problems: list[str] = []

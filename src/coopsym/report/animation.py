@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from matplotlib import animation as mpl_animation
 
 from ..codegen import numeric
 from ..errors import ConfigError
+from ..io import atomic_write, check_file_destination
 from ..symbolic.payload import grasp_points_function
 
 FORMATS = (".gif", ".mp4")
@@ -142,18 +142,13 @@ def animate(sc: Scene, path: str | os.PathLike, *, fps: float = 15.0, dpi: int =
         raise ConfigError(f"{path}: an animation is written as {' or '.join(FORMATS)}, got {path.suffix or 'no suffix'!r}")
     if path.suffix.lower() == ".mp4" and shutil.which("ffmpeg") is None:
         raise ConfigError(f"{path}: MP4 needs ffmpeg, which is not installed; write a .gif instead")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    check_file_destination(path, "animation")
     fig, draw = figure(sc)
     writer = mpl_animation.PillowWriter(fps=fps) if path.suffix.lower() == ".gif" else \
         mpl_animation.FFMpegWriter(fps=fps)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
     try:
         anim = mpl_animation.FuncAnimation(fig, draw, frames=sc.frames, blit=False)
-        anim.save(tmp, writer=writer, dpi=dpi)
-        os.replace(tmp, path)
+        atomic_write(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi))
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
     return path

@@ -192,7 +192,9 @@ def package(setup: RunSetup, Z_final: np.ndarray, logs: np.ndarray, wall: float)
             put(name + k, logs[:, sl[name + k]], unit)
         f_d = signals.get("f_d" + k, np.zeros_like(f[:, i]))
         put("f_err" + k, f[:, i] - f_d, wrench_units)
-    summary = guard_summary(summarize(time, signals, m, loop.dt) if logs.shape[0] else {}, signals, diverged)
+    with np.errstate(over="ignore"):  # a diverging run's last finite samples may square to inf: it is stated
+        summary = summarize(time, signals, m, loop.dt) if logs.shape[0] else {}
+    summary = guard_summary(summary, signals, diverged)
     summary.update({"wall_time_s": wall, "steps": int(logs.shape[0]), "dt": loop.dt, "compile_s": loop.compile_s,
                     "build_s": loop.build_s, "backend": loop.backend})
     if config.controller == "none":

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from .. import __version__
 from ..errors import ConfigError, SimulationDiverged
-from ..io import append_line, atomic_write_text
+from ..io import append_line, atomic_write_text, make_directory
 from ..lyapunov import cac_lyapunov_checks
 from ..report.study import write_report
 from ..runs import setup_run, simulate
@@ -223,7 +223,7 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
     unfinished runs up to ``retries`` times; a run that exhausts them is recorded as an error."""
     start = _time.perf_counter()
     out = Path(out)
-    (out / "rows").mkdir(parents=True, exist_ok=True)
+    make_directory(out / "rows", "study folder")
     done = _load_done(study, out, fresh)
     atomic_write_text(out / "study.json", json.dumps({
         "name": study.name, "fingerprint": study.fingerprint, "metrics": list(study.metrics), "runs": len(study.runs),

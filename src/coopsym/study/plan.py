@@ -19,7 +19,9 @@ import numpy as np
 from ..errors import ConfigError, ModelError
 from ..models.files import read_toml
 from ..runs import CONTROLLERS, config_key, make_config, with_gains, with_options
+from ..models.schema import check, unknown_key_message
 from ..runs.config import OPTION_NAMES
+from .schema import BASE, GAINS, HEAD, MAX_RUNS, STUDY_FILE
 from ..symbolic.closed_chain import PLANT_PARAMETER_NAMES
 
 DISTRIBUTIONS = ("uniform", "normal", "log-uniform")
@@ -186,8 +188,9 @@ def _parameter(name: str, spec, problems: list[str]) -> Parameter | None:
         if not _number(v):
             problems.append(f"{where}.{k}: expected a finite number, got {v!r}")
             ok = False
-    if not (isinstance(num, int) and not isinstance(num, bool) and num >= 1):
-        problems.append(f"{where}.num: expected an integer >= 1, got {num!r}")
+    if not (isinstance(num, int) and not isinstance(num, bool) and 1 <= num <= MAX_RUNS):
+        problems.append(f"{where}.num: expected an integer in [1, {MAX_RUNS}] (a study has at most {MAX_RUNS} "
+                        f"runs), got {num!r}")
         ok = False
     if spacing not in ("linear", "log"):
         problems.append(f"{where}.spacing: 'linear' or 'log', got {spacing!r}")
@@ -209,17 +212,12 @@ def _parameter(name: str, spec, problems: list[str]) -> Parameter | None:
 
 def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: str = "study") -> Study:
     """Validate a study's dict (the TOML's content) and expand its runs; every problem in one ConfigError."""
-    problems: list[str] = []
-    unknown = [k for k in data if k not in ("study", "base", "gains", "parameters")]
-    if unknown:
-        problems.append(f"unknown table(s) {', '.join(unknown)}; valid: study, base, gains, parameters")
+    problems: list[str] = [unknown_key_message(k, STUDY_FILE, "") for k in data if k not in STUDY_FILE.fields]
     head = data.get("study")
     if not isinstance(head, dict):
         problems.append("missing [study] table (name, controllers, metrics, seed, draws)")
         head = {}
-    bad = [k for k in head if k not in _STUDY_KEYS]
-    if bad:
-        problems.append(f"study: unknown key(s) {', '.join(bad)}; valid: {', '.join(_STUDY_KEYS)}")
+    problems += [unknown_key_message(k, HEAD, "study") for k in head if k not in _STUDY_KEYS]
     name = head.get("name", "study")
     if not (isinstance(name, str) and re.fullmatch(r"[A-Za-z0-9_-]+", name)):
         problems.append(f"study.name: letters, digits, '-' and '_' only, got {name!r}")
@@ -264,7 +262,10 @@ def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: st
         if k not in valid_base:
             why = (" (controllers are [study] controllers; gains are [gains.<controller>])"
                    if k in ("controller", "gains", "afc", "hic") else "")
-            problems.append(f"base: unknown key {k!r}{why}; valid: {', '.join(valid_base)}")
+            problems.append(unknown_key_message(k, BASE, "base").replace(f"key {k!r}", f"key {k!r}{why}", 1))
+        elif typed := check(base[k], BASE.fields[k], f"base.{k}"):  # a value of the wrong type goes no further
+            problems += typed
+            valid_base.remove(k)
     base = {k: v for k, v in base.items() if k in valid_base}
     if isinstance(base.get("model"), str):
         base["model"] = str((Path(base_dir) / base["model"]).resolve())
@@ -289,8 +290,8 @@ def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: st
             continue
         table = gains.get(c, {})
         if table and c != "none":
-            if not isinstance(table, dict):
-                problems.append(f"gains.{c}: expected a table of gains, got {table!r}")
+            if typed := check(table, GAINS.fields[c], f"gains.{c}"):
+                problems += typed
             else:
                 text = {k: ",".join(str(x) for x in v) if isinstance(v, list) else str(v) for k, v in table.items()}
                 try:
@@ -324,6 +325,11 @@ def study_from_dict(data: dict, *, base_dir: str | os.PathLike = ".", origin: st
     draws = draws or 1
 
     runs = []
+    n_runs = len(controllers) * draws * math.prod(len(p.values) for p in grid)
+    if n_runs > MAX_RUNS:  # decided before a run is expanded
+        problems.append(f"the study expands to {n_runs} runs ({len(controllers)} controllers x "
+                        f"{' x '.join(str(len(p.values)) for p in grid) or '1'} grid points x {draws} draws); at most "
+                        f"{MAX_RUNS}: split it into several study files")
     if not problems:
         runs = _expand(name, controllers, configs, grid, random, draws, seed, metrics, problems)
     if problems:
@@ -358,7 +364,7 @@ def _expand(name, controllers, configs, grid, random, draws, seed, metrics, prob
 def load_study(path: str | os.PathLike) -> Study:
     """Read and validate a study file (TOML; see the module docstring)."""
     try:
-        data = read_toml(path)
+        data = read_toml(path, "study file")
     except ModelError as err:
         raise ConfigError(str(err).replace("model file", "study file")) from None
     return study_from_dict(data, base_dir=Path(path).resolve().parent, origin=str(path))

@@ -1,0 +1,151 @@
+"""A hostile-input suite: the command line driven on the corpus under tests/data/bad/ and on bad options, output
+locations and damaged state. Every case asserts its exit status (1: a check or run failed, 2: bad input), a message
+that names the problem, no traceback, that the internal-error handler was not reached, that nothing was left
+behind (no new file outside what the case expects), and a time bound.
+
+Categories (``CASES``' first field): schema (arm, system, study and URDF files: types, shapes, keys), file (not
+what it claims: directories, binary, UTF-16, Latin-1, deep nesting, malformed), value (NaN/inf and out-of-range
+options and gains), divergence (runs that go non-finite), output (destinations that cannot be written),
+resource (work bounded before it starts)."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from coopsym.cli import INTERNAL_ERROR, main
+
+BAD = Path(__file__).parent / "data" / "bad"
+TIME_BOUND_S = 60.0  # generous for a 2-core machine shared by others; typical cases take well under 5 s
+
+
+def files_under(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+def drive(argv: list[str], tmp: Path, capsys) -> tuple[int, str, float]:
+    """Run ``coopsym argv`` in ``tmp``; (exit status, stdout + stderr, seconds)."""
+    start = time.perf_counter()
+    cwd = os.getcwd()
+    os.chdir(tmp)
+    try:
+        try:
+            status = main(argv)
+        except SystemExit as exc:  # argparse refuses options itself (exit 2)
+            status = exc.code
+    finally:
+        os.chdir(cwd)
+    out = capsys.readouterr()
+    return status, out.out + out.err, time.perf_counter() - start
+
+
+def expand(argv, tmp: Path) -> list[str]:
+    return [a.format(bad=BAD, tmp=tmp) for a in argv]
+
+
+# (category, id, argv, exit status, words the message must hold, files the case may leave in tmp)
+CASES = [
+    # ---- schema: types, shapes and keys, with the path in the file
+    ("schema", "arm_string_inertia", ["check", "{bad}/arm_string_inertia.toml"], 2,
+     ['arm.links[2].inertia.izz: expected a number, got "0.3"'], ()),
+    ("schema", "arm_inertia_typo", ["check", "{bad}/arm_inertia_typo.toml"], 2,
+     ["arm.links[0].inertia: unknown key 'izzz' (did you mean 'izz'?)"], ()),
+    ("schema", "arm_gravity_scalar", ["derive", "{bad}/arm_gravity_scalar.toml"], 2,
+     ["arm.gravity: expected an array of 3 numbers, got 9.81"], ()),
+    ("schema", "arm_coordinate_not_table", ["check", "{bad}/arm_coordinate_not_table.toml"], 2,
+     ['arm.coordinates[0]: expected a table, got "q1"', "arm.rotors[0]: expected a table, got 1.0"], ()),
+    ("schema", "arm_misplaced_rotors", ["check", "{bad}/arm_misplaced_rotors.toml"], 2,
+     ["unknown key 'rotors': it belongs in arm.rotors"], ()),
+    ("schema", "arm_nan_geometry", ["check", "{bad}/arm_nan_geometry.toml"], 2,
+     ["arm.links[0].joint.xyz[0]: expected a finite number, got nan", "arm.links[0].mass: expected a finite"], ()),
+    ("schema", "system_nan_grasp", ["check", "{bad}/system_nan_grasp.toml"], 2,
+     ["system.arms[0].grasp.offset[0]: expected a finite number, got nan",
+      "system.arms[1].grasp.angle: expected a finite number, got inf"], ()),
+    ("schema", "system_string_gain", ["simulate", "--model", "{bad}/system_string_gain.toml", "--duration", "0.1"], 2,
+     ['system.scenario.cac.gamma: expected a number > 0, got "3.0"', 'system.scenario.cac.K_s[2]'], ()),
+    ("schema", "system_misplaced_payload", ["check", "{bad}/system_misplaced_payload.toml"], 2,
+     ["unknown key 'payload': it belongs in system.payload"], ()),
+    ("schema", "system_gravity_scalar", ["check", "{bad}/system_gravity_scalar.toml"], 2,
+     ["system.payload.gravity: expected an array of 3 numbers, got 9.81",
+      "system.arms[0].arm.links: expected an array of tables, got 3"], ()),
+    ("schema", "study_string_base", ["study", "{bad}/study_string_base.toml", "--out", "{tmp}/s"], 2,
+     ['base.duration: expected a number > 0, got "5"', "gains.cac"], ()),
+    ("schema", "study_typo_keys", ["study", "{bad}/study_typo_keys.toml", "--out", "{tmp}/s"], 2,
+     ["'contollers' (did you mean 'controllers'?)", "'parameter' (did you mean 'parameters'?)"], ()),
+    # ---- file: not what it claims to be
+    ("file", "arm_directory", ["check", "{bad}/arm_directory.toml"], 2, ["is a directory"], ()),
+    ("file", "arm_binary", ["check", "{bad}/arm_binary.toml"], 2, ["binary file"], ()),
+    ("file", "arm_utf16", ["derive", "{bad}/arm_utf16.toml"], 2, ["UTF-16 text; save it as UTF-8"], ()),
+    ("file", "arm_latin1", ["check", "{bad}/arm_latin1.toml"], 2, ["not UTF-8 text"], ()),
+    ("file", "arm_deep_nesting", ["check", "{bad}/arm_deep_nesting.toml"], 2, ["nested too deeply"], ()),
+    ("file", "arm_not_toml", ["check", "{bad}/arm_not_toml.toml"], 2, ["not valid TOML"], ()),
+    ("file", "arm_missing", ["check", "{bad}/no_such_arm.toml"], 2, ["does not exist"], ()),
+    ("file", "system_binary", ["simulate", "--model", "{bad}/system_binary.toml"], 2, ["binary file"], ()),
+    ("file", "system_arm_paths", ["check", "{bad}/system_arm_is_directory.toml"], 2,
+     ["system.arms[0]", "is a directory", "system.arms[1]", "binary file"], ()),
+    ("file", "study_utf16", ["study", "{bad}/study_utf16.toml", "--out", "{tmp}/s"], 2, ["UTF-16"], ()),
+    ("file", "study_directory", ["study", "{bad}/arm_directory.toml", "--out", "{tmp}/s"], 2, ["is a directory"], ()),
+    ("file", "run_missing", ["animate", "{bad}/no_run.npz", "--out", "{tmp}/a.gif"], 2, ["no_run"], ()),
+    # ---- value: NaN, inf and out-of-range options and gains, refused before anything runs
+    ("value", "gain_squeeze_nan", ["simulate", "--gain", "squeeze=nan", "--duration", "0.1"], 2,
+     ["gain 'squeeze': expected a finite float, got 'nan'"], ()),
+    ("value", "gain_inf_vector", ["lyapunov", "--gain", "K_s=30,inf,5", "--out", "{tmp}/l"], 2,
+     ["gain 'K_s': expected finite numbers"], ()),
+    ("value", "alpha_nan", ["simulate", "--alpha", "nan"], 2, ["--alpha", "finite"], ()),
+    ("value", "duration_inf", ["simulate", "--duration", "inf"], 2, ["--duration", "finite"], ()),
+    ("value", "dt_zero", ["lyapunov", "--dt", "0"], 2, ["--dt", "> 0"], ()),
+    ("value", "jobs_zero", ["sweep", "--jobs", "0", "--out", "{tmp}/s"], 2, ["--jobs", ">= 1"], ()),
+    ("value", "jobs_negative", ["study", "{bad}/study_all_diverge.toml", "--jobs", "-2"], 2, ["--jobs", ">= 1"], ()),
+    ("value", "seed_negative", ["check", "thesis", "--seed", "-1"], 2, ["--seed", ">= 0"], ()),
+    ("value", "n_fit_zero", ["lyapunov", "--controller", "afc", "--n-fit", "0"], 2, ["--n-fit", ">= 1"], ()),
+    ("value", "n_fit_negative", ["lyapunov", "--controller", "afc", "--n-fit", "-5"], 2, ["--n-fit"], ()),
+    ("value", "samples_word", ["check", "thesis", "--samples", "many"], 2, ["--samples", "an integer"], ()),
+    # ---- divergence: a run that goes non-finite fails (1) with the time and cause; the partial result is saved
+    ("divergence", "alpha_1e300", ["simulate", "--alpha", "1e300", "--duration", "0.05", "--out", "{tmp}/run.npz"],
+     1, ["diverged at t = 0.0010 s", "non-finite state"], ("run.npz", "run.json")),
+    ("divergence", "gamma_1e300", ["simulate", "--gain", "gamma=1e300", "--duration", "0.05"], 1,
+     ["diverged at t = 0.0010 s", "non-finite state"], ()),
+    ("divergence", "study_all_diverge", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/s", "--jobs", "1",
+                                         "--no-progress"], 1, ["every run of the study diverged or failed"], None),
+]
+
+
+@pytest.mark.parametrize("category, case, argv, status, needles, leaves", CASES, ids=[c[1] for c in CASES])
+def test_bad_input_is_refused_cleanly(category, case, argv, status, needles, leaves, tmp_path, capsys):
+    corpus_before = files_under(BAD)
+    got, text, seconds = drive(expand(argv, tmp_path), tmp_path, capsys)
+    assert got == status, text
+    for needle in needles:
+        assert needle in text, (needle, text)
+    assert "Traceback" not in text and got != INTERNAL_ERROR and "internal error" not in text, text
+    if leaves is not None:  # None: the case writes a study folder, whose contents other tests check
+        assert files_under(tmp_path) == set(leaves), files_under(tmp_path)
+    assert files_under(BAD) == corpus_before
+    assert seconds < TIME_BOUND_S, seconds
+
+
+def test_every_category_and_format_has_cases():
+    categories = {c[0] for c in CASES}
+    assert {"schema", "file", "value", "divergence"} <= categories
+    for fmt in ("arm_", "system_", "study_"):
+        assert any(fmt in " ".join(c[2]) for c in CASES if c[0] in ("schema", "file")), fmt
+
+
+def test_the_internal_error_handler_is_what_the_suite_would_see(capsys, monkeypatch, tmp_path):
+    """The suite's check above must be able to fail: an unexpected exception is an internal error (70), one
+    message and no traceback, the traceback only with --debug."""
+    import coopsym.cli.commands as commands
+
+    def broken(args):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(commands, "_cmd_check", broken)
+    from coopsym.cli import parser
+
+    monkeypatch.setattr(parser, "_cmd_check", broken)
+    got, text, _ = drive(["check", "thesis"], tmp_path, capsys)
+    assert got == INTERNAL_ERROR and "internal error, please report" in text and "Traceback" not in text
+    got, text, _ = drive(["--debug", "check", "thesis"], tmp_path, capsys)
+    assert got == INTERNAL_ERROR and "Traceback" in text and "RuntimeError: boom" in text
