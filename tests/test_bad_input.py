@@ -107,30 +107,74 @@ CASES = [
      1, ["diverged at t = 0.0010 s", "non-finite state"], ("run.npz", "run.json")),
     ("divergence", "gamma_1e300", ["simulate", "--gain", "gamma=1e300", "--duration", "0.05"], 1,
      ["diverged at t = 0.0010 s", "non-finite state"], ()),
+    # ---- output: destinations that cannot be written are refused before the work, leaving nothing
+    ("output", "out_under_a_file", ["simulate", "--duration", "0.05", "--out", "{tmp}/afile/run.npz"], 2,
+     ["the folder of --out", "afile: is a file, expected a folder"], ()),
+    ("output", "out_is_a_directory", ["simulate", "--duration", "0.05", "--out", "{tmp}/adir.npz"], 2,
+     ["adir.npz: is a folder, expected a file name"], ()),
+    ("output", "plot_extension", ["simulate", "--duration", "0.05", "--plot", "{tmp}/fig.xyz"], 2,
+     ["--plot", "unsupported extension '.xyz'", ".png"], ()),
+    ("output", "plot_unwritable", ["simulate", "--duration", "0.05", "--plot", "/proc/coopsym/fig.png"], 2,
+     ["/proc"], ()),
+    ("output", "audit_out_is_a_file", ["audit", "thesis", "--samples", "2", "--out", "{tmp}/afile"], 2,
+     ["output folder", "afile: is a file, expected a folder"], ()),
+    ("output", "c_source_under_a_file", ["derive", "thesis", "--c-source", "{tmp}/afile/c"], 2,
+     ["--c-source folder"], ()),
+    ("output", "lyapunov_out_is_a_file", ["lyapunov", "--duration", "0.05", "--out", "{tmp}/afile"], 2,
+     ["is a file, expected a folder"], ()),
+    ("output", "sweep_out_is_a_file", ["sweep", "--alpha", "0", "--out", "{tmp}/afile"], 2,
+     ["is a file, expected a folder"], ()),
+    ("output", "study_out_is_a_file", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/afile"], 2,
+     ["is a file, expected a folder"], ()),
+    ("output", "animation_extension", ["animate", "{bad}/no_run.npz", "--out", "{tmp}/a.avi"], 2,
+     ["unsupported extension '.avi'"], ()),
+    # ---- resource: work bounded before it starts, the reason in the message
+    ("resource", "duration_1e9", ["simulate", "--duration", "1e9"], 2, ["GiB", "above the limit of 4 GiB",
+                                                                       "--max-log-gb"], ()),
+    ("resource", "dt_1e-9", ["lyapunov", "--dt", "1e-9", "--out", "{tmp}/l"], 2, ["GiB", "--max-log-gb"], ()),
+    ("resource", "max_log_gb_lowered", ["simulate", "--duration", "1", "--max-log-gb", "1e-6"], 2,
+     ["above the limit"], ()),
+    ("resource", "substeps_1e6", ["simulate", "--substeps", "1000000"], 2, ["run.substeps: must be in [1, 1000]"], ()),
+    ("resource", "samples_1e8", ["check", "thesis", "--samples", "100000000"], 2, ["--samples: at most 10000"], ()),
+    ("resource", "sweep_1e18_runs", ["sweep", "--alpha", "0:1e9:1e-9", "--out", "{tmp}/s"], 2,
+     ["1e+18 values; at most 10000"], ()),
+    ("resource", "study_huge_grid", ["study", "{bad}/study_huge_grid.toml", "--out", "{tmp}/s"], 2,
+     ["parameters.alpha.num: expected an integer in [1, 100000]"], ()),
+    ("resource", "arm_250_links", ["check", "{bad}/arm_250_links.toml"], 2, ["arm.links: at most 200 entries"], ()),
+    ("resource", "urdf_250_joints", ["derive", "{bad}/urdf_250_joints.urdf"], 2, ["links: at most 200 links"], ()),
     ("divergence", "study_all_diverge", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/s", "--jobs", "1",
                                          "--no-progress"], 1, ["every run of the study diverged or failed"], None),
 ]
 
 
+def prepare(tmp: Path) -> None:
+    """What the output cases find in their folder: a regular file and a folder named like a result."""
+    (tmp / "afile").write_text("not a folder\n")
+    (tmp / "adir.npz").mkdir()
+
+
 @pytest.mark.parametrize("category, case, argv, status, needles, leaves", CASES, ids=[c[1] for c in CASES])
 def test_bad_input_is_refused_cleanly(category, case, argv, status, needles, leaves, tmp_path, capsys):
     corpus_before = files_under(BAD)
+    if category == "output":
+        prepare(tmp_path)
+    found = files_under(tmp_path)
     got, text, seconds = drive(expand(argv, tmp_path), tmp_path, capsys)
     assert got == status, text
     for needle in needles:
         assert needle in text, (needle, text)
     assert "Traceback" not in text and got != INTERNAL_ERROR and "internal error" not in text, text
     if leaves is not None:  # None: the case writes a study folder, whose contents other tests check
-        assert files_under(tmp_path) == set(leaves), files_under(tmp_path)
+        assert files_under(tmp_path) == found | set(leaves), files_under(tmp_path)
     assert files_under(BAD) == corpus_before
     assert seconds < TIME_BOUND_S, seconds
 
 
 def test_every_category_and_format_has_cases():
     categories = {c[0] for c in CASES}
-    assert {"schema", "file", "value", "divergence"} <= categories
-    for fmt in ("arm_", "system_", "study_"):
-        assert any(fmt in " ".join(c[2]) for c in CASES if c[0] in ("schema", "file")), fmt
+    assert {"schema", "file", "value", "divergence", "output", "resource"} <= categories
+    for fmt in ("arm_", "system_", "study_", "urdf_"):
+        assert any(fmt in " ".join(c[2]) for c in CASES if c[0] in ("schema", "file", "resource")), fmt
 
 
 def test_the_internal_error_handler_is_what_the_suite_would_see(capsys, monkeypatch, tmp_path):
@@ -149,3 +193,10 @@ def test_the_internal_error_handler_is_what_the_suite_would_see(capsys, monkeypa
     assert got == INTERNAL_ERROR and "internal error, please report" in text and "Traceback" not in text
     got, text, _ = drive(["--debug", "check", "thesis"], tmp_path, capsys)
     assert got == INTERNAL_ERROR and "Traceback" in text and "RuntimeError: boom" in text
+
+
+def test_a_long_chain_within_the_limit_is_derived_in_seconds(tmp_path, capsys):
+    """The other side of the joint limit: a 50-joint URDF chain is derived and checked, well inside the bound."""
+    got, text, seconds = drive(["check", str(BAD / "urdf_50_joints.urdf"), "--samples", "2"], tmp_path, capsys)
+    assert got == 0 and "checks of the model passed" in text, text
+    assert seconds < TIME_BOUND_S

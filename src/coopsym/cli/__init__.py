@@ -22,6 +22,8 @@ import traceback
 from ..errors import CoopsymError
 from .parser import build_parser
 
+MAX_SAMPLES = 10_000
+"""The most random states per numeric check (``--samples``)."""
 INTERNAL_ERROR = 70
 """The exit status of an exception coopsym did not raise on purpose (a bug: EX_SOFTWARE of sysexits.h)."""
 
@@ -35,8 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     # The commands write figures to files and show none: a headless backend, unless the user chose one.
     os.environ.setdefault("MPLBACKEND", "Agg")
-    if getattr(args, "samples", 1) < 1:
-        parser.error("--samples must be at least 1")
+    if getattr(args, "samples", 1) > MAX_SAMPLES:
+        parser.error(f"--samples: at most {MAX_SAMPLES} random states per check (each is a full evaluation of the "
+                     f"model), got {args.samples}")
+    if getattr(args, "max_log_gb", None) is not None:  # the commands' runs and the processes they start
+        os.environ["COOPSYM_MAX_LOG_GB"] = repr(args.max_log_gb)
     try:
         return args.func(args)
     except CoopsymError as err:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -17,6 +18,8 @@ from ..io import FIGURE_SUFFIXES, atomic_write, check_directory, check_file_dest
 from .options import refuse_options_that_do_not_apply, run_title
 
 BUILTIN_MODELS = ("thesis",)
+MAX_RANGE = 10_000
+"""The most values a START:STOP:STEP range may hold."""
 
 
 def _load_model(spec: str, args: argparse.Namespace | None = None):
@@ -225,13 +228,20 @@ def _parse_range(text: str, option: str = "--alpha") -> list[float]:
     try:
         if ":" in text:
             a, b, step = (float(v) for v in text.split(":"))
-            if step <= 0 or b < a:
+            if not all(math.isfinite(v) for v in (a, b, step)) or step <= 0 or b < a:
                 raise ValueError
             n = int(round((b - a) / step))
+            if n + 1 > MAX_RANGE:
+                raise ConfigError(f"{option} {text}: {n + 1:.4g} values; at most {MAX_RANGE} (a run each): raise "
+                                  f"the step")
             return [round(a + k * step, 12) for k in range(n + 1)]
-        return [float(v) for v in text.split(",")]
+        values = [float(v) for v in text.split(",")]
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError
+        return values
     except ValueError:
-        raise ConfigError(f"{option}: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list, got {text!r}") from None
+        raise ConfigError(f"{option}: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list of finite numbers, "
+                          f"got {text!r}") from None
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

@@ -27,9 +27,15 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dt", type=positive_float, default=1e-3, help="controller sample period [s] (default 0.001)")
     p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
                                                         "cancellation: allowed, with a warning)")
+    _limits(p)
     p.add_argument("--gain", action="append", metavar="NAME=VALUE",
                    help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
                         "(HIC: cac.K_s=... for its CAC part, afc_every=1; AFC/HIC: labels=3); repeatable")
+
+
+def _limits(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-log-gb", type=positive_float, metavar="GB",
+                   help="refuse a run whose log would pass GB GiB (default 4; $COOPSYM_MAX_LOG_GB)")
 
 
 def _chain_links(p: argparse.ArgumentParser) -> None:
@@ -47,6 +53,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 def _parallel(p: argparse.ArgumentParser) -> None:
     """Options of the commands that run many simulations over local processes."""
     p.add_argument("--jobs", type=positive_int, default=None, help="local processes (default: all cores)")
+    _limits(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

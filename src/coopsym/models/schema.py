@@ -19,9 +19,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-MAX_JOINTS = 30
-"""The most links (and coordinates) an arm file may list: the recursive derivation of a 30-joint chain takes
-seconds; beyond it the symbolic expressions (and the compile) grow past what a run can use."""
+from ..symbolic.bodies import MAX_LINKS
+
+MAX_JOINTS = MAX_LINKS
+"""The most links (and coordinates, rotors, joint_map rows) an arm file may list
+(:data:`coopsym.symbolic.bodies.MAX_LINKS`)."""
 MAX_ENTRIES = 1000
 """The most entries of any other array in a file (a bound on the work before anything is built)."""
 

@@ -35,6 +35,7 @@ from ..control.afc import AFCGains
 from ..control.cac import CACGains
 from ..control.hic import HICGains
 from ..errors import ConfigError
+from .limits import MAX_SUBSTEPS
 from ..models import thesis as th
 from ..symbolic.closed_chain import PLANT_PARAMETERS
 
@@ -172,8 +173,9 @@ class SimulationConfig:
             out.append(f"run.duration: must be > 0 s, got {r.duration}")
         if not (math.isfinite(r.dt) and 0 < r.dt <= r.duration):
             out.append(f"run.dt: must be in (0, duration], got {r.dt}")
-        if r.substeps < 1:
-            out.append(f"run.substeps: must be >= 1, got {r.substeps}")
+        if not 1 <= r.substeps <= MAX_SUBSTEPS:
+            out.append(f"run.substeps: must be in [1, {MAX_SUBSTEPS}] (a stiffer plant wants a smaller dt), got "
+                       f"{r.substeps}")
         if r.backend not in BACKENDS:
             out.append(f"run.backend: 'c' or 'vm', got {r.backend!r}")
         if r.fuzzy_kernel not in FUZZY_KERNELS:

@@ -24,6 +24,7 @@ from ..control.feedback_linearization import fl_controller
 from ..control.hic import HICGains, hic_controller
 from ..control.reference import ExponentialTrajectory
 from ..errors import ConfigError
+from .limits import check_log_size
 from ..models import thesis as th
 from ..models.system_file import Scenario, load_system_and_scenario
 from ..sim.engine import CompiledLoop, build_loop
@@ -177,6 +178,14 @@ def make_controller(config: SimulationConfig, model: CooperativeModel, trajector
     return zero_controller(dofs, dt)
 
 
+def log_values(plant, controller: DecentralizedController) -> int:
+    """The values the loop logs per sample (:func:`coopsym.sim.engine.build_loop`'s log fields: X, tau, F_ce, tau_d,
+    g, T, V, the controller's signals, the flag), known before the loop is built."""
+    L = plant.layout
+    return (L.size + 2 * sum(L.dofs) + 2 * L.k0 * len(L.dofs) + 3
+            + sum(size for sigs in controller.log_signals for _, size, _ in sigs))
+
+
 def setup_run(config: SimulationConfig) -> RunSetup:
     """The :class:`RunSetup` of ``config`` (checked: every problem at once), memoized per process on everything
     but the run-time plant parameters."""
@@ -200,6 +209,7 @@ def setup_run(config: SimulationConfig) -> RunSetup:
         plant = build_plant(model, grasp=options.grasp, baumgarte=options.baumgarte, compliance=compliance,
                             disturbance=disturbance)
         ctrl = make_controller(config, model, traj, scenario, plant.layout.dofs)
+        check_log_size(config.run.n_steps, log_values(plant, ctrl), config.run.duration, config.run.dt)
         loop = build_loop(plant, ctrl, config.run.n_steps, substeps=config.run.substeps, backend=config.run.backend,
                           kernel=config.run.fuzzy_kernel)
         _SETUPS[key] = RunSetup(key, desc, model, scenario, traj, disturbance, loop)

@@ -7,11 +7,10 @@ from __future__ import annotations
 
 from ..models.schema import NUMBER, Array, Boolean, Either, Entries, Number, Opaque, Table, Text
 from ..runs.config import OPTION_NAMES
+from ..runs.limits import MAX_SUBSTEPS
 
 MAX_RUNS = 100_000
 """The most runs one study file may expand to (each is a simulation; a larger study is split into files)."""
-MAX_SUBSTEPS = 1000
-"""The most RK4 steps per sample (a stiffer plant wants a smaller dt, not 10^6 substeps)."""
 
 POSITIVE = Number(positive=True)
 _BASE_NODES = {"model": Text(), "adapt": Boolean(), "monitor": Boolean(), "grasp": Text(), "friction": Boolean(),

@@ -32,6 +32,8 @@ import numpy as np
 from ..errors import ModelError
 
 JOINT_TYPES = ("revolute", "prismatic", "fixed")
+MAX_LINKS = 200
+"""The most links an arm may have (a stated bound on the derivation's work; the recursive core takes ~4 s for 100)."""
 INERTIA_FRAMES = ("com", "joint")
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 # Arm names prefix the generated functions' names, which CasADi wants to start with a letter and hold no
@@ -279,6 +281,10 @@ class ArmDescription:
                        f"ending with _ (it prefixes the generated functions' names), got {self.name!r}")
         if not self.links:
             out.append("links: an arm needs at least one link, got none")
+        if len(self.links) > MAX_LINKS:
+            out.append(f"links: at most {MAX_LINKS} links, got {len(self.links)} (the derivation and the compiled "
+                       f"functions grow with the chain: 100 joints take about 4 s to derive and check)")
+            return out
         seen: dict[str, str] = {}
 
         def claim(name: Any, what: str) -> None:
