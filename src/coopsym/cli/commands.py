@@ -337,6 +337,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
         return 0
     outcome = run_study(study, out, processes=args.jobs, scheduler=args.scheduler, fresh=args.fresh,
                         save_runs=args.save_runs, progress=not args.no_progress, retries=args.retries)
+    if outcome.damaged:
+        print(f"coopsym: {len(outcome.damaged)} damaged row file(s) moved to {out / 'rows' / 'damaged'} and their runs "
+              f"done again: {'; '.join(outcome.damaged[:5])}" + (" ..." if len(outcome.damaged) > 5 else ""),
+              file=sys.stderr)
     failed = sum(1 for r in outcome.rows if r["status"] != "ok")
     print(f"{len(outcome.rows)} runs in {out / 'results.csv'} ({outcome.ran} now, {outcome.skipped} done before; "
           f"{failed} diverged or failed); report {out / 'STUDY.md'}", file=sys.stderr)

@@ -24,12 +24,59 @@ from ..sim.results import SimResult
 from .config import SimulationConfig
 from .simulate import simulate
 
-@functools.lru_cache(maxsize=4096)
 def config_key(config: SimulationConfig) -> str:
-    """A hash of everything a run depends on (the configuration and coopsym's version); memoized (a study asks for
-    each run's key several times)."""
-    text = json.dumps({"config": config.to_dict(), "coopsym": __version__}, sort_keys=True, default=str)
+    """A hash of everything a run depends on (the configuration, the contents of its system file and arm files,
+    and coopsym's version); memoized (a study asks for each run's key several times)."""
+    return _config_key(config, None if config.model is None else model_digest(config.model))
+
+
+@functools.lru_cache(maxsize=4096)
+def _config_key(config: SimulationConfig, digest: str | None) -> str:
+    content = {"config": config.to_dict(), "coopsym": __version__}
+    if digest is not None:  # the system's *contents*: an edited file is a different run
+        content["model_digest"] = digest
+    text = json.dumps(content, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def model_digest(path: str) -> str:
+    """SHA-256 of a system file's bytes and of the arm files (TOML, URDF) it names beside it, so that a run's key
+    changes when any of them is edited; memoized on the files' sizes and modification times."""
+    system = Path(path).resolve()
+    files = (system, *_arm_files(*_stat(system)))
+    return _digest(tuple(_stat(f) for f in files))
+
+
+def _stat(path: Path) -> tuple[str, int, int]:
+    try:
+        st = path.stat()
+        return str(path), st.st_size, st.st_mtime_ns
+    except OSError:
+        return str(path), -1, -1
+
+
+@functools.lru_cache(maxsize=256)
+def _arm_files(path: str, size: int, mtime_ns: int) -> tuple[Path, ...]:
+    """The arm files a system file names (those that exist beside it)."""
+    from ..models.files import read_toml
+
+    try:
+        arms = read_toml(path).get("system", {}).get("arms", [])
+    except CoopsymError:
+        return ()
+    models = [e.get("model") for e in (arms if isinstance(arms, list) else []) if isinstance(e, dict)]
+    return tuple((Path(path).parent / m).resolve() for m in models
+                 if isinstance(m, str) and (Path(path).parent / m).is_file())
+
+
+@functools.lru_cache(maxsize=256)
+def _digest(stats: tuple[tuple[str, int, int], ...]) -> str:
+    h = hashlib.sha256()
+    for name, size, _ in stats:
+        h.update(f"{Path(name).name} {size}\n".encode())
+        if size >= 0:
+            h.update(Path(name).read_bytes())
+    return h.hexdigest()
 
 
 def run_cached(config: SimulationConfig, cache: str, name: str) -> SimResult:

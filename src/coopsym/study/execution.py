@@ -25,6 +25,7 @@ from ..report.study import write_report
 from ..runs import setup_run, simulate
 from ..runs.runner import run_pool
 from .plan import RunSpec, Study
+from .resume import load_done, write_manifest
 from .statistics import summary_statistics
 
 # --------------------------------------------------------------------------------------------- one run
@@ -145,6 +146,7 @@ class StudyOutcome:
     skipped: int
     out: Path
     wall_s: float
+    damaged: tuple[str, ...] = ()  # row files found damaged, moved to rows/damaged/ and run again
 
 
 class _Recorder:
@@ -178,39 +180,6 @@ def _error_row(spec: RunSpec, message: str) -> dict:
             **{m: math.nan for m in spec.metrics}, "wall_time_s": math.nan}
 
 
-def _load_done(study: Study, out: Path, fresh: bool) -> dict[str, dict]:
-    """The rows already on disk for this study (none with ``fresh``); a plan that no longer matches them is refused."""
-    rows_dir, runs_dir = out / "rows", out / "runs"
-    marker = out / "study.json"
-    if fresh:
-        for p in [*rows_dir.glob("*.json"), *runs_dir.glob("*.json"), *runs_dir.glob("*.npz")]:
-            p.unlink()
-        for p in (out / "results.csv", marker):
-            if p.exists():
-                p.unlink()
-        return {}
-    done: dict[str, dict] = {}
-    for p in sorted(rows_dir.glob("*.json")):
-        row = json.loads(p.read_text())
-        done[row["id"]] = row
-    if not done:
-        return {}
-    plan = {r.id: r.key for r in study.runs}
-    stale = [i for i, row in done.items() if plan.get(i) != row["key"]]
-    previous = json.loads(marker.read_text()) if marker.exists() else {}
-    changed_metrics = previous.get("metrics") not in (None, list(study.metrics))
-    if stale or changed_metrics:
-        what = []
-        if stale:
-            what.append(f"{len(stale)} finished run(s) (e.g. {', '.join(sorted(stale)[:3])}) no longer match the "
-                        f"study's runs (a changed base, gains, parameter or seed, or fewer runs)")
-        if changed_metrics:
-            what.append(f"the metrics changed from {previous.get('metrics')} to {list(study.metrics)}")
-        raise ConfigError(f"{out} holds results of a different study: {'; '.join(what)}. Run with --fresh to "
-                          f"discard them, or choose another --out")
-    return done
-
-
 def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = None, scheduler: str | None = None,
               client=None, fresh: bool = False, save_runs: bool = False, progress: bool = True,
               retries: int = 2, report: bool = True) -> StudyOutcome:
@@ -224,10 +193,9 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
     start = _time.perf_counter()
     out = Path(out)
     make_directory(out / "rows", "study folder")
-    done = _load_done(study, out, fresh)
-    atomic_write_text(out / "study.json", json.dumps({
-        "name": study.name, "fingerprint": study.fingerprint, "metrics": list(study.metrics), "runs": len(study.runs),
-        "coopsym": __version__, "source": study.source}, indent=2, default=str) + "\n")
+    resumed = load_done(study, out, fresh)
+    done = resumed.done
+    write_manifest(study, out, __version__, save_runs)
     # Draw by draw, every controller in turn: an interrupted study has comparable partial results per controller.
     order = sorted(study.runs, key=lambda r: (r.draw, r.point, study.controllers.index(r.controller)))
     todo = [dataclasses.replace(r, save_path=str(out / "runs" / f"{r.id}.npz") if save_runs else None)
@@ -248,7 +216,7 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
         bar.close()
         atomic_write_text(out / "results.csv", table_csv(study, list(recorder.rows.values())))
     rows = tuple(recorder.rows[r.id] for r in study.runs if r.id in recorder.rows)
-    outcome = StudyOutcome(study, rows, len(todo), len(done), out, _time.perf_counter() - start)
+    outcome = StudyOutcome(study, rows, len(todo), len(done), out, _time.perf_counter() - start, resumed.damaged)
     if report and len(rows) == len(study.runs):
         write_report(outcome, summary_statistics(outcome.study, list(outcome.rows)))
     return outcome
@@ -257,7 +225,7 @@ def run_study(study: Study, out: str | os.PathLike, *, processes: int | None = N
 def report_from_disk(study: Study, out: str | os.PathLike) -> StudyOutcome:
     """Write the report from the runs already in ``out`` without running any (a partial study says so)."""
     out = Path(out)
-    done = _load_done(study, out, fresh=False)
+    done = load_done(study, out, fresh=False).done
     if not done:
         raise ConfigError(f"{out}: no finished runs of study {study.name!r} to report on; run the study first")
     rows = tuple(done[r.id] for r in study.runs if r.id in done)
