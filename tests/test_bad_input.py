@@ -6,7 +6,8 @@ behind (no new file outside what the case expects), and a time bound.
 Categories (``CASES``' first field): schema (arm, system, study and URDF files: types, shapes, keys), file (not
 what it claims: directories, binary, UTF-16, Latin-1, deep nesting, malformed), value (NaN/inf and out-of-range
 options and gains), divergence (runs that go non-finite), output (destinations that cannot be written),
-resource (work bounded before it starts)."""
+resource (work bounded before it starts), damage (a study folder left damaged). The damaged rows of a resumed
+study are tests/test_study_damage.py's."""
 from __future__ import annotations
 
 import os
@@ -87,6 +88,10 @@ CASES = [
      ["system.arms[0]", "is a directory", "system.arms[1]", "binary file"], ()),
     ("file", "study_utf16", ["study", "{bad}/study_utf16.toml", "--out", "{tmp}/s"], 2, ["UTF-16"], ()),
     ("file", "study_directory", ["study", "{bad}/arm_directory.toml", "--out", "{tmp}/s"], 2, ["is a directory"], ()),
+    ("file", "urdf_binary", ["check", "{bad}/urdf_binary.urdf"], 2, ["not well-formed XML"], ()),
+    ("file", "urdf_directory", ["derive", "{bad}/urdf_directory.urdf"], 2, ["Is a directory"], ()),
+    ("schema", "urdf_bad_numbers", ["check", "{bad}/urdf_bad_numbers.urdf"], 2,
+     ["<mass> value: expected 1 number, got 'abc'", "xyz: expected 3 numbers, got 'nan 0 0'"], ()),
     ("file", "run_missing", ["animate", "{bad}/no_run.npz", "--out", "{tmp}/a.gif"], 2, ["no_run"], ()),
     # ---- value: NaN, inf and out-of-range options and gains, refused before anything runs
     ("value", "gain_squeeze_nan", ["simulate", "--gain", "squeeze=nan", "--duration", "0.1"], 2,
@@ -142,6 +147,9 @@ CASES = [
      ["parameters.alpha.num: expected an integer in [1, 100000]"], ()),
     ("resource", "arm_250_links", ["check", "{bad}/arm_250_links.toml"], 2, ["arm.links: at most 200 entries"], ()),
     ("resource", "urdf_250_joints", ["derive", "{bad}/urdf_250_joints.urdf"], 2, ["links: at most 200 links"], ()),
+    # ---- damage: a study folder whose plan file was damaged is reported with what to do
+    ("damage", "study_damaged_plan", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/s"], 2,
+     ["study.json is damaged", "remove", "--fresh"], None),
     ("divergence", "study_all_diverge", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/s", "--jobs", "1",
                                          "--no-progress"], 1, ["every run of the study diverged or failed"], None),
 ]
@@ -158,6 +166,9 @@ def test_bad_input_is_refused_cleanly(category, case, argv, status, needles, lea
     corpus_before = files_under(BAD)
     if category == "output":
         prepare(tmp_path)
+    if case == "study_damaged_plan":
+        (tmp_path / "s" / "rows").mkdir(parents=True)
+        (tmp_path / "s" / "study.json").write_bytes(b'{"name": "diverge", "metr')
     found = files_under(tmp_path)
     got, text, seconds = drive(expand(argv, tmp_path), tmp_path, capsys)
     assert got == status, text
@@ -172,7 +183,7 @@ def test_bad_input_is_refused_cleanly(category, case, argv, status, needles, lea
 
 def test_every_category_and_format_has_cases():
     categories = {c[0] for c in CASES}
-    assert {"schema", "file", "value", "divergence", "output", "resource"} <= categories
+    assert {"schema", "file", "value", "divergence", "output", "resource", "damage"} <= categories
     for fmt in ("arm_", "system_", "study_", "urdf_"):
         assert any(fmt in " ".join(c[2]) for c in CASES if c[0] in ("schema", "file", "resource")), fmt
 
@@ -200,3 +211,13 @@ def test_a_long_chain_within_the_limit_is_derived_in_seconds(tmp_path, capsys):
     got, text, seconds = drive(["check", str(BAD / "urdf_50_joints.urdf"), "--samples", "2"], tmp_path, capsys)
     assert got == 0 and "checks of the model passed" in text, text
     assert seconds < TIME_BOUND_S
+
+
+def test_an_unwritable_compile_cache_falls_back_with_a_warning(tmp_path, capsys, monkeypatch):
+    (tmp_path / "afile").write_text("")
+    monkeypatch.setenv("COOPSYM_CACHE", str(tmp_path / "afile" / "cache"))
+    with pytest.warns(UserWarning, match="compile cache .*afile"):
+        # a loop no other test builds (setups are memoized per process): it is compiled here
+        got, text, _ = drive(["simulate", "--controller", "none", "--duration", "0.017", "--json"], tmp_path, capsys)
+    assert got == 0 and "\"steps\": 17" in text and "Traceback" not in text
+    assert files_under(tmp_path) == {"afile"}

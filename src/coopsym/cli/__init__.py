@@ -40,8 +40,20 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "samples", 1) > MAX_SAMPLES:
         parser.error(f"--samples: at most {MAX_SAMPLES} random states per check (each is a full evaluation of the "
                      f"model), got {args.samples}")
-    if getattr(args, "max_log_gb", None) is not None:  # the commands' runs and the processes they start
+    limit = os.environ.get("COOPSYM_MAX_LOG_GB")
+    if getattr(args, "max_log_gb", None) is not None:  # the command's runs and the processes it starts
         os.environ["COOPSYM_MAX_LOG_GB"] = repr(args.max_log_gb)
+    try:
+        return _run(args, debug)
+    finally:  # main() may be called again in this process (tests, notebooks): the limit was this command's
+        if limit is None:
+            os.environ.pop("COOPSYM_MAX_LOG_GB", None)
+        else:
+            os.environ["COOPSYM_MAX_LOG_GB"] = limit
+
+
+def _run(args, debug: bool) -> int:
+    """The command, every exception turned into its message and exit status."""
     try:
         return args.func(args)
     except CoopsymError as err:

@@ -1,0 +1,1 @@
+<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/><origin xyz="nan 0 0"/><axis xyz="0 0 1"/></joint><link name="b"><inertial><mass value="abc"/></inertial></link></robot>
