@@ -129,3 +129,52 @@ def test_run_keys_follow_the_model_files_contents(tmp_path):
     arm = tmp_path / "thesis_arm.toml"
     arm.write_text(arm.read_text().replace("mass = 30.0", "mass = 31.0"))
     assert config_key(make_config(model=str(system))) not in (key, edited)
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+def test_pool_workers_die_with_their_parent():
+    """kill -9 of a process running a pool: its workers (and multiprocessing's resource tracker) exit within
+    seconds instead of living on as orphans."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = ("from coopsym.runs.runner import run_pool\nimport time\n"
+              "run_pool(time.sleep, [120.0, 120.0], lambda i, o: None, processes=2, retries=0, "
+              "error_row=lambda i, m: m)\n")
+    parent = subprocess.Popen([sys.executable, "-c", script])
+    try:
+        deadline = time.time() + 60
+        while len(_children(parent.pid)) < 3 and time.time() < deadline:  # 2 workers + the resource tracker
+            time.sleep(0.2)
+        workers = _children(parent.pid)
+        assert len(workers) >= 2, workers
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.time() + 10
+        while any(_alive(w) for w in workers) and time.time() < deadline:
+            time.sleep(0.2)
+        assert not any(_alive(w) for w in workers), [w for w in workers if _alive(w)]
+    finally:
+        if parent.poll() is None:
+            parent.kill()

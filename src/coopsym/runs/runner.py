@@ -14,6 +14,8 @@ import hashlib
 import json
 import multiprocessing
 import os
+import threading
+import time
 from pathlib import Path
 
 from tqdm import tqdm
@@ -102,7 +104,8 @@ def run_pool(work, items: list, record, *, processes: int, retries: int, error_r
     attempts = {id(item): 0 for item in items}
     pending = list(items)
     while pending:
-        with concurrent.futures.ProcessPoolExecutor(processes, mp_context=ctx) as pool:
+        with concurrent.futures.ProcessPoolExecutor(processes, mp_context=ctx, initializer=_die_with_parent,
+                                                    initargs=(os.getpid(),)) as pool:
             futures = {pool.submit(work, item): item for item in pending}
             lost = []
             for fut in concurrent.futures.as_completed(futures):
@@ -123,6 +126,18 @@ def run_pool(work, items: list, record, *, processes: int, retries: int, error_r
                                              f"unfinished (retry limit {retries})"))
             else:
                 pending.append(item)
+
+
+def _die_with_parent(parent: int, every_s: float = 0.5) -> None:
+    """In a pool worker: exit as soon as the process that started it is gone (killed with -9, the worker would
+    otherwise live on, an orphan waiting for work that never comes)."""
+    def watch():
+        while True:
+            time.sleep(every_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="coopsym-die-with-parent", daemon=True).start()
 
 
 def _run_one(args):
