@@ -92,6 +92,10 @@ CASES = [
     ("file", "urdf_directory", ["derive", "{bad}/urdf_directory.urdf"], 2, ["Is a directory"], ()),
     ("schema", "urdf_bad_numbers", ["check", "{bad}/urdf_bad_numbers.urdf"], 2,
      ["<mass> value: expected 1 number, got 'abc'", "xyz: expected 3 numbers, got 'nan 0 0'"], ()),
+    ("file", "run_garbage", ["animate", "{bad}/run_garbage.npz", "--out", "{tmp}/a.gif"], 2,
+     ["run_garbage.npz: not a run saved by 'coopsym simulate --out' (or damaged)"], ()),
+    ("value", "system_with_link_options", ["check", "{bad}/../../../src/coopsym/models/data/thesis_system.toml",
+                                           "--tip-link", "x"], 2, ["--tip-link choose the chain of a .urdf"], ()),
     ("file", "run_missing", ["animate", "{bad}/no_run.npz", "--out", "{tmp}/a.gif"], 2, ["no_run"], ()),
     # ---- value: NaN, inf and out-of-range options and gains, refused before anything runs
     ("value", "gain_squeeze_nan", ["simulate", "--gain", "squeeze=nan", "--duration", "0.1"], 2,
@@ -150,6 +154,8 @@ CASES = [
     # ---- damage: a study folder whose plan file was damaged is reported with what to do
     ("damage", "study_damaged_plan", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/s"], 2,
      ["study.json is damaged", "remove", "--fresh"], None),
+    ("divergence", "lyapunov_alpha_1e300", ["lyapunov", "--alpha", "1e300", "--duration", "0.05", "--out", "{tmp}/l"],
+     1, ["diverged at t = 0.0010 s", "too few for its Lyapunov terms"], ()),
     ("divergence", "study_all_diverge", ["study", "{bad}/study_all_diverge.toml", "--out", "{tmp}/s", "--jobs", "1",
                                          "--no-progress"], 1, ["every run of the study diverged or failed"], None),
 ]
@@ -221,3 +227,16 @@ def test_an_unwritable_compile_cache_falls_back_with_a_warning(tmp_path, capsys,
         got, text, _ = drive(["simulate", "--controller", "none", "--duration", "0.017", "--json"], tmp_path, capsys)
     assert got == 0 and "\"steps\": 17" in text and "Traceback" not in text
     assert files_under(tmp_path) == {"afile"}
+
+
+def test_an_os_error_from_anywhere_is_one_line_naming_the_path(capsys, monkeypatch, tmp_path):
+    import errno
+
+    import coopsym.cli.parser as parser
+
+    def deep(args):
+        raise OSError(errno.ENAMETOOLONG, "File name too long", "runs/" + "x" * 400)
+
+    monkeypatch.setattr(parser, "_cmd_check", deep)
+    got, text, _ = drive(["check", "thesis"], tmp_path, capsys)
+    assert got == 2 and "File name too long" in text and "Traceback" not in text and len(text) < 300

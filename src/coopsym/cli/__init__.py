@@ -19,7 +19,7 @@ import os
 import sys
 import traceback
 
-from ..errors import CoopsymError
+from ..errors import CoopsymError, SimulationDiverged
 from .parser import build_parser
 
 MAX_SAMPLES = 10_000
@@ -56,12 +56,19 @@ def _run(args, debug: bool) -> int:
     """The command, every exception turned into its message and exit status."""
     try:
         return args.func(args)
+    except SimulationDiverged as err:  # a run that failed (commands that keep a partial result catch it first)
+        print(f"coopsym: {err}", file=sys.stderr)
+        return 1
     except CoopsymError as err:
         print(f"coopsym: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("coopsym: interrupted", file=sys.stderr)
         return 130
+    except OSError as err:  # the environment (a file system, a path), not a bug: one line naming the path
+        where = f"{str(err.filename)[:160]}: " if err.filename else ""
+        print(f"coopsym: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 2
     except MemoryError:
         print("coopsym: error: out of memory (make the run smaller: --duration, --dt, fewer runs)", file=sys.stderr)
         return 2

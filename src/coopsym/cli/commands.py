@@ -81,6 +81,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
         from ..models.system_file import is_system_file
 
         if is_system_file(args.model):
+            if args.base_link or args.tip_link:
+                raise ConfigError("--base-link and --tip-link choose the chain of a .urdf robot; in a system file "
+                                  "give base_link and tip_link in the arm's [[system.arms]] entry")
             return _check_system(args)
     model = derive_arm(_load_model(args.model, args))
     report = arm_checks(model, samples=args.samples, seed=args.seed)
@@ -361,10 +364,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from ..report.animation import animate, scene
     from ..runs import setup_run
     from ..runs.config import config_from_dict
-    from ..sim.results import SimResult
 
     check_file_destination(args.out, "--out", (".gif", ".mp4"))
-    result = SimResult.load(args.run)
+    result = _load_run(args.run)
     # A saved run records the configuration that made it: the system is set up again from it, here at the top.
     setup = setup_run(config_from_dict(result.meta.get("config")))
     title = f"{setup.config.controller.upper()}, alpha = {setup.config.alpha:g}: {Path(args.run).name}"
@@ -372,3 +374,22 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     path = animate(sc, args.out, fps=args.fps)
     print(f"wrote {path} ({sc.frames} frames)", file=sys.stderr)
     return 0
+
+
+def _load_run(path: str):
+    """A run saved by ``simulate --out``; a file that is not one (damaged, truncated, another program's) is a
+    ConfigError naming it."""
+    import zipfile
+
+    from ..sim.results import SimResult
+
+    try:
+        result = SimResult.load(path)
+    except CoopsymError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as err:
+        raise ConfigError(f"{path}: not a run saved by 'coopsym simulate --out' (or damaged): "
+                          f"{type(err).__name__}: {str(err)[:200]}") from None
+    if not isinstance(result.meta, dict) or not isinstance(result.meta.get("config"), dict):
+        raise ConfigError(f"{path}: its sidecar {Path(path).with_suffix('.json').name} lacks the run's configuration")
+    return result

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..codegen import numeric
 from ..control.cac import sliding_reference
-from ..errors import ConfigError
+from ..errors import ConfigError, SimulationDiverged
 from ..runs.setup import RunSetup
 from ..sim.results import SimResult
 from ..symbolic.regressor import regressor
@@ -59,6 +59,11 @@ def run_context(setup: RunSetup, res: SimResult, *, backend: str | None = None) 
     if len(gains) != m:
         raise ConfigError(f"Lyapunov terms: {len(gains)} gain sets for {m} arms")
     time = np.asarray(res.time, float)
+    if time.size < 3 and res.diverged is not None:
+        err = SimulationDiverged(f"the run diverged at t = {res.diverged['time']:.4f} s ({res.diverged['reason']}) "
+                                 f"after {time.size} sample(s): too few for its Lyapunov terms (3 needed)")
+        err.result = res
+        raise err
     if time.size < 3:
         raise ConfigError("Lyapunov terms: need at least 3 samples")
     return RunContext(setup, tuple(dict(g) for g in gains), tuple(ctrl.get("unknown", ["payload.mass"])),
