@@ -240,3 +240,10 @@ def test_an_os_error_from_anywhere_is_one_line_naming_the_path(capsys, monkeypat
     monkeypatch.setattr(parser, "_cmd_check", deep)
     got, text, _ = drive(["check", "thesis"], tmp_path, capsys)
     assert got == 2 and "File name too long" in text and "Traceback" not in text and len(text) < 300
+
+
+def test_the_exit_statuses_are_in_the_help(tmp_path, capsys):
+    got, text, _ = drive(["--help"], tmp_path, capsys)
+    assert got == 0
+    for line in ("exit status:", "0  success", "1  a check or a run failed", "2  bad input", "70 internal error"):
+        assert line in text, line
