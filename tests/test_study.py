@@ -280,7 +280,7 @@ def _slow_study(tmp_path: Path, n: int, substeps: int = 40) -> dict:
 def _wait_rows(folder: Path, at_least: int, proc=None, timeout: float = 240.0) -> int:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        n = len(list((folder / "rows").glob("*.json"))) if (folder / "rows").exists() else 0
+        n = len(list((folder / "rows").glob("[!.]*.json"))) if (folder / "rows").exists() else 0
         if n >= at_least:
             return n
         if proc is not None and proc.poll() is not None:
@@ -302,7 +302,7 @@ def test_kill_and_resume_loses_nothing_and_matches_an_uninterrupted_run(tmp_path
     finally:
         if proc.poll() is None:
             proc.kill()
-    done = len(list((out / "rows").glob("*.json")))
+    done = len(list((out / "rows").glob("[!.]*.json")))  # not the temporary file of a write the kill cut short
     assert 3 <= done < 24, "the study should have been killed midway"
     assert not (out / "STUDY.md").exists()
     partial = read_table(out / "results.csv")

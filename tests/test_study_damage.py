@@ -178,3 +178,15 @@ def test_pool_workers_die_with_their_parent():
     finally:
         if parent.poll() is None:
             parent.kill()
+
+
+def test_the_temporary_file_of_a_killed_write_is_no_row(undamaged, tmp_path):
+    out = tmp_path / "study"
+    shutil.copytree(undamaged, out)
+    first = sorted((out / "rows").glob("*.json"))[0]
+    leftover = out / "rows" / f".{first.stem}.k3j2x9.json"  # as io.atomic_path names them
+    leftover.write_text('{"id": "cac-g0-d0')
+    first.unlink()
+    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False)
+    assert outcome.ran == 1 and outcome.damaged == () and not leftover.exists()
+    assert table_without_times(out / "results.csv") == table_without_times(undamaged / "results.csv")

@@ -124,6 +124,10 @@ def load_done(study: Study, out: Path, fresh: bool) -> Resumed:
     plan = {r.id: r.key for r in study.runs}
     done, damaged = {}, []
     for p in sorted(rows_dir.glob("*.json")):
+        if p.name.startswith("."):  # a temporary file of a write that was killed: the study's own, removed
+            if p.name[1:].rsplit(".", 2)[0] in plan:  # .<id>.<random>.json
+                p.unlink()
+            continue
         row, problem = row_problem(p, plan)
         if row is None:
             damaged.append(f"{_move_aside(p, rows_dir / 'damaged')} ({problem})")
