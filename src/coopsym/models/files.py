@@ -145,7 +145,7 @@ def read_bytes(path, what: str = "model file", limit: int = MAX_FILE_BYTES) -> b
         raise ModelError(f"{path}: cannot read it: {err.strerror}", context=what) from None
     if not stat.S_ISREG(st.st_mode):
         kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise ModelError(f"{path}: is {kind}; expected a {what} (.toml)", context=what)
+        raise ModelError(f"{path}: is {kind}; expected a {what}", context=what)
     if st.st_size > limit:
         raise ModelError(f"{path}: {st.st_size} bytes; a {what} may have at most {limit} bytes", context=what)
     try:

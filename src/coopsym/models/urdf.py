@@ -290,12 +290,9 @@ def _read_xml(path: str) -> Element:
     import defusedxml
     import defusedxml.ElementTree as SafeET
 
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ModelError(f"URDF file {path!r} does not exist", context="URDF file") from None
-    except OSError as err:
-        raise ModelError(f"cannot read URDF file {path!r}: {err.strerror or err}", context="URDF file") from None
+    from .files import read_bytes  # missing, not a regular file, unreadable or over 16 MiB: one ModelError
+
+    data = read_bytes(path, "URDF file", limit=16 * 2**20)
     try:
         return SafeET.fromstring(data, forbid_dtd=False, forbid_entities=True, forbid_external=True)
     except defusedxml.EntitiesForbidden as err:
