@@ -123,3 +123,15 @@ def test_a_study_counts_a_run_with_non_finite_samples_as_diverged(monkeypatch):
     assert row["status"] == "diverged" and "non-finite" in row["error"]
     monkeypatch.setattr(st, "simulate", real)
     assert st.execute(study.runs[0])["status"] == "ok"
+
+
+def test_compiler_flags_that_would_blind_the_divergence_test_are_refused(monkeypatch):
+    from coopsym.codegen import default_flags
+    from coopsym.errors import ConfigError
+
+    monkeypatch.setenv("COOPSYM_CFLAGS", "-O3 -march=native")
+    assert default_flags()[:2] == ("-O3", "-march=native")
+    for flag in ("-ffast-math", "-Ofast", "-ffinite-math-only"):
+        monkeypatch.setenv("COOPSYM_CFLAGS", f"-O2 {flag}")
+        with pytest.raises(ConfigError, match="assume no NaN or inf"):
+            default_flags()

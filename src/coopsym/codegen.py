@@ -66,7 +66,14 @@ def compile_flags(level: str = "-O2", *, native: bool = False, extra: tuple[str,
 def default_flags() -> tuple[str, ...]:
     """``$COOPSYM_CFLAGS`` (split on spaces) plus the shared-library flags when set, else :data:`DEFAULT_FLAGS`."""
     env = os.environ.get("COOPSYM_CFLAGS", "").split()
+    unsafe = [f for f in env if f in _NAN_BLIND]
+    if unsafe:  # the loop's divergence test compares |x| <= DBL_MAX; these flags allow the compiler to drop it
+        raise ConfigError(f"COOPSYM_CFLAGS: {' '.join(unsafe)} assume no NaN or inf, so a diverging run may go "
+                          f"unnoticed; use -O3 (with -march=native) instead")
     return (*env, *_LINK_FLAGS) if env else DEFAULT_FLAGS
+
+
+_NAN_BLIND = ("-ffast-math", "-Ofast", "-ffinite-math-only")
 
 
 def find_compiler() -> str | None:
