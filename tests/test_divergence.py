@@ -50,6 +50,18 @@ def test_the_finiteness_test_survives_casadi_and_the_c_compiler():
         assert float(np.asarray(fn(np.array(value))).ravel()[0]) == expected, value
 
 
+def test_the_generated_c_of_the_loop_holds_the_finiteness_comparisons():
+    """In the step the loop compiles: the comparison with DBL_MAX survives CasADi's simplification (twice: the
+    next state and the log)."""
+    from coopsym.codegen import generate_source
+
+    source = generate_source(setup_run(make_config(duration=0.05)).loop.step)
+    constants = [line for line in source.splitlines() if "= 1.7976931348623157e+308;" in line]
+    assert constants, "DBL_MAX is not in the generated step"
+    compared = [line for line in source.splitlines() if "<=" in line and "(*cr++)<=" in line.replace(" ", "")]
+    assert len(compared) >= 2, compared
+
+
 @pytest.mark.parametrize("backend", ["c", "vm"])
 def test_nan_through_a_gain_stops_the_run_at_once_and_names_the_torque(backend):
     gains = dataclasses.replace(THESIS_CAC_GAINS, squeeze=NAN)
