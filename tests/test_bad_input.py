@@ -112,6 +112,8 @@ CASES = [
     ("value", "dt_zero", ["lyapunov", "--dt", "0"], 2, ["--dt", "> 0"], ()),
     ("value", "jobs_zero", ["sweep", "--jobs", "0", "--out", "{tmp}/s"], 2, ["--jobs", ">= 1"], ()),
     ("value", "jobs_negative", ["study", "{bad}/study_all_diverge.toml", "--jobs", "-2"], 2, ["--jobs", ">= 1"], ()),
+    ("value", "sweep_no_controller", ["sweep", "--controller", ",", "--out", "{tmp}/s"], 2,
+     ["--controller: expected a comma list"], ()),
     ("value", "seed_negative", ["check", "thesis", "--seed", "-1"], 2, ["--seed", ">= 0"], ()),
     ("value", "n_fit_zero", ["lyapunov", "--controller", "afc", "--n-fit", "0"], 2, ["--n-fit", ">= 1"], ()),
     ("value", "n_fit_negative", ["lyapunov", "--controller", "afc", "--n-fit", "-5"], 2, ["--n-fit"], ()),

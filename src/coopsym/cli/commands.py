@@ -259,6 +259,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     controllers = [c.strip() for c in args.controller.split(",") if c.strip()]
     bad = [c for c in controllers if c not in CONTROLLERS]
+    if not controllers:
+        raise ConfigError(f"--controller: expected a comma list of {', '.join(CONTROLLERS)}, got {args.controller!r}")
     if bad:
         raise ConfigError(f"--controller: unknown {', '.join(bad)}; valid: {', '.join(CONTROLLERS)}")
     alphas = _parse_range(args.alpha)
