@@ -272,6 +272,9 @@ def scenario_from_dict(raw: Mapping, desc: CooperativeDescription) -> Scenario:
     if pose is not None and (pose := _numbers(pose, k0)) is None:
         problems.append(f"{where}.initial_pose: expected {k0} finite numbers, got {raw['initial_pose']!r}")
     guess = raw.get("ik_guess")
+    if guess is not None and not isinstance(guess, list):
+        problems.append(f"{where}.ik_guess: expected an array of joint angles (or one per arm), got {shown(guess)}")
+        guess = None
     if guess is not None:
         per_arm = guess if guess and isinstance(guess[0], list) else [guess] * len(dofs)
         parsed = tuple(_numbers(g, n) for g, n in zip(per_arm, dofs))
