@@ -257,3 +257,19 @@ def test_the_exit_statuses_are_in_the_help(tmp_path, capsys):
     assert got == 0
     for line in ("exit status:", "0  success", "1  a check or a run failed", "2  bad input", "70 internal error"):
         assert line in text, line
+
+
+@pytest.mark.parametrize("argv, status", [(["check", str(BAD / "arm_binary.toml")], 2),
+                                          (["simulate", "--gain", "squeeze=nan"], 2),
+                                          (["simulate", "--alpha", "1e300", "--duration", "0.02"], 1)])
+def test_the_installed_command_line_says_the_same_in_a_process_of_its_own(argv, status, tmp_path):
+    """The entry point as a user runs it (its own process: nothing of the test's process helps it)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "coopsym.cli", *argv], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=TIME_BOUND_S, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    assert proc.returncode == status, proc.stderr
+    assert "Traceback" not in proc.stderr + proc.stdout and "internal error" not in proc.stderr
+    assert proc.stderr.startswith("coopsym") or "coopsym:" in proc.stderr, proc.stderr
+    assert list(tmp_path.iterdir()) == []
