@@ -1,10 +1,10 @@
 """The schemas of coopsym's TOML formats (arm, system with its scenario; the study file's are in
-:mod:`coopsym.study.plan`), checked before anything is built: types, shapes, ranges and allowed keys at every
+:mod:`coopsym.study.schema`), checked before anything is built: types, shapes, ranges and allowed keys at every
 level, every problem at once, each with its path in the file and close matches for unknown keys::
 
     arm.links[2].inertia.izz: expected a number, got "0.3"
     arm.links[0].inertia: unknown key 'izzz' (did you mean 'izz'?); valid keys are about, ixx, ...
-    rotors: unknown table (did you mean arm.rotors, i.e. [[arm.rotors]]?)
+    unknown key 'rotors': it belongs in arm.rotors (write it as [[arm.rotors]]); valid keys here are arm
 
 Hand-written rather than a library: the messages above (path, what was expected, what came, the close match,
 where a misplaced table belongs) are the point, and the few node kinds below are all the formats need. The
@@ -278,7 +278,8 @@ SCENARIO = Table({"trajectory": Array(Array(NUMBER, (5,)), most=6),
                   "ik_guess": Either((Array(NUMBER, most=MAX_JOINTS), Array(Array(NUMBER, most=MAX_JOINTS),
                                                                             most=MAX_ENTRIES))),
                   "cac": CAC, "hic": HIC}, required=("trajectory",), label="[system.scenario]")
-"""Checked by :func:`coopsym.models.system_file.scenario_from_dict`, which knows k0 and the arms' joints."""
+"""Its keys and its gain tables are checked by :func:`coopsym.models.system_file.scenario_from_dict`, with the
+rows and vectors whose sizes depend on the system (k0, the arms' joints)."""
 PAYLOAD = Table({"mass": NUMBER, "inertia": Either((NUMBER, Array(NUMBER, (3,)))),
                  "gravity": VECTOR3, "kind": Text(("planar", "spatial"))}, required=("mass", "inertia"),
                 label="[system.payload]")
