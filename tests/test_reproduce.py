@@ -74,7 +74,8 @@ def test_gain_overrides_and_unknown_names(capsys):
     assert hic.gains.cac.gamma == 4.0 and hic.gains.afc_every == 2
     with pytest.raises(ConfigError) as exc:
         ex.with_gains(ex.make_config(), {"Kp": "1", "gamma": "x"})
-    assert "unknown gain 'Kp' for cac; valid: gamma, K_s" in str(exc.value) and "expected a finite float, got 'x'" in str(exc.value)
+    assert "unknown gain 'Kp' for cac; valid: gamma, K_s" in str(exc.value)
+    assert "expected a finite float, got 'x'" in str(exc.value)
     assert main(["simulate", "--duration", "0.2", "--gain", "Kd=3"]) == 2
     assert "unknown gain 'Kd'" in capsys.readouterr().err
 

@@ -113,8 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="FL only: its model D^, C^, G^ = scale x nominal (experiment 2 of Sec. 4.2: 1.01; default 1)")
     p.add_argument("--substeps", type=positive_int, default=1, help="RK4 steps of the plant per sample (default 1)")
     p.add_argument("--plant", choices=("rigid", "compliant"), default="rigid", help="grasp model (default rigid)")
-    p.add_argument("--k-c", dest="k_c", type=positive_float, help="compliant grasp stiffness [N/m] (with --plant compliant; "
-                                                          "default 300, Table 3.1)")
+    p.add_argument("--k-c", dest="k_c", type=positive_float,
+                   help="compliant grasp stiffness [N/m] (with --plant compliant; "
+                        "default 300, Table 3.1)")
     p.add_argument("--no-friction", action="store_true", help="remove the arms' viscous and Coulomb friction")
     p.add_argument("--frozen", action="store_true", help="cac, afc, hic: freeze the adaptation at its initial "
                                                          "value (ablation)")
@@ -174,7 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="RUN.npz", help="a saved run (RUN.npz and RUN.json side by side)")
     p.add_argument("--out", metavar="FILE.gif", required=True, help="the animation: .gif, or .mp4 (needs ffmpeg)")
     p.add_argument("--fps", type=positive_float, default=15.0, help="frames per second of the animation (default 15)")
-    p.add_argument("--speed", type=positive_float, default=1.0, help="play the run this many times faster than real time")
+    p.add_argument("--speed", type=positive_float, default=1.0,
+                   help="play the run this many times faster than real time")
     p.set_defaults(func=_cmd_animate)
     return parser
 
@@ -195,6 +197,7 @@ def _add_study(sub) -> None:
     p.add_argument("--save-runs", action="store_true", help="also save each run's result (OUT/runs/<id>.npz)")
     p.add_argument("--report-only", action="store_true", help="write the report from the runs in OUT, run nothing "
                                                               "(e.g. of a partial study)")
-    p.add_argument("--retries", type=nonnegative_int, default=2, help="times a run is retried after its worker died (default 2)")
+    p.add_argument("--retries", type=nonnegative_int, default=2,
+                   help="times a run is retried after its worker died (default 2)")
     _parallel(p)
     p.set_defaults(func=_cmd_study, fresh=False)

@@ -14,8 +14,9 @@ controllers adapt ~10^5 parameters) while it logs a small vector per sample. Wit
 ``backend='vm'``, the same step runs under ``Function.mapaccum`` on CasADi's virtual machine.
 
 Divergence: a sample whose next state or log is non-finite (NaN, inf), or whose next state leaves ``bound``
-(max |X|), sets a flag carried in the loop state; from then on the state is frozen. The run returns everything up to the last finite sample and raises
-:class:`~coopsym.errors.SimulationDiverged` with the time, the last good state and the partial result.
+(max |X|), sets a flag carried in the loop state; from then on the state is frozen. The run returns everything up
+to the last finite sample and raises :class:`~coopsym.errors.SimulationDiverged` with the time, the last good
+state and the partial result.
 """
 from __future__ import annotations
 
