@@ -273,3 +273,13 @@ def test_the_installed_command_line_says_the_same_in_a_process_of_its_own(argv, 
     assert "Traceback" not in proc.stderr + proc.stdout and "internal error" not in proc.stderr
     assert proc.stderr.startswith("coopsym") or "coopsym:" in proc.stderr, proc.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("controller", ["cac", "afc", "fl", "none"])
+def test_the_log_estimate_is_the_loops_log(controller):
+    """The resource check counts the values the loop will log before it is built: the count is the layout's."""
+    from coopsym.runs import make_config, setup_run
+    from coopsym.runs.setup import log_values
+
+    setup = setup_run(make_config(controller, duration=0.05))
+    assert log_values(setup.loop.plant, setup.loop.controller) == setup.loop.layout.n_log
