@@ -8,28 +8,73 @@
     coopsym study STUDY.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--fresh] [--save-runs]
     coopsym animate RUN.npz --out FILE.gif [--fps F] [--speed S]   the run as an animation
 
-Errors in the input are reported in one message, with exit status 2 and no traceback. The parser is
-:mod:`coopsym.cli.parser`, the commands :mod:`coopsym.cli.commands`.
+Exit status: 0 success, 1 a check or run failed (a diverged run: the time and cause named, the partial result
+saved), 2 bad input (one message, every problem, no traceback), 70 an internal error ("please report"; the
+traceback only with ``--debug``). The parser is :mod:`coopsym.cli.parser`, the commands
+:mod:`coopsym.cli.commands`.
 """
 from __future__ import annotations
 
 import os
 import sys
+import traceback
 
-from ..errors import CoopsymError
+from ..errors import CoopsymError, SimulationDiverged
 from .parser import build_parser
+
+MAX_SAMPLES = 10_000
+"""The most random states per numeric check (``--samples``)."""
+INTERNAL_ERROR = 70
+"""The exit status of an exception coopsym did not raise on purpose (a bug: EX_SOFTWARE of sysexits.h)."""
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run ``coopsym`` with ``argv`` (default: the process's); an input error is one message and exit status 2."""
+    """Run ``coopsym`` with ``argv`` (default: the process's); see the module docstring for the exit statuses."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv  # anywhere on the line, before or after the command
+    argv = [a for a in argv if a != "--debug"]
     parser = build_parser()
     args = parser.parse_args(argv)
     # The commands write figures to files and show none: a headless backend, unless the user chose one.
     os.environ.setdefault("MPLBACKEND", "Agg")
-    if getattr(args, "samples", 1) < 1:
-        parser.error("--samples must be at least 1")
+    if getattr(args, "samples", 1) > MAX_SAMPLES:
+        parser.error(f"--samples: at most {MAX_SAMPLES} random states per check (each is a full evaluation of the "
+                     f"model), got {args.samples}")
+    limit = os.environ.get("COOPSYM_MAX_LOG_GB")
+    if getattr(args, "max_log_gb", None) is not None:  # the command's runs and the processes it starts
+        os.environ["COOPSYM_MAX_LOG_GB"] = repr(args.max_log_gb)
+    try:
+        return _run(args, debug)
+    finally:  # main() may be called again in this process (tests, notebooks): the limit was this command's
+        if limit is None:
+            os.environ.pop("COOPSYM_MAX_LOG_GB", None)
+        else:
+            os.environ["COOPSYM_MAX_LOG_GB"] = limit
+
+
+def _run(args, debug: bool) -> int:
+    """The command, every exception turned into its message and exit status."""
     try:
         return args.func(args)
+    except SimulationDiverged as err:  # a run that failed (commands that keep a partial result catch it first)
+        print(f"coopsym: {err}", file=sys.stderr)
+        return 1
     except CoopsymError as err:
         print(f"coopsym: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("coopsym: interrupted", file=sys.stderr)
+        return 130
+    except OSError as err:  # the environment (a file system, a path), not a bug: one line naming the path
+        where = f"{str(err.filename)[:160]}: " if err.filename else ""
+        print(f"coopsym: error: {where}{err.strerror or err}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("coopsym: error: out of memory (make the run smaller: --duration, --dt, fewer runs)", file=sys.stderr)
+        return 2
+    except Exception as err:  # noqa: BLE001 - the one place an unexpected exception becomes a message
+        if debug:
+            traceback.print_exc()
+        print(f"coopsym: internal error, please report (with the command line; --debug shows the traceback): "
+              f"{type(err).__name__}: {err}", file=sys.stderr)
+        return INTERNAL_ERROR

@@ -10,14 +10,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
 from ..errors import ConfigError, CoopsymError
-from ..io import atomic_write
+from ..io import FIGURE_SUFFIXES, atomic_write, check_directory, check_file_destination
 from .options import refuse_options_that_do_not_apply, run_title
 
 BUILTIN_MODELS = ("thesis",)
+MAX_RANGE = 10_000
+"""The most values a START:STOP:STEP range may hold."""
 
 
 def _load_model(spec: str, args: argparse.Namespace | None = None):
@@ -46,6 +49,8 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     from ..report.figures import thesis_configuration_figure
     from ..report.markdown import audit_markdown
 
+    if args.out:
+        check_directory(args.out)
     report = audit_thesis(samples=args.samples, seed=args.seed)
     if args.out:
         out = Path(args.out)
@@ -77,6 +82,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
         from ..models.system_file import is_system_file
 
         if is_system_file(args.model):
+            if args.base_link or args.tip_link:
+                raise ConfigError("--base-link and --tip-link choose the chain of a .urdf robot; in a system file "
+                                  "give base_link and tip_link in the arm's [[system.arms]] entry")
             return _check_system(args)
     model = derive_arm(_load_model(args.model, args))
     report = arm_checks(model, samples=args.samples, seed=args.seed)
@@ -125,6 +133,8 @@ def _cmd_derive(args: argparse.Namespace) -> int:
     from ..symbolic.lagrange import derive_arm
     from ..symbolic.regressor import base_parameters
 
+    if args.c_source:
+        check_directory(args.c_source, "--c-source folder")
     start = time.perf_counter()
     model = derive_arm(_load_model(args.model, args), inertial=args.inertial, method=args.method)
     derive_s = time.perf_counter() - start
@@ -166,6 +176,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..runs import make_config, simulate, with_gains, with_scenario
 
     refuse_options_that_do_not_apply(args)
+    if args.out:  # where the results go is checked before the run
+        npz = Path(args.out).with_suffix(".npz")
+        check_file_destination(npz, "--out")
+        check_file_destination(npz.with_suffix(".json"), "--out's sidecar")
+    if args.plot:
+        check_file_destination(args.plot, "--plot", FIGURE_SUFFIXES)
     fl = {} if args.fl_model_scale is None else {"fl_model_scale": args.fl_model_scale}
     k_c = {} if args.k_c is None else {"k_c": args.k_c}
     config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt,
@@ -181,7 +197,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     try:
         result = simulate(config)
     except SimulationDiverged as err:
-        result, status = err.result, 3
+        result, status = err.result, 1
         print(f"coopsym: {err}", file=sys.stderr)
     if args.out:
         npz, side = result.save(args.out)
@@ -205,6 +221,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from ..experiments import reproduce
 
     only = [x.strip() for x in args.only.split(",")] if args.only else None
+    check_directory(args.out)
     reproduce(args.out, quick=args.quick, processes=args.jobs, progress=not args.no_progress, only=only,
               best_fit=args.best_fit, reuse_analyses=args.reuse_analyses)
     return 0
@@ -216,13 +233,20 @@ def _parse_range(text: str, option: str = "--alpha") -> list[float]:
     try:
         if ":" in text:
             a, b, step = (float(v) for v in text.split(":"))
-            if step <= 0 or b < a:
+            if not all(math.isfinite(v) for v in (a, b, step)) or step <= 0 or b < a:
                 raise ValueError
             n = int(round((b - a) / step))
+            if n + 1 > MAX_RANGE:
+                raise ConfigError(f"{option} {text}: {n + 1:.4g} values; at most {MAX_RANGE} (a run each): raise "
+                                  f"the step")
             return [round(a + k * step, 12) for k in range(n + 1)]
-        return [float(v) for v in text.split(",")]
+        values = [float(v) for v in text.split(",")]
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError
+        return values
     except ValueError:
-        raise ConfigError(f"{option}: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list, got {text!r}") from None
+        raise ConfigError(f"{option}: expected START:STOP:STEP (e.g. 0:2.5:0.1) or a comma list of finite numbers, "
+                          f"got {text!r}") from None
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -237,9 +261,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     controllers = [c.strip() for c in args.controller.split(",") if c.strip()]
     bad = [c for c in controllers if c not in CONTROLLERS]
+    if not controllers:
+        raise ConfigError(f"--controller: expected a comma list of {', '.join(CONTROLLERS)}, got {args.controller!r}")
     if bad:
         raise ConfigError(f"--controller: unknown {', '.join(bad)}; valid: {', '.join(CONTROLLERS)}")
     alphas = _parse_range(args.alpha)
+    check_directory(args.out)
     jobs = sweep_jobs(controllers, alphas, duration=args.duration)
     out = Path(args.out)
     res = run_many(jobs, str(out / "runs"), processes=args.jobs, progress=not args.no_progress)
@@ -268,6 +295,7 @@ def _cmd_lyapunov(args: argparse.Namespace) -> int:
     from ..report.figures import lyapunov_figure
 
     refuse_options_that_do_not_apply(args)
+    check_directory(args.out)
     config = make_config(args.controller, alpha=args.alpha, duration=args.duration, dt=args.dt, model=args.model,
                          arm_gamma=tuple(_parse_range(args.arm_gamma, "--arm-gamma")) if args.arm_gamma else None)
     config = with_scenario(config)
@@ -309,16 +337,24 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ..study import load_study, report_from_disk, run_study
 
     study = load_study(args.study)
-    out = Path(args.out) if args.out else Path("coopsym-out") / "study" / study.name
+    out = check_directory(Path(args.out) if args.out else Path("coopsym-out") / "study" / study.name)
     if args.report_only:
         outcome = report_from_disk(study, out)
         print(f"report of {len(outcome.rows)} of {len(study.runs)} runs: {out / 'STUDY.md'}", file=sys.stderr)
         return 0
     outcome = run_study(study, out, processes=args.jobs, scheduler=args.scheduler, fresh=args.fresh,
                         save_runs=args.save_runs, progress=not args.no_progress, retries=args.retries)
+    if outcome.damaged:
+        print(f"coopsym: {len(outcome.damaged)} damaged row file(s) moved to {out / 'rows' / 'damaged'} and their runs "
+              f"done again: {'; '.join(outcome.damaged[:5])}" + (" ..." if len(outcome.damaged) > 5 else ""),
+              file=sys.stderr)
     failed = sum(1 for r in outcome.rows if r["status"] != "ok")
     print(f"{len(outcome.rows)} runs in {out / 'results.csv'} ({outcome.ran} now, {outcome.skipped} done before; "
           f"{failed} diverged or failed); report {out / 'STUDY.md'}", file=sys.stderr)
+    if outcome.rows and failed == len(outcome.rows):
+        print("coopsym: every run of the study diverged or failed (see the error column of results.csv)",
+              file=sys.stderr)
+        return 1
     return 0
 
 
@@ -332,9 +368,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from ..report.animation import animate, scene
     from ..runs import setup_run
     from ..runs.config import config_from_dict
-    from ..sim.results import SimResult
 
-    result = SimResult.load(args.run)
+    check_file_destination(args.out, "--out", (".gif", ".mp4"))
+    result = _load_run(args.run)
     # A saved run records the configuration that made it: the system is set up again from it, here at the top.
     setup = setup_run(config_from_dict(result.meta.get("config")))
     title = f"{setup.config.controller.upper()}, alpha = {setup.config.alpha:g}: {Path(args.run).name}"
@@ -384,3 +420,22 @@ def _cmd_linearize(args: argparse.Namespace) -> int:
     for m in lin.modes():
         print(f"{m.s.real:11.4g} {m.s.imag:+11.4g}j  {m.damping:8.3f}  {m.time_constant:9.4g}  {m.kind}")
     return 0
+
+
+def _load_run(path: str):
+    """A run saved by ``simulate --out``; a file that is not one (damaged, truncated, another program's) is a
+    ConfigError naming it."""
+    import zipfile
+
+    from ..sim.results import SimResult
+
+    try:
+        result = SimResult.load(path)
+    except CoopsymError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as err:
+        raise ConfigError(f"{path}: not a run saved by 'coopsym simulate --out' (or damaged): "
+                          f"{type(err).__name__}: {str(err)[:200]}") from None
+    if not isinstance(result.meta, dict) or not isinstance(result.meta.get("config"), dict):
+        raise ConfigError(f"{path}: its sidecar {Path(path).with_suffix('.json').name} lacks the run's configuration")
+    return result

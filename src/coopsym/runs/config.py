@@ -35,6 +35,7 @@ from ..control.afc import AFCGains
 from ..control.cac import CACGains
 from ..control.hic import HICGains
 from ..errors import ConfigError
+from .limits import MAX_SUBSTEPS
 from ..models import thesis as th
 from ..symbolic.closed_chain import PLANT_PARAMETERS
 
@@ -182,8 +183,9 @@ class SimulationConfig:
             out.append(f"run.duration: must be > 0 s, got {r.duration}")
         if not (math.isfinite(r.dt) and 0 < r.dt <= r.duration):
             out.append(f"run.dt: must be in (0, duration], got {r.dt}")
-        if r.substeps < 1:
-            out.append(f"run.substeps: must be >= 1, got {r.substeps}")
+        if not 1 <= r.substeps <= MAX_SUBSTEPS:
+            out.append(f"run.substeps: must be in [1, {MAX_SUBSTEPS}] (a stiffer plant wants a smaller dt), got "
+                       f"{r.substeps}")
         if r.backend not in BACKENDS:
             out.append(f"run.backend: 'c' or 'vm', got {r.backend!r}")
         if r.grasps not in GRASP_ASSIGNMENTS:
@@ -270,12 +272,18 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
     if isinstance(gains, NoController):
         raise ConfigError(f"controller {config.controller!r} has no gains; gains exist for cac, afc, hic, fl")
 
+    def finite(text: str) -> float:
+        v = float(text)
+        if not math.isfinite(v):  # NaN or inf would reach the compiled loop: refused here, with the name
+            raise ValueError
+        return v
+
     def parse(value: str, current):
         if isinstance(current, tuple):
-            return tuple(float(v) for v in value.split(","))
+            return tuple(finite(v) for v in value.split(","))
         if isinstance(current, int) and not isinstance(current, bool):
             return int(value)
-        return None if value.lower() == "none" else float(value)
+        return None if value.lower() == "none" else finite(value)
 
     hic = isinstance(gains, HICGains)
     problems, updates, nested = [], {}, {}
@@ -291,7 +299,9 @@ def with_gains(config: SimulationConfig, assignments: dict[str, str]) -> Simulat
         try:
             target[key] = parse(value, current)
         except ValueError:
-            problems.append(f"gain {name!r}: cannot read {value!r} as {type(current).__name__}")
+            kind = "finite numbers" if isinstance(current, tuple) else type(current).__name__
+            kind = "a finite float" if kind == "float" or current is None else kind
+            problems.append(f"gain {name!r}: expected {kind}, got {value!r}")
     if problems:
         raise ConfigError("invalid gains:\n" + "\n".join(f"  - {p}" for p in problems))
     if nested:
