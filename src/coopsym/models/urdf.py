@@ -56,27 +56,21 @@ What is modelled
 """
 from __future__ import annotations
 
-import math
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
-from xml.etree.ElementTree import Element, ParseError
+from xml.etree.ElementTree import Element
 
 import numpy as np
 
 from ..errors import ModelError
 from ..symbolic.bodies import ArmDescription, Coordinate, Inertia, Joint, Link, Origin
-from ..symbolic.kinematics import rpy_matrix
+from .urdf_parse import (URDF_JOINT_TYPES, Body, UJoint, ULink, assign_identifiers, inertia_problems,  # noqa: F401
+                         joint_transform, merge, model_name, moved, parse_joint, parse_link, read_xml, rpy_of, show,
+                         transform)
 
 GRAVITY = (0.0, 0.0, -9.81)
-URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-_MOVABLE = ("revolute", "continuous", "prismatic")
-_RESERVED_JOINT_NAMES = ("base", "tool")  # the description's own parameter prefixes (base.origin_x, tool.origin_x)
-_NUMBER = re.compile(r"^[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$")
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-_INVALID = re.compile(r"[^A-Za-z0-9_]")
 
 
 # ------------------------------------------------------------------------------------------------- results
@@ -115,316 +109,6 @@ class UrdfImport:
         return self.chain[-1]
 
 
-@dataclass
-class _Body:
-    """Mass, CoM and inertia about the CoM, in some frame."""
-
-    mass: float
-    com: np.ndarray
-    inertia: np.ndarray
-
-
-@dataclass
-class _ULink:
-    name: str
-    where: str
-    body: _Body | None = None
-
-
-@dataclass
-class _UJoint:
-    name: str
-    where: str
-    type: str
-    parent: str | None
-    child: str | None
-    xyz: np.ndarray
-    rpy: np.ndarray
-    axis: np.ndarray
-    damping: float = 0.0
-    friction: float = 0.0
-    mimic: tuple[str, float, float] | None = None  # (joint, multiplier, offset)
-
-    @property
-    def movable(self) -> bool:
-        return self.type in _MOVABLE
-
-
-# ------------------------------------------------------------------------------------------------- parsing
-def _show(text: str, limit: int = 60) -> str:
-    """An attribute value for a message: escaped, and cut if long."""
-    return repr(text if len(text) <= limit else text[:limit] + "...")
-
-
-def _numbers(text: str, count: int, where: str, problems: list[str]) -> np.ndarray | None:
-    parts = text.split()
-    if len(parts) != count or not all(_NUMBER.match(p) for p in parts):
-        problems.append(f"{where}: expected {count} number{'s' if count > 1 else ''}, got {_show(text)}")
-        return None
-    values = np.array([float(p) for p in parts])
-    if not np.all(np.isfinite(values)):
-        problems.append(f"{where}: expected finite numbers, got {_show(text)}")
-        return None
-    return values
-
-
-def _attr(el: Element, key: str, where: str, problems: list[str]) -> str | None:
-    value = el.get(key)
-    if value is None:
-        problems.append(f"{where}: missing attribute {key!r}")
-    return value
-
-
-def _scalar(el: Element, key: str, where: str, problems: list[str], default: float | None = None,
-            nonnegative: bool = False) -> float | None:
-    text = el.get(key)
-    if text is None:
-        if default is None:
-            problems.append(f"{where}: missing attribute {key!r}")
-        return default
-    values = _numbers(text, 1, f"{where} {key}", problems)
-    if values is None:
-        return default
-    value = float(values[0])
-    if nonnegative and value < 0:
-        problems.append(f"{where} {key}: must be >= 0, got {value:g}")
-        return default
-    return value
-
-
-def _origin(parent: Element, where: str, problems: list[str]) -> tuple[np.ndarray, np.ndarray]:
-    el = parent.find("origin")
-    xyz, rpy = np.zeros(3), np.zeros(3)
-    if el is not None:
-        w = f"{where} <origin>"
-        xyz_v = _numbers(el.get("xyz", "0 0 0"), 3, f"{w} xyz", problems)
-        rpy_v = _numbers(el.get("rpy", "0 0 0"), 3, f"{w} rpy", problems)
-        xyz = xyz if xyz_v is None else xyz_v
-        rpy = rpy if rpy_v is None else rpy_v
-    return xyz, rpy
-
-
-def _parse_link(el: Element, index: int, problems: list[str]) -> _ULink | None:
-    name = el.get("name")
-    where = f"<link name={name!r}>" if name else f"<link> #{index + 1}"
-    if not name:
-        problems.append(f"{where}: missing or empty attribute 'name'")
-        return None
-    link = _ULink(name, where)
-    inertial = el.find("inertial")
-    if inertial is None:
-        return link
-    w = f"{where} <inertial>"
-    xyz, rpy = _origin(inertial, w, problems)
-    mass_el = inertial.find("mass")
-    mass = None
-    if mass_el is None:
-        problems.append(f"{w}: missing element <mass>")
-    else:
-        mass = _scalar(mass_el, "value", f"{w} <mass>", problems, nonnegative=True)
-    inertia_el = inertial.find("inertia")
-    tensor = None
-    if inertia_el is None:
-        problems.append(f"{w}: missing element <inertia>")
-    else:
-        wi = f"{w} <inertia>"
-        entries = {k: _scalar(inertia_el, k, wi, problems) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-        if all(v is not None for v in entries.values()):
-            e = entries
-            tensor = np.array([[e["ixx"], e["ixy"], e["ixz"]], [e["ixy"], e["iyy"], e["iyz"]],
-                               [e["ixz"], e["iyz"], e["izz"]]])
-    if mass is not None and tensor is not None:
-        R = rpy_matrix(rpy)
-        rotated = R @ tensor @ R.T
-        link.body = _Body(mass, xyz, 0.5 * (rotated + rotated.T))
-    return link
-
-
-def _parse_joint(el: Element, index: int, problems: list[str]) -> _UJoint | None:
-    name = el.get("name")
-    where = f"<joint name={name!r}>" if name else f"<joint> #{index + 1}"
-    if not name:
-        problems.append(f"{where}: missing or empty attribute 'name'")
-    jtype = _attr(el, "type", where, problems)
-    if jtype is not None and jtype not in URDF_JOINT_TYPES:
-        problems.append(f"{where}: unknown joint type {_show(jtype)}; expected one of {', '.join(URDF_JOINT_TYPES)}")
-        jtype = None
-    ends = {}
-    for tag in ("parent", "child"):
-        sub = el.find(tag)
-        if sub is None:
-            problems.append(f"{where}: missing element <{tag} link=...>")
-            ends[tag] = None
-        else:
-            ends[tag] = _attr(sub, "link", f"{where} <{tag}>", problems)
-    xyz, rpy = _origin(el, where, problems)
-    axis = np.array([1.0, 0.0, 0.0])
-    axis_el = el.find("axis")
-    if axis_el is not None and jtype in _MOVABLE:
-        text = _attr(axis_el, "xyz", f"{where} <axis>", problems)
-        if text is not None:
-            value = _numbers(text, 3, f"{where} <axis> xyz", problems)
-            if value is not None:
-                if np.linalg.norm(value) < 1e-12:
-                    problems.append(f"{where} <axis> xyz: must be a non-zero vector, got {_show(text)}")
-                else:
-                    axis = value
-    damping = friction = 0.0
-    dyn = el.find("dynamics")
-    if dyn is not None:
-        damping = _scalar(dyn, "damping", f"{where} <dynamics>", problems, default=0.0, nonnegative=True)
-        friction = _scalar(dyn, "friction", f"{where} <dynamics>", problems, default=0.0, nonnegative=True)
-    mimic = None
-    mimic_el = el.find("mimic")
-    if mimic_el is not None and jtype in _MOVABLE:  # on a fixed joint it couples nothing: ignored, as Pinocchio does
-        target = _attr(mimic_el, "joint", f"{where} <mimic>", problems)
-        multiplier = _scalar(mimic_el, "multiplier", f"{where} <mimic>", problems, default=1.0)
-        offset = _scalar(mimic_el, "offset", f"{where} <mimic>", problems, default=0.0)
-        mimic = (target or "", multiplier, offset)
-    if not name or jtype is None:
-        return None
-    return _UJoint(name, where, jtype, ends["parent"], ends["child"], xyz, rpy, axis, damping, friction, mimic)
-
-
-def _read_xml(path: str) -> Element:
-    import defusedxml
-    import defusedxml.ElementTree as SafeET
-
-    from .files import read_bytes  # missing, not a regular file, unreadable or over 16 MiB: one ModelError
-
-    data = read_bytes(path, "URDF file", limit=16 * 2**20)
-    try:
-        return SafeET.fromstring(data, forbid_dtd=False, forbid_entities=True, forbid_external=True)
-    except defusedxml.EntitiesForbidden as err:
-        why = (f"it declares the XML entity {err.name!r}; URDF needs no entities, and expanding them is refused "
-               f"(entity expansion such as 'billion laughs' exhausts memory, external entities read local files)")
-    except defusedxml.ExternalReferenceForbidden as err:
-        why = (f"it refers to the external resource {err.sysid!r}; external references (entities, DTDs) are "
-               f"refused")
-    except defusedxml.DTDForbidden:
-        why = "it contains a document type declaration (DTD), which is refused"
-    except ParseError as err:
-        raise ModelError(f"{path}: not well-formed XML: {err}", context="URDF file") from None
-    except (ValueError, defusedxml.DefusedXmlException) as err:
-        why = f"{type(err).__name__}: {err}"
-    raise ModelError(f"{path}: refused: {why}", context="URDF file")
-
-
-# ----------------------------------------------------------------------------------------------- naming
-def _identifier(raw: str) -> str:
-    s = _INVALID.sub("_", raw)
-    if not s or s[0].isdigit():
-        s = "_" + s
-    return s
-
-
-def _model_name(raw: str) -> str:
-    """The description's name: it prefixes CasADi function names (``{name}_mass_matrix``), which must start with
-    a letter and have no consecutive underscores."""
-    s = re.sub(r"_+", "_", _INVALID.sub("_", raw)).strip("_")
-    if not s or not s[0].isalpha():
-        s = ("urdf_" + s).rstrip("_")
-    return s
-
-
-def _assign_identifiers(link_names: list[str], joint_names: list[str]) -> tuple[dict[str, str], dict[str, str]]:
-    """URDF names -> unique identifiers (links and joints share one namespace, as in the model). Names that are
-    valid already keep themselves (first come, first served); the others are sanitized, then de-duplicated."""
-    used: set[str] = set()
-    out: dict[str, dict[str, str]] = {"link": {}, "joint": {}}
-    items = [("link", n) for n in link_names] + [("joint", n) for n in joint_names]
-
-    def free(kind: str, cand: str) -> bool:
-        return cand not in used and not (kind == "joint" and cand in _RESERVED_JOINT_NAMES)
-
-    for kind, raw in items:  # pass 1: names that are valid identifiers as they are
-        if raw not in out[kind] and _IDENT.match(raw) and free(kind, raw):
-            out[kind][raw] = raw
-            used.add(raw)
-    for kind, raw in items:  # pass 2: the rest, sanitized and suffixed
-        if raw in out[kind]:
-            continue
-        base = _identifier(raw)
-        cand, k = base, 2
-        while not free(kind, cand):
-            cand, k = f"{base}_{k}", k + 1
-        out[kind][raw] = cand
-        used.add(cand)
-    return out["link"], out["joint"]
-
-
-# ------------------------------------------------------------------------------------------------ geometry
-def _transform(xyz, rpy) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = rpy_matrix(rpy)
-    T[:3, 3] = xyz
-    return T
-
-
-def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
-    u = axis / np.linalg.norm(axis)
-    K = np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
-
-
-def _joint_transform(joint: _UJoint, value: float) -> np.ndarray:
-    """Parent link frame -> child link frame with the joint at ``value``."""
-    T = _transform(joint.xyz, joint.rpy)
-    if joint.movable and value != 0.0:
-        motion = np.eye(4)
-        if joint.type == "prismatic":
-            motion[:3, 3] = joint.axis / np.linalg.norm(joint.axis) * value
-        else:
-            motion[:3, :3] = _axis_rotation(joint.axis, value)
-        T = T @ motion
-    return T
-
-
-def _rpy_of(R: np.ndarray) -> tuple[float, float, float]:
-    """Roll-pitch-yaw with R = Rz(yaw) Ry(pitch) Rx(roll) (at pitch = +-pi/2: roll 0)."""
-    pitch = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-    if math.hypot(R[0, 0], R[1, 0]) > 1e-12:
-        return math.atan2(R[2, 1], R[2, 2]), pitch, math.atan2(R[1, 0], R[0, 0])
-    return 0.0, pitch, math.atan2(-R[0, 1], R[1, 1])
-
-
-def _merge(bodies: list[_Body]) -> _Body:
-    """One body equivalent to several rigidly joined ones (all in the same frame)."""
-    if len(bodies) == 1:
-        return bodies[0]
-    mass = sum(b.mass for b in bodies)
-    if mass > 0:
-        com = sum(b.mass * b.com for b in bodies) / mass
-    else:
-        com = np.zeros(3)
-    inertia = np.zeros((3, 3))
-    for b in bodies:
-        d = b.com - com
-        inertia += b.inertia + b.mass * (d @ d * np.eye(3) - np.outer(d, d))
-    return _Body(mass, com, 0.5 * (inertia + inertia.T))
-
-
-def _moved(body: _Body, T: np.ndarray) -> _Body:
-    R = T[:3, :3]
-    return _Body(body.mass, T[:3, 3] + R @ body.com, R @ body.inertia @ R.T)
-
-
-def _inertia_problems(link: _ULink) -> list[str]:
-    """A body's inertia must be that of a rigid body: PSD, principal moments obeying the triangle inequality."""
-    if link.body is None:
-        return []
-    tensor = link.body.inertia
-    tol = 1e-9 * max(1.0, float(np.abs(tensor).max()))
-    eig = np.linalg.eigvalsh(tensor)
-    where = f"{link.where} <inertial> <inertia>"
-    if eig[0] < -tol:
-        return [f"{where}: not positive semidefinite; principal moments {np.round(eig, 9).tolist()}"]
-    if eig[0] + eig[1] < eig[2] - tol:
-        return [f"{where}: principal moments {np.round(eig, 9).tolist()} violate the triangle inequality "
-                f"I1 + I2 >= I3 (no rigid body has this inertia)"]
-    return []
-
-
 # ------------------------------------------------------------------------------------------------- import
 class _Tree:
     """The URDF kinematic tree, checked."""
@@ -432,22 +116,22 @@ class _Tree:
     def __init__(self, root: Element, path: str):
         problems: list[str] = []
         if root.tag != "robot":
-            raise ModelError(f"{path}: expected a <robot> root element, got <{_show(str(root.tag), 40)[1:-1]}>",
+            raise ModelError(f"{path}: expected a <robot> root element, got <{show(str(root.tag), 40)[1:-1]}>",
                              context="URDF file")
         self.robot_name = root.get("name") or ""
-        self.links: dict[str, _ULink] = {}
-        self.joints: dict[str, _UJoint] = {}
+        self.links: dict[str, ULink] = {}
+        self.joints: dict[str, UJoint] = {}
         for k, el in enumerate(root.findall("link")):
-            link = _parse_link(el, k, problems)
+            link = parse_link(el, k, problems)
             if link is None:
                 continue
             if link.name in self.links:
                 problems.append(f"{link.where}: the link name is used twice")
             self.links[link.name] = link
-        self.parent_joint: dict[str, _UJoint] = {}
-        self.children: dict[str, list[_UJoint]] = {n: [] for n in self.links}
+        self.parent_joint: dict[str, UJoint] = {}
+        self.children: dict[str, list[UJoint]] = {n: [] for n in self.links}
         for k, el in enumerate(root.findall("joint")):
-            joint = _parse_joint(el, k, problems)
+            joint = parse_joint(el, k, problems)
             if joint is None:
                 continue
             if joint.name in self.joints:
@@ -502,7 +186,7 @@ class _Tree:
             stack.extend(j.child for j in reversed(self.children[name]))
         return out
 
-    def path(self, start: str, tip: str) -> list[_UJoint] | None:
+    def path(self, start: str, tip: str) -> list[UJoint] | None:
         """The joints from ``start`` down to ``tip``; None when ``tip`` is not below ``start``."""
         joints = []
         name = tip
@@ -514,7 +198,7 @@ class _Tree:
             name = joint.parent
         return joints[::-1]
 
-    def locked_value(self, joint: _UJoint) -> float:
+    def locked_value(self, joint: UJoint) -> float:
         """An off-chain joint's locked value: 0, or for a mimic joint its offset plus multiplier x the value of
         the joint it follows (itself locked)."""
         value, scale, seen = 0.0, 1.0, set()
@@ -526,7 +210,7 @@ class _Tree:
             joint = self.joints[target]
         return value
 
-    def chain_problems(self, start: str, joints: list[_UJoint]) -> list[str]:
+    def chain_problems(self, start: str, joints: list[UJoint]) -> list[str]:
         """Why the chain ``joints`` below ``start`` cannot be modelled (empty when it can)."""
         on_chain = {j.name for j in joints}
         out = []
@@ -606,8 +290,8 @@ def import_urdf(path, *, base_link: str | None = None, tip_link: str | None = No
     name : the description's name (default: the robot's name); sanitized into an identifier
     """
     path = str(path)
-    tree = _Tree(_read_xml(path), path)
-    link_ids, joint_ids = _assign_identifiers(list(tree.links), list(tree.joints))
+    tree = _Tree(read_xml(path), path)
+    link_ids, joint_ids = assign_identifiers(list(tree.links), list(tree.joints))
     start = _resolve(tree, base_link, "base_link", link_ids) or tree.root
     tip = _resolve(tree, tip_link, "tip_link", link_ids)
     context = f"URDF file {path!r}"
@@ -637,7 +321,7 @@ def import_urdf(path, *, base_link: str | None = None, tip_link: str | None = No
     welded: dict[str, str] = {}
     locked: list[str] = []
     problems: list[str] = []
-    bodies: dict[str, _Body] = {}
+    bodies: dict[str, Body] = {}
     for index, link_name in enumerate(chain_links):
         moves = index > first_movable  # the others are fixed to the base: their inertia is dropped
         parts, stack = [], [(link_name, np.eye(4))]
@@ -645,15 +329,15 @@ def import_urdf(path, *, base_link: str | None = None, tip_link: str | None = No
             name_k, T = stack.pop()
             link = tree.links[name_k]
             if link.body is not None and moves:
-                problems += _inertia_problems(link)
-                parts.append(_moved(link.body, T))
+                problems += inertia_problems(link)
+                parts.append(moved(link.body, T))
             if name_k != link_name:
                 welded[name_k] = link_name
             off_chain = [j for j in tree.children[name_k] if j.child not in on_chain]
             locked += [j.name for j in off_chain if j.movable]
             for j in reversed(off_chain):
-                stack.append((j.child, T @ _joint_transform(j, tree.locked_value(j) if j.movable else 0.0)))
-        bodies[link_name] = _merge(parts) if parts else _Body(0.0, np.zeros(3), np.zeros((3, 3)))
+                stack.append((j.child, T @ joint_transform(j, tree.locked_value(j) if j.movable else 0.0)))
+        bodies[link_name] = merge(parts) if parts else Body(0.0, np.zeros(3), np.zeros((3, 3)))
     if problems:
         raise ModelError(problems, context=context)
     dropped = tuple(chain_links[: first_movable + 1]) + tuple(w for w, c in welded.items()
@@ -665,8 +349,8 @@ def import_urdf(path, *, base_link: str | None = None, tip_link: str | None = No
     elif fixed:
         T = np.eye(4)
         for j in fixed:
-            T = T @ _transform(j.xyz, j.rpy)
-        base = Origin(tuple(T[:3, 3]), _rpy_of(T[:3, :3]))
+            T = T @ transform(j.xyz, j.rpy)
+        base = Origin(tuple(T[:3, 3]), rpy_of(T[:3, :3]))
     else:
         base = Origin()
 
@@ -683,7 +367,7 @@ def import_urdf(path, *, base_link: str | None = None, tip_link: str | None = No
                           inertia=inertia))
         if j.movable:
             coords.append(Coordinate(joint_ids[j.name], viscous=float(j.damping), coulomb=float(j.friction)))
-    arm_name = _model_name(name if name is not None else (tree.robot_name or Path(path).stem))
+    arm_name = model_name(name if name is not None else (tree.robot_name or Path(path).stem))
     try:
         desc = ArmDescription(name=arm_name, links=tuple(links), coordinates=tuple(coords), gravity=GRAVITY,
                               base=base)
