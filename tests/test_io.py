@@ -82,14 +82,14 @@ def test_a_damaged_library_is_rebuilt_before_it_is_loaded(tmp_path):
         pytest.skip("no C compiler")
     x = ca.SX.sym("x")
     source = codegen.generate_source(ca.Function("twice", [x], [2 * x]))
-    lib = codegen._library("twice", source, codegen.DEFAULT_FLAGS, tmp_path, cc)
+    lib = codegen.build_library("twice", source, codegen.DEFAULT_FLAGS, tmp_path, cc)
     stamp = lib.with_suffix(".so.sha256")
     assert intact(lib, stamp)
     good = lib.read_bytes()
     for damage in (good[: len(good) // 2], b"", good[:-1] + bytes([good[-1] ^ 1])):
         lib.write_bytes(damage)
         assert not intact(lib, stamp)
-        again = codegen._library("twice", source, codegen.DEFAULT_FLAGS, tmp_path, cc)
+        again = codegen.build_library("twice", source, codegen.DEFAULT_FLAGS, tmp_path, cc)
         assert again == lib and intact(lib, stamp) and lib.stat().st_size == len(good)
     fn = codegen.compile_function(ca.Function("twice", [x], [2 * x]), directory=tmp_path)
     assert float(np.asarray(fn(3.0)).ravel()[0]) == 6.0

@@ -8,7 +8,7 @@ the plant is then integrated over the sample with ``substeps`` fixed RK4 steps. 
 loop serves every value; the sample time, the number of samples and anything structural are compiled in.
 
 The step is a CasADi Function (MX, calling the plant's and the laws' SX Functions), compiled to C together with a
-loop over the samples (:func:`coopsym.codegen.compile_time_loop`, cached) whose time really advances
+loop over the samples (:func:`coopsym.sim.time_loop.compile_time_loop`, cached) whose time really advances
 (t_k = t0 + k dt): a run is a single call, no Python per step, and the loop keeps only two copies of the state (which may be large: the fuzzy
 controllers adapt ~10^5 parameters) while it logs a small vector per sample. Without a compiler, or with
 ``backend='vm'``, the same step runs under ``Function.mapaccum`` on CasADi's virtual machine.
@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..codegen import compile_time_loop
+from .time_loop import compile_time_loop
 from ..control.base import DecentralizedController
 from ..errors import ConfigError
 from .split_loop import KERNELS, build_split_loop

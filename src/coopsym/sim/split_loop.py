@@ -1,7 +1,7 @@
 """The compiled loop of the fuzzy controllers, split around their adapted parameters Theta.
 
 The fuzzy controllers (AFC, HIC) adapt ~10^5 parameters per arm. In the whole-law loop
-(:func:`coopsym.codegen.time_loop_source`) CasADi's generated code copies Theta several times per sample (into its
+(:func:`coopsym.sim.time_loop.time_loop_source`) CasADi's generated code copies Theta several times per sample (into its
 work vector, into the law's result, into the next state). Here Theta stays in place in the one loop state Z, and
 each sample runs
 
@@ -36,7 +36,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..codegen import DEFAULT_FLAGS, _library, _no_compiler_warning, find_compiler
+from ..codegen import DEFAULT_FLAGS, build_library, find_compiler, no_compiler_warning
 from ..control.base import DecentralizedController
 from ..errors import CompileError, ConfigError
 
@@ -47,7 +47,7 @@ _KERNEL_SOURCE = Path(__file__).with_name("fuzzy_kernels.c")
 
 @dataclass(frozen=True)
 class SplitLoop:
-    """A compiled split loop: ``run(z0, n, t0, dt, w)`` -> (z_final, logs) as :class:`coopsym.codegen.TimeLoop`;
+    """A compiled split loop: ``run(z0, n, t0, dt, w)`` -> (z_final, logs) as :class:`coopsym.sim.time_loop.TimeLoop`;
     ``last_stats``: see :attr:`last_stats`."""
 
     name: str
@@ -92,7 +92,7 @@ def build_split_loop(name: str, plant, controller: DecentralizedController, layo
         raise ConfigError(f"kernel: expected one of {', '.join(KERNELS)}, got {kernel!r}")
     cc = compiler or find_compiler()
     if cc is None:
-        _no_compiler_warning(name)
+        no_compiler_warning(name)
         return None
     Lp = plant.layout
     X, t = ca.MX.sym("X", Lp.size), ca.MX.sym("t")
@@ -143,7 +143,7 @@ def build_split_loop(name: str, plant, controller: DecentralizedController, layo
     flags = DEFAULT_FLAGS if kernel == "exact" else FAST_FLAGS
     if kernel == "fast":  # -march=native: the CPU goes into the source, so the cache key tells CPUs apart
         source = f"/* built for: {_cpu_identity().replace('*/', '')} */\n#define COOPSYM_FAST 1\n" + source
-    library = _library(f"{name}_split", source, flags, directory, cc)
+    library = build_library(f"{name}_split", source, flags, directory, cc)
     return SplitLoop(name, layout.n_z, layout.n_log, int(w.numel()), kernel, str(library), ctypes.CDLL(str(library)))
 
 
