@@ -65,7 +65,10 @@ def error_distribution_figure(study, rows):
         ax.set_xlabel(label)
         ax.set_ylabel("fraction of runs [-]")
         ax.grid(True, alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        if ax.get_lines():
+            ax.legend(fontsize=8)
+        else:  # every run diverged or failed: nothing to draw, and the figure says so
+            ax.text(0.5, 0.5, "no finished runs", transform=ax.transAxes, ha="center", va="center")
     fig.suptitle(f"Study {study.name}: distribution of the final errors over {study.draws} draw(s) "
                  f"(ok runs; cf. the single-alpha sweeps of Fig. 6.10, 7.10)", fontsize=9)
     fig.tight_layout()
@@ -92,7 +95,10 @@ def error_versus_parameter_figure(study, rows, parameter: str):
         ax.set_xlabel(f"{parameter} [{unit}]")
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3, which="both")
-        ax.legend(fontsize=8)
+        if ax.get_lines():
+            ax.legend(fontsize=8)
+        else:  # every run diverged or failed: nothing to draw, and the figure says so
+            ax.text(0.5, 0.5, "no finished runs", transform=ax.transAxes, ha="center", va="center")
     fig.suptitle(f"Study {study.name}: final errors against {parameter}", fontsize=9)
     fig.tight_layout()
     return fig
