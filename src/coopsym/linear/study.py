@@ -58,7 +58,9 @@ def linear_study(*, duration: float = 30.0, designed_poles=DESIGNED_POLES) -> di
                                  "adaptation_modes": kinds.count("adaptation"),
                                  "adaptation_held": lin.adaptation_held, "shapes": lin.shapes(),
                                  "gains": dataclasses.asdict(setup.config.gains)}
-    out["step_check"] = step_check(setup_run(make_config("cac", duration=duration)))
+    # at the end of a 30 s run whatever ``duration``: the reference is then at rest; earlier the loop is time-varying
+    # (measured at 5 s: the linear step response departs by 26 %, against 0.6 % at 30 s)
+    out["step_check"] = step_check(setup_run(make_config("cac", duration=30.0)))
     base = make_config("cac", duration=duration)
     rows = [("given", base)]
     for p in designed_poles:

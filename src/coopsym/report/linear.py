@@ -38,7 +38,8 @@ def linear_markdown(data: dict) -> list[str]:
                  f"{dom['time_constant']:.3g} s | {row['constraint_modes']} | "
                  f"{'held' if row['adaptation_held'] else str(row['adaptation_modes']) + ' modes at 0'} |")
     sc = data["step_check"]
-    L += ["", f"Cross-check: a {sc['amplitude_Nm']:g} N m torque step on {sc['joint']} from the end state, held "
+    L += ["", f"Cross-check: a {sc['amplitude_Nm']:g} N m torque step on {sc['joint']} from the state at the end of "
+          f"a 30 s CAC run (where the reference is at rest; earlier the loop is time-varying), held "
           f"{sc['duration_s']:g} s, on the nonlinear loop against the linearization's step response: the payload "
           f"pose responses differ by {100 * sc['relative_deviation']:.2f} % of the linear response's peak "
           f"({sc['linear_peak_per_Nm']:.3g} m or rad per N m).", "",
