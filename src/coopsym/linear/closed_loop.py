@@ -18,26 +18,33 @@ REST_TIME = 1e3
 """The time [s] at which the reference is taken as at rest: e^(-1000 / 6.8) is ~1e-64 for the thesis's x_d."""
 
 
-def linearize(setup: RunSetup, *, at: str = "end", hold_adaptation: bool | None = None) -> Linearization:
-    """The closed loop of ``setup`` linearized about ``at``: ``'end'``, the state at the end of its run (the
-    setup's duration; the loop is run once), or ``'rest'``, at rest on the final desired pose x_d(REST_TIME) with
-    the controller's initial states. ``hold_adaptation``: keep the adapted parameters fixed (default: held for
-    the AFC and HIC, whose ~10^5 parameters cannot be states of a linear model; running for the CAC)."""
+def operating_point(setup: RunSetup, at: str = "end") -> tuple[np.ndarray, np.ndarray, float]:
+    """(X, S, t): the plant state, the controller states and the time of the operating point ``at`` (see
+    :func:`linearize`); ``'end'`` runs the setup's loop once."""
     if at not in ("end", "rest"):
         raise ConfigError(f"linearize(at=...): expected 'end' or 'rest', got {at!r}")
     loop = setup.loop
-    hold = setup.config.controller != "cac" if hold_adaptation is None else bool(hold_adaptation)
-    w = setup.parameter_vector()
     n_x = loop.layout.n_x
     if at == "end":
-        Z, logs = loop.run(initial_state(setup), w)
+        Z, logs = loop.run(initial_state(setup), setup.parameter_vector())
         if logs[:, loop.layout.log_slices()["diverged"]].any():
             raise ConfigError("the run diverged before its end: linearize at='rest', or a shorter duration")
-        X, S, t = Z[:n_x], Z[n_x:-1], loop.n_steps * loop.dt
-    else:
-        X = state_at(setup, setup.trajectory(REST_TIME), np.zeros(loop.plant.layout.k0))
-        S, t = np.concatenate([np.ravel(s) for s in loop.controller.initial_states] or [np.zeros(0)]), REST_TIME
-    return linearize_loop(loop, X, S, t, w, hold_adaptation=hold)
+        return Z[:n_x], Z[n_x:-1], loop.n_steps * loop.dt
+    X = state_at(setup, setup.trajectory(REST_TIME), np.zeros(loop.plant.layout.k0))
+    S = np.concatenate([np.ravel(s) for s in loop.controller.initial_states] or [np.zeros(0)])
+    return X, S, REST_TIME
+
+
+def linearize(setup: RunSetup, *, at: str = "end", hold_adaptation: bool | None = None,
+              point: tuple[np.ndarray, np.ndarray, float] | None = None) -> Linearization:
+    """The closed loop of ``setup`` linearized about ``at``: ``'end'``, the state at the end of its run (the
+    setup's duration; the loop is run once), or ``'rest'``, at rest on the final desired pose x_d(REST_TIME) with
+    the controller's initial states; ``point``: an operating point already computed by :func:`operating_point`.
+    ``hold_adaptation``: keep the adapted parameters fixed (default: held for the AFC and HIC, whose ~10^5
+    parameters cannot be states of a linear model; running for the CAC)."""
+    hold = setup.config.controller != "cac" if hold_adaptation is None else bool(hold_adaptation)
+    X, S, t = operating_point(setup, at) if point is None else point
+    return linearize_loop(setup.loop, X, S, t, setup.parameter_vector(), hold_adaptation=hold)
 
 
 def linearize_config(config, **kw) -> Linearization:

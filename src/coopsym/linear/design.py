@@ -55,10 +55,16 @@ class GainDesign:
     poles_after: np.ndarray
 
 
+def _at_rest(config: SimulationConfig):
+    """``config``'s closed loop linearized at rest (held adaptation), on a one-sample VM loop: nothing runs, nothing
+    compiles."""
+    trial = with_options(config, backend="vm", duration=config.run.dt)
+    return linearize(setup_run(trial), at="rest", hold_adaptation=True)
+
+
 def dominant_pole(config: SimulationConfig) -> complex:
     """The slowest physical pole [1/s] of ``config``'s closed loop linearized at rest (held adaptation)."""
-    trial = with_options(config, backend="vm", duration=config.run.dt)  # one sample: nothing runs, nothing compiles
-    return linearize(setup_run(trial), at="rest", hold_adaptation=True).dominant().s
+    return _at_rest(config).dominant().s
 
 
 def design_gains(config: SimulationConfig, *, dominant: float) -> GainDesign:
@@ -81,11 +87,7 @@ def design_gains(config: SimulationConfig, *, dominant: float) -> GainDesign:
         raise ConfigError(f"design_gains: a dominant pole at {dominant:g} 1/s is out of reach by scaling these "
                           f"gains {K_RANGE[0]:g}-{K_RANGE[1]:g}x (reachable: {reach[1]:.3g} to {reach[0]:.3g} 1/s)")
     k = float(np.exp(brentq(miss, lo, hi, xtol=1e-4)))
-
-    def physical(c: SimulationConfig) -> np.ndarray:
-        trial = with_options(c, backend="vm", duration=c.run.dt)
-        return linearize(setup_run(trial), at="rest", hold_adaptation=True).poles("physical")
-
     designed = at(k)
-    return GainDesign(designed.gains, k, float(dominant), dominant_pole(designed), physical(config),
-                      physical(designed))
+    after = _at_rest(designed)
+    return GainDesign(designed.gains, k, float(dominant), after.dominant().s, _at_rest(config).poles("physical"),
+                      after.poles("physical"))

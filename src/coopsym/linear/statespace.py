@@ -141,8 +141,6 @@ def linearize_loop(loop, X: np.ndarray, S: np.ndarray, t: float, w: np.ndarray, 
     controller states ``S`` (concatenated, as in the loop state), time ``t`` [s] and run-time plant parameters
     ``w``. ``hold_adaptation``: keep S fixed (the state is X alone; needed for the fuzzy controllers, whose S
     holds ~10^5 parameters), else the state is (X, S)."""
-    if loop.io_step is None:
-        raise ConfigError("this loop has no io_step (built by an older engine); rebuild it")
     L = loop.plant.layout
     n_x, n_s, n_d = L.size, int(sum(loop.layout.state_sizes)), int(sum(L.dofs))
     X, S, w = (np.asarray(v, float).reshape(-1) for v in (X, S, w))

@@ -9,9 +9,9 @@ import dataclasses
 import control
 import numpy as np
 
-from ..runs import initial_state, make_config, setup_run, simulate
+from ..runs import make_config, setup_run, simulate
 from ..sim.linearization import disturbed_run
-from .closed_loop import linearize
+from .closed_loop import linearize, operating_point
 from .design import design_gains
 
 DESIGNED_POLES = (-2.0, -3.5, -5.0, -8.0)
@@ -23,11 +23,10 @@ def step_check(setup, *, joint: int = 1, amplitude: float = 1e-3, duration: floa
     engine's ``io_step`` (one mapaccum call); returns the largest deviation of the payload pose response relative
     to the linear response's peak (``relative_deviation``), with the peak itself."""
     loop = setup.loop
-    lin = linearize(setup, hold_adaptation=False)
+    X, S, t = operating_point(setup, "end")  # one run: the linearization and both nonlinear runs start there
+    lin = linearize(setup, hold_adaptation=False, point=(X, S, t))
     w = setup.parameter_vector()
-    Z, _ = loop.run(initial_state(setup), w)
-    n_x, n_d = loop.layout.n_x, lin.B.shape[1]
-    X, S = Z[:n_x], Z[n_x:-1]
+    n_d = lin.B.shape[1]
     N = int(round(duration / loop.dt))
     u = np.zeros(n_d)
     u[joint] = amplitude

@@ -63,7 +63,7 @@ def simulation_figure(result, *, title: str | None = None):
         _plot_components(axes[1, 0], result, f"f_err{i + 1}", pos, prefix=f"arm {i + 1}: ")
         _plot_components(axes[1, 1], result, f"f_err{i + 1}", rot, prefix=f"arm {i + 1}: ")
     axes[1, 0].set_ylabel("internal force error [N]")
-    axes[1, 1].set_ylabel("internal moment error [N m]" if len(rot) > 1 else "internal moment error [N m]")
+    axes[1, 1].set_ylabel("internal moment error [N m]")
     t = result.time
     tiny = 1e-16
     err = np.asarray(result["x_err"])
@@ -183,9 +183,10 @@ def linear_response_figure(resp, *, title: str = ""):
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for col, (label, rows) in enumerate(groups):
         for j, name_in in enumerate(resp.inputs):
-            peak = max((np.abs(resp.step[k, j]).max() for k in rows), default=0.0)
-            k = max(rows, key=lambda r: np.abs(resp.step[r, j]).max()) if rows else None
-            if k is None or peak == 0:
+            if not rows:
+                continue
+            k = max(rows, key=lambda r: np.abs(resp.step[r, j]).max())  # the output this input moves most
+            if not np.abs(resp.step[k, j]).any():
                 continue
             c = colours[j % len(colours)]
             axes[0, col].plot(resp.time, resp.step[k, j], color=c, lw=1.1, label=f"{name_in} -> {out[k]}")
