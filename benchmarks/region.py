@@ -27,7 +27,7 @@ def main() -> int:
     samples = args.samples or (5_000 if args.quick else 200_000)
     duration = 2.0 if args.quick else 5.0
 
-    from coopsym.control.proof_regions import default_region, proof_claims
+    from coopsym.thesis.proof_regions import default_region, proof_claims
     from coopsym.region import check_claim
     from coopsym.runs import make_config, setup_run, simulate_partial, with_scenario
 

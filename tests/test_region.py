@@ -1,4 +1,4 @@
-"""Proof steps over regions (coopsym.region, coopsym.control.proof_regions): enclosures that contain every value,
+"""Proof steps over regions (coopsym.region, coopsym.thesis.proof_regions): enclosures that contain every value,
 exact identity certificates that catch a perturbation of 1e-12, wrong claims falsified, the CAC's steps proven
 and its alpha = 1 derivative falsified near the origin with a residual set the run settles into."""
 import json
@@ -95,7 +95,7 @@ def cac_runs():
 
 
 def test_cac_proof_steps_proven_on_the_default_region(cac_runs):
-    from coopsym.control.proof_regions import default_region, proof_claims
+    from coopsym.thesis.proof_regions import default_region, proof_claims
 
     setup, res = cac_runs[0.0]
     region = default_region(setup, res)
@@ -112,7 +112,7 @@ def test_cac_proof_steps_proven_on_the_default_region(cac_runs):
 def test_wrong_claims_are_falsified(cac_runs):
     """A test's own specification: the dissipation with a sign flipped, and the adaptation step with a regressor
     perturbed by 0.1 %: both falsified, with the state named."""
-    from coopsym.control.proof_regions import adaptation_claim, default_region, proof_gains
+    from coopsym.thesis.proof_regions import adaptation_claim, default_region, proof_gains
     from coopsym.symbolic.regressor import regressor
 
     setup, res = cac_runs[0.0]
@@ -143,7 +143,7 @@ def test_wrong_claims_are_falsified(cac_runs):
 
 
 def test_cac_alpha1_vdot_falsified_near_the_origin_with_a_residual_set(cac_runs):
-    from coopsym.control.proof_regions import default_region, proof_claims, residual_set
+    from coopsym.thesis.proof_regions import default_region, proof_claims, residual_set
 
     setup, res = cac_runs[1.0]
     region = default_region(setup, res)

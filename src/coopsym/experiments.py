@@ -19,6 +19,7 @@ from .errors import ConfigError
 from .io import atomic_write_text
 from .linear.study import linear_study
 from .lyapunov import analyse
+from .lyapunov.region import region_analysis
 from .progress import Stage
 from .report.reproduce import run_figure_names, save_lyapunov_figure, save_run_figures, write_report
 from .report.thesis_figures import save_thesis_figures, thesis_figure_plan
@@ -28,6 +29,7 @@ from .runs.setup import setup_run
 from .runs.simulate import initial_state
 from .verdicts import chattering, judge, step_residuals
 
+REGION_SAMPLES = 20_000  # states per proof step in the report's region pass (a search; certificates: PROOF_REGIONS.md)
 
 # ------------------------------------------------------------------------------------ the thesis's experiments
 @dataclass(frozen=True)
@@ -354,13 +356,17 @@ def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) 
     analysed the same configuration; a fresh analysis also writes ``out_dir``/lyapunov_<key>.png."""
     path = Path(cache) / f"lyap_{key}_{config_key(config)}.json"
     if path.exists() and (Path(out_dir) / f"lyapunov_{key}.png").exists():
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text())
+        if "region" in data:
+            return data
     an = analyse(config, plain=plain)
     every = getattr(config.gains, "afc_every", None)
     what = f"{config.controller.upper()}, alpha = {config.alpha:g}" + (f", fuzzy part every {every} sample(s)"
                                                                        if every not in (None, 4) else "")
     save_lyapunov_figure(an.terms, out_dir, key, title=what)
+    # the same proof's steps over the run's envelope x 1.5 (a search, no certificates: analysis/proof_regions.py)
+    regional = region_analysis(an, widen=1.5, samples=REGION_SAMPLES, starts=4)
     data = {**an.report.to_dict(), "title": an.report.title,
-            "fit": [dict(q) for q in an.fit.quality] if an.fit else None}
+            "fit": [dict(q) for q in an.fit.quality] if an.fit else None, "region": regional.as_dict()}
     atomic_write_text(path, json.dumps(data, indent=2, default=str) + "\n")
     return data

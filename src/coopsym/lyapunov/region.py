@@ -1,25 +1,41 @@
-"""A run's proof steps checked over a region (``coopsym lyapunov --region``): the region the run suggests, every
-step of the controller's proof as a region claim, the counterexample search and certificates of
-:mod:`coopsym.region`, and the residual set where V-dot <= 0 holds only outside one.
+"""A run's proof steps checked over a region (``coopsym lyapunov --region``), for any controller whose Lyapunov
+specification states its steps over a region: the region the run suggests, every step as a region claim, the
+counterexample search and certificates of :mod:`coopsym.region`, and, where the specification gives one, the
+residual set where V-dot <= 0 holds only outside one.
 
-This stage owns :class:`RegionAnalysis` and :func:`region_analysis`; the claims come from the controller's proof
-(:func:`coopsym.control.proof_regions.proof_claims`), the region from the run's envelope.
+A specification takes part through one method, ``region_plan(analysis, *, widen) -> RegionPlan``:
+
+* a :class:`~coopsym.lyapunov.spec.LyapunovSpec` (V and terms as CasADi expressions) has it built in: each of its
+  claims becomes a region claim over the arms' free signals (:mod:`coopsym.lyapunov.spec_region`);
+* the thesis's CAC, AFC and HIC state their theorems' steps (:mod:`coopsym.thesis.proof_regions`).
+
+This stage owns :class:`RegionPlan`, :class:`RegionAnalysis` and :func:`region_analysis`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
-import numpy as np
-
-from ..control.proof_regions import default_region, proof_claims, residual_set
-from ..region import Region, RegionCheck, check_claim
+from ..errors import ConfigError
+from ..region import Region, RegionCheck, RegionClaim, check_claim
 from .analysis import LyapunovAnalysis
+
+
+@dataclass(frozen=True)
+class RegionPlan:
+    """What a Lyapunov specification claims over a region: the ``region`` (a box over named signals), its
+    ``claims``, and optionally ``residual(checks, *, samples, starts, seed) -> dict | None``: the residual set
+    (the ultimate bound of a UUB argument) once the checks are known, None where V-dot <= 0 was not falsified."""
+
+    region: Region
+    claims: tuple[RegionClaim, ...]
+    residual: Callable | None = None
 
 
 @dataclass(frozen=True)
 class RegionAnalysis:
     """The region, each claim's :class:`~coopsym.region.RegionCheck`, and the residual set (None where V-dot <= 0
-    was not falsified)."""
+    was not falsified or the specification states none)."""
 
     region: Region
     checks: tuple[RegionCheck, ...]
@@ -29,8 +45,9 @@ class RegionAnalysis:
 
     @property
     def unexpected(self) -> tuple[RegionCheck, ...]:
-        """Steps the proof says hold everywhere that were falsified."""
-        return tuple(c for c in self.checks if c.verdict == "falsified" and c.expected == "holds everywhere")
+        """Steps the proof says hold everywhere (or on the closed chain) that were falsified."""
+        return tuple(c for c in self.checks if c.verdict == "falsified" and c.expected.startswith("holds ")
+                     and "residual set" not in c.expected)
 
     def as_dict(self) -> dict:
         return {"region": {"origin": self.region.origin, "widen": self.widen,
@@ -52,23 +69,27 @@ class RegionAnalysis:
         return "\n".join(rows)
 
 
+def region_plan(analysis: LyapunovAnalysis, *, widen: float = 1.5) -> RegionPlan:
+    """The :class:`RegionPlan` of ``analysis``'s controller's Lyapunov specification."""
+    config = analysis.setup.config
+    spec = config.spec
+    lyap = spec.lyapunov_spec if spec is not None else None
+    plan = getattr(lyap, "region_plan", None)
+    if plan is None:
+        raise ConfigError(f"region checks: the Lyapunov specification of controller {config.controller!r} states no "
+                          f"steps over a region (it has no region_plan); a coopsym.LyapunovSpec has one built in")
+    return plan(analysis, widen=widen)
+
+
 def region_analysis(analysis: LyapunovAnalysis, *, widen: float = 1.5, certify: bool = False,
                     samples: int = 100_000, starts: int = 8, seed: int = 0) -> RegionAnalysis:
     """Every proof step of ``analysis``'s controller over the run's envelope widened by ``widen``."""
-    setup, res, terms = analysis.setup, analysis.result, analysis.terms
-    eps = {i + 1: terms.terms[f"eps_arm{i + 1}"] for i in range(terms.m) if f"eps_arm{i + 1}" in terms.terms}
-    region = default_region(setup, res, widen=widen, eps=eps)
-    checks = []
-    for claim in proof_claims(setup):
-        checks.append(check_claim(claim, region.restricted(claim.function.name_in()), samples=samples,
-                                  starts=starts, certify=certify, seed=seed))
+    if not widen > 0:
+        raise ConfigError(f"region checks: widen must be a factor > 0, got {widen}")
+    plan = region_plan(analysis, widen=widen)
+    checks = tuple(check_claim(claim, plan.region.restricted(claim.function.name_in()), samples=samples,
+                               starts=starts, certify=certify, seed=seed) for claim in plan.claims)
     residual = None
-    vdot = [c for c in checks if c.id.startswith("lyap.region.vdot")]
-    if vdot and vdot[0].verdict == "falsified":
-        residual = residual_set(setup, region=region, controller=setup.config.controller,
-                                alpha=float(setup.config.alpha), res=res, seeds=[vdot[0].worst_state],
-                                samples=min(samples, 50_000), starts=starts, seed=seed)
-        residual["vdot_counterexample_norms"] = {
-            name: float(np.linalg.norm(vals)) for name, vals in vdot[0].worst_state.items()
-            if name.startswith(("s", "x_err"))}
-    return RegionAnalysis(region, tuple(checks), residual, widen, certify)
+    if plan.residual is not None:
+        residual = plan.residual(checks, samples=samples, starts=starts, seed=seed)
+    return RegionAnalysis(plan.region, checks, residual, widen, certify)

@@ -128,6 +128,13 @@ class LyapunovSpec:
         """Every check of this specification on the run ``res`` made with ``setup``."""
         return check_terms(self, self.terms_along(setup, res), **tolerances)
 
+    def region_plan(self, analysis, *, widen: float = 1.5):
+        """Every claim of this specification over the run's envelope widened by ``widen``
+        (:mod:`coopsym.lyapunov.spec_region`; ``coopsym lyapunov --region``)."""
+        from .spec_region import spec_region_plan
+
+        return spec_region_plan(self, analysis, widen=widen)
+
     def analyse(self, config, **options):
         """Simulate ``config`` and check this Lyapunov function along the run (options: tolerances by check id
         without ``lyap.``, e.g. ``derivative_consistency=0.05``)."""
@@ -143,84 +150,107 @@ class LyapunovSpec:
         return LyapunovAnalysis(setup, res, terms, check_terms(self, terms, **options))
 
 
-def _arm_functions(spec: LyapunovSpec, setup, i: int):
-    """(step, evaluate) for arm i: the law's state update (for stepping the state along the run) and
-    (q, qd, t, state, qdd, f, tau_d) -> (V_i, dV_i/dt by the chain rule, the terms..., the bounds...)."""
+def arm_symbols(spec: LyapunovSpec, setup, i: int, sym=ca.MX):
+    """Arm i's :class:`ArmSymbols` as ``sym`` (MX along the run; SX for the region claims, the law expanded),
+    with the spec's V_i, terms and bounds: ``(signals, raw, V, terms, bounds)``; ``raw`` names the free symbols
+    (``q``, ``qd``, ``qdd``, ``t``, ``state``, ``f``, ``tau_d``)."""
     ctrl, model = setup.controller, setup.model
     dm = model.arms[i]
-    n, k0 = dm.dof, dm.payload.k0
+    n, k0, k = dm.dof, dm.payload.k0, i + 1
     law = ctrl.laws[i]
+    if sym is ca.SX and law.is_a("MXFunction"):
+        law = law.expand()
     ns = int(np.size(ctrl.initial_states[i]))
-    q, qd, qdd, t = ca.MX.sym("q", n), ca.MX.sym("qd", n), ca.MX.sym("qdd", n), ca.MX.sym("t")
-    state, f, tau_d = ca.MX.sym("state", ns), ca.MX.sym("f", k0), ca.MX.sym("tau_d", n)
+    raw = {"q": sym.sym(f"q{k}", n), "qd": sym.sym(f"qd{k}", n), "qdd": sym.sym(f"qdd{k}", n), "t": sym.sym("t"),
+           "state": sym.sym(f"state{k}", ns), "f": sym.sym(f"f{k}", k0), "tau_d": sym.sym(f"tau_d{k}", n)}
+    q, qd, t, state, f = raw["q"], raw["qd"], raw["t"], raw["state"], raw["f"]
     outs = law(q, qd, t, state, *((f,) if law.n_in() == 5 else ()))
     tau, state_next, log = outs[0], outs[1], outs[2]
-    named, k = {}, 0
+    named, j = {}, 0
     for name, size, _ in ctrl.log_signals[i]:
-        named[name] = log[k : k + size]
-        k += size
+        named[name] = log[j : j + size]
+        j += size
     c = np.asarray(model.description.load_distribution[i], float)
     D = ca.substitute(dm.nominal(dm.D), dm.c, ca.SX(c))
-    J = dm.nominal(dm.J_phi)
-    F_v = dm.nominal(dm.arm.F_v)
-    geo = ca.Function("geometry", [dm.q], [D, J, F_v])(q)
-    gains = setup.config.gains
-    sig = ArmSymbols(i, q, qd, qdd, t, state, state_next, tau, named, f, tau_d, geo[0], geo[2], geo[1], dm, gains,
-                     ctrl.dt, setup.trajectory, c)
+    geo = ca.Function("geometry", [dm.q], [D, dm.nominal(dm.J_phi), dm.nominal(dm.arm.F_v)])(q)
+    sig = ArmSymbols(i, q, qd, raw["qdd"], t, state, state_next, tau, named, f, raw["tau_d"], geo[0], geo[2],
+                     geo[1], dm, setup.config.gains, ctrl.dt, setup.trajectory, c)
     V = spec.V(sig)
     terms = dict(spec.terms(sig))
     bounds = dict(spec.bounds(sig)) if spec.bounds is not None else {}
-    bad = [name for name, x in (("qdd", qdd), ("f", f), ("tau_d", tau_d)) if ca.depends_on(V, x)]
+    return sig, raw, V, terms, bounds
+
+
+def _arm_functions(spec: LyapunovSpec, setup, i: int):
+    """(step, evaluate) for arm i: the law's state update (for stepping the state along the run) and
+    (q, qd, t, state, qdd, f, tau_d) -> (V_i, dV_i/dt by the chain rule, the terms..., the bounds...)."""
+    sig, raw, V, terms, bounds = arm_symbols(spec, setup, i)
+    q, qd, qdd, t, state, f = (raw[k] for k in ("q", "qd", "qdd", "t", "state", "f"))
+    bad = [name for name in ("qdd", "f", "tau_d") if ca.depends_on(V, raw[name])]
     if bad:
         raise ConfigError(f"Lyapunov spec: V_{i + 1} depends on {', '.join(bad)}; V is a function of q, qd, t and "
                           f"the controller's state only")
     cont = ca.mtimes(ca.jacobian(V, q), qd) + ca.mtimes(ca.jacobian(V, qd), qdd) + ca.jacobian(V, t)
-    jump = (ca.substitute(V, state, state_next) - V) / ctrl.dt if ns else 0
+    jump = (ca.substitute(V, state, sig.state_next) - V) / setup.controller.dt if state.numel() else 0
     vdot = cont + jump
-    ins = [q, qd, t, state, qdd, f, tau_d]
+    ins = [q, qd, t, state, qdd, f, raw["tau_d"]]
     evaluate = ca.Function(f"lyapunov_arm{i + 1}", ins, [V, vdot, *terms.values(), *bounds.values()])
-    step = ca.Function(f"state_step{i + 1}", [state, ca.vertcat(q, qd, t, f)], [state_next])
+    step = ca.Function(f"state_step{i + 1}", [state, ca.vertcat(q, qd, t, f)], [sig.state_next])
     return step, evaluate, list(terms), list(bounds)
 
 
-def expression_terms(spec: LyapunovSpec, setup, res) -> LyapunovTerms:
-    """The :class:`LyapunovTerms` of ``spec`` along the run ``res`` (made with ``setup``): V_i and the terms
-    evaluated at every sample, plus ``dVdt_chain`` (the exact chain-rule derivative, summed over arms)."""
+def run_samples(spec: LyapunovSpec, setup, res) -> list[dict]:
+    """Per arm, the inputs of its Lyapunov functions at every sample of the run ``res`` (made with ``setup``):
+    ``q``, ``qd``, ``t``, ``state`` (the law stepped again on the logged (q, qd, t, f) from its initial state),
+    ``qdd`` (the plant's ODE at the sample's state and held torque), ``f``, ``tau_d``, each (N, size)."""
     time = np.asarray(res.time, float)
     N = time.size
     if N < 3:
         raise ConfigError("Lyapunov terms: need at least 3 samples")
     plant, ctrl = setup.plant, setup.controller
     L = plant.layout
-    w = setup.parameter_vector()
+    m = len(L.dofs)
     X = np.zeros((N, L.size))
-    for i in range(L.m if hasattr(L, "m") else len(L.dofs)):
+    for i in range(m):
         X[:, L.q_slices[i]] = res.arm(i + 1).q
         X[:, L.qd_slices[i]] = res.arm(i + 1).qd
     X[:, L.x_slice] = res["x"]
     X[:, L.xd_slice] = res["xd"]
-    tau = np.hstack([res.arm(i + 1).tau for i in range(len(L.dofs))])
-    ode = plant.ode.map(N)
-    Xdot = np.asarray(ode(X.T, tau.T, time.reshape(1, -1), np.tile(np.asarray(w).reshape(-1, 1), (1, N)))[0]).T
-    V_i, per_arm, chain, chains = np.zeros((len(L.dofs), N)), [], np.zeros(N), []
+    tau = np.hstack([res.arm(i + 1).tau for i in range(m)])
+    w = np.asarray(setup.parameter_vector()).reshape(-1, 1)
+    Xdot = np.asarray(plant.ode.map(N)(X.T, tau.T, time.reshape(1, -1), np.tile(w, (1, N)))[0]).T
+    out = []
+    for i in range(m):
+        arm = res.arm(i + 1)
+        f = np.asarray(arm.f, float)
+        x0 = np.asarray(ctrl.initial_states[i], float).reshape(-1, 1)
+        if x0.size:
+            step = _arm_functions(spec, setup, i)[0]
+            inputs = np.hstack([arm.q, arm.qd, time.reshape(-1, 1), f])
+            S = np.hstack([x0, np.asarray(step.mapaccum(N - 1)(x0, inputs[:-1].T))]).T
+        else:
+            S = np.zeros((N, 0))
+        out.append({"q": np.asarray(arm.q, float), "qd": np.asarray(arm.qd, float), "t": time.reshape(-1, 1),
+                    "state": S, "qdd": Xdot[:, L.qd_slices[i]], "f": f,
+                    "tau_d": np.asarray(arm.tau_d, float).reshape(N, -1)})
+    return out
+
+
+def expression_terms(spec: LyapunovSpec, setup, res) -> LyapunovTerms:
+    """The :class:`LyapunovTerms` of ``spec`` along the run ``res`` (made with ``setup``): V_i and the terms
+    evaluated at every sample, plus ``dVdt_chain`` (the exact chain-rule derivative, summed over arms)."""
+    time = np.asarray(res.time, float)
+    samples = run_samples(spec, setup, res)
+    N, m = time.size, len(samples)
+    V_i, per_arm, chain, chains = np.zeros((m, N)), [], np.zeros(N), []
     names: list[str] = []
     bound_values: dict = {}
-    for i in range(len(L.dofs)):
-        arm = res.arm(i + 1)
-        step, evaluate, names, bnames = _arm_functions(spec, setup, i)
+    for i, smp in enumerate(samples):
+        _, evaluate, names, bnames = _arm_functions(spec, setup, i)
         problems = spec.problems(names)
         if problems:
             raise ConfigError("Lyapunov spec:\n" + "\n".join(f"  - {p}" for p in problems))
-        f = np.asarray(arm.f, float)
-        inputs = np.hstack([arm.q, arm.qd, time.reshape(-1, 1), f])
-        x0 = np.asarray(ctrl.initial_states[i], float).reshape(-1, 1)
-        if x0.size:
-            states = np.asarray(step.mapaccum(N - 1)(x0, inputs[:-1].T))
-            S = np.hstack([x0, states]).T
-        else:
-            S = np.zeros((N, 0))
-        qdd = Xdot[:, L.qd_slices[i]]
-        out = evaluate.map(N)(arm.q.T, arm.qd.T, time.reshape(1, -1), S.T, qdd.T, f.T, np.asarray(arm.tau_d).T)
+        out = evaluate.map(N)(*(smp[k].T for k in ("q", "qd", "t", "state", "qdd", "f", "tau_d")))
         vals = [np.asarray(o).ravel() for o in out]
         V_i[i], chain = vals[0], chain + vals[1]
         chains.append(vals[1])

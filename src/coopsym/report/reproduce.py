@@ -19,6 +19,7 @@ from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from .claims import claims_markdown
 from .comparisons import comparisons_markdown
 from .figures import lyapunov_figure, plt, report_style, save_png, simulation_figure, tracking_figure
+from .regions import region_markdown
 from .linear import linear_markdown
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
@@ -197,6 +198,7 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
 
     # --- Lyapunov (every adaptive controller's proof steps, measured along its runs)
     L += _lyapunov_markdown(data["lyapunov"])
+    L += region_markdown(data["lyapunov"])
 
     # --- effort
     L += ["## Control effort (Tables 6.1 and 7.1, alpha = 0)", "",

@@ -17,6 +17,9 @@ With V_i = 1/2 s_i^T D_i s_i + 1/2 x~^T K_i x~ + (parameter-error terms), the pr
   outside a residual set (UUB), which :func:`residual_set` estimates.
 
 The fuzzy adaptation steps (tr(Theta~^T ...) = 0, 15,625-rule bases) are checked along the run only.
+
+The thesis's Lyapunov specifications (:mod:`coopsym.thesis.lyapunov`) hand these steps to the generic region stage
+through :func:`region_plan` (:meth:`region_plan` of each specification), as a user's specification would.
 """
 from __future__ import annotations
 
@@ -27,9 +30,10 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..region import Region, RegionClaim, Signal
+from ..control.cac import CACGains, cac_law
+from ..control.reference import desired_internal_force, sliding_reference
+from ..lyapunov.region import RegionPlan
 from ..symbolic.regressor import regressor
-from .cac import CACGains, cac_law
-from .reference import desired_internal_force, sliding_reference
 
 FUZZY = ("afc", "hic")
 # identities: |residual| <= 1e-9 * (size of the cancelling terms) + ATOL [W]; the floor is for rounding where the
@@ -245,7 +249,7 @@ def default_region(setup, res, *, widen: float = 1.5, eps: dict | None = None) -
     a floor per unit: 0.05 rad, 0.05 rad/s, 1 mm, 1 N); sliding variables and pose errors always include 0.
     ``eps``: arm index (1-based) -> (N, k_i) approximation errors measured along the run (AFC, HIC)."""
     from ..lyapunov.signals import phi_star, run_context
-    from ..thesis.lyapunov.signals import arm_signals
+    from .lyapunov.signals import arm_signals
 
     model = setup.model
     ctx = run_context(setup, res)
@@ -324,7 +328,7 @@ def residual_set(setup, gains=None, region: Region | None = None, *, controller:
     out["x_err_bound"] = float(np.sqrt(2 * out["level"] / k_min)) if out["level"] > 0 else 0.0
     if res is not None:
         from ..lyapunov.signals import run_context
-        from ..thesis.lyapunov.signals import arm_signals
+        from .lyapunov.signals import arm_signals
 
         sig = arm_signals(run_context(setup, res), res)
         n = sig[0].x_err.shape[0]
@@ -337,3 +341,25 @@ def residual_set(setup, gains=None, region: Region | None = None, *, controller:
         out["run_settled_V_s"] = float(np.max(V_run))
         out["run_window"] = [float(res.time[3 * n // 4]), float(res.time[-1])]
     return out
+
+
+def region_plan(analysis, *, widen: float = 1.5) -> RegionPlan:
+    """The thesis's proof of ``analysis``'s controller over the run's envelope widened by ``widen``, with the
+    residual set estimated where V-dot <= 0 is falsified (:class:`~coopsym.lyapunov.region.RegionPlan`)."""
+    setup, res, terms = analysis.setup, analysis.result, analysis.terms
+    eps = {i + 1: terms.terms[f"eps_arm{i + 1}"] for i in range(terms.m) if f"eps_arm{i + 1}" in terms.terms}
+    region = default_region(setup, res, widen=widen, eps=eps)
+
+    def residual(checks, *, samples: int, starts: int, seed: int):
+        vdot = [c for c in checks if c.id.startswith("lyap.region.vdot")]
+        if not vdot or vdot[0].verdict != "falsified":
+            return None
+        out = residual_set(setup, region=region, controller=setup.config.controller,
+                           alpha=float(setup.config.alpha), res=res, seeds=[vdot[0].worst_state],
+                           samples=min(samples, 50_000), starts=starts, seed=seed)
+        out["vdot_counterexample_norms"] = {name: float(np.linalg.norm(vals))
+                                            for name, vals in vdot[0].worst_state.items()
+                                            if name.startswith(("s", "x_err"))}
+        return out
+
+    return RegionPlan(region, tuple(proof_claims(setup)), residual)

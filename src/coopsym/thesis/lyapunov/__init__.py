@@ -43,6 +43,12 @@ class CACLyapunov:
     def check_run(self, setup, result, **tolerances):
         return cac_lyapunov_checks(setup, result, **tolerances)
 
+    def region_plan(self, analysis, *, widen: float = 1.5):
+        """Theorem 4.3.1's steps over the run's envelope (:mod:`coopsym.thesis.proof_regions`)."""
+        from ..proof_regions import region_plan
+
+        return region_plan(analysis, widen=widen)
+
     def analyse(self, config, *, n_fit: int | None = None, plain=None, **tolerances) -> LyapunovAnalysis:
         setup = setup_run(config)
         res = simulate_partial(setup)
@@ -60,6 +66,12 @@ class FuzzyLyapunov:
     needs: str = "a Theta* fit and a second, monitored run"
     rule_grid: bool = False  # the controller's fuzzy structure follows the system (the HIC's): full grid only
     note: str = "a run to fit Theta*, then a monitored run that carries it"
+
+    def region_plan(self, analysis, *, widen: float = 1.5):
+        """Theorem 6.4.1's or 7.4.1's steps over the run's envelope (:mod:`coopsym.thesis.proof_regions`)."""
+        from ..proof_regions import region_plan
+
+        return region_plan(analysis, widen=widen)
 
     def analyse(self, config, *, n_fit: int | None = None, plain=None, **tolerances) -> LyapunovAnalysis:
         """Simulate ``config`` and check its Lyapunov function: the plain run (``plain``, or simulated here) gives
