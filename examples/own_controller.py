@@ -19,6 +19,7 @@ coopsym derives dV/dt itself (chain rule through the plant) and checks that thes
 each claim, along the run.
 
     python examples/own_controller.py --json            # 10 s on the thesis pair, its claims, a 4-run study
+    python examples/own_controller.py --region --json   # ... and each claim over the run's envelope x 1.5
     coopsym simulate --controller examples/own_controller.py:SPEC --duration 2 --out run.npz
     coopsym lyapunov --controller examples/own_controller.py:SPEC --duration 5
 """
@@ -99,6 +100,8 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--duration", type=float, default=10.0, help="simulated time [s] (default 10)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--region", action="store_true",
+                        help="also check each claim over the run's envelope x 1.5 (region_checks: id -> verdict)")
     args = parser.parse_args(argv)
 
     config = coopsym.config("pdff", duration=args.duration)
@@ -117,11 +120,16 @@ def main(argv=None) -> dict:
            "terms_sum_residual": report["lyap.terms_sum"].max_residual,
            "claims": {c.id: c.passed for c in report.checks},
            "study_rows": rows}
+    if args.region:  # each claim over a region, not one run (the cancellation on the closed chain)
+        regional = coopsym.region_analysis(analysis, samples=20_000)
+        out["region_checks"] = {c.id: c.verdict for c in regional.checks}
     if args.json:
         print(json.dumps(out, indent=2, default=float))
     else:
         print(report.table())
         print(f"study: {len(rows)} runs, statuses {[r['status'] for r in rows]}")
+        if args.region:
+            print(regional.table())
     return out
 
 

@@ -11,7 +11,8 @@ The stages, in the order a run goes through them (each a subpackage, every impor
    ``coopsym.runs``);
 4. **loop** -> **result**: :func:`simulate` runs the loop in one compiled call (``coopsym.sim``) and returns a
    :class:`~coopsym.sim.results.SimResult` (named signals, per arm ``res.arm(1).q``);
-5. **Lyapunov**: :func:`analyse` checks the controller's Lyapunov function along the run (``coopsym.lyapunov``);
+5. **Lyapunov**: :func:`analyse` checks the controller's Lyapunov function along the run (``coopsym.lyapunov``),
+   :func:`region_analysis` each of its claims over a region of the state space (``coopsym.region``);
 6. **report**, with the ``coopsym`` command line on top.
 
 A controller of one's own is a :class:`ControllerSpec` (its gains, per-arm laws as CasADi Functions, logged
@@ -41,6 +42,7 @@ _LAZY = {
     "LyapunovSpec": ("coopsym.lyapunov.spec", "LyapunovSpec"),
     "Claim": ("coopsym.lyapunov.spec", "Claim"),
     "analyse": ("coopsym.lyapunov.analysis", "analyse"),
+    "region_analysis": ("coopsym.lyapunov.region", "region_analysis"),
     "study_from_dict": ("coopsym.study.plan", "study_from_dict"),
     "run_study": ("coopsym.study.execution", "run_study"),
     "SimResult": ("coopsym.sim.results", "SimResult"),
