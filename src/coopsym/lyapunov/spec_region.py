@@ -26,28 +26,15 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..region import Region, RegionClaim, Signal
+from ..region import Region, RegionClaim, Signal, envelope
 from .spec import Claim, LyapunovSpec, arm_symbols, run_samples
 
 NEWTON_STEPS = 8
 ATOL = 1e-12  # identities: an absolute floor for rounding where every term vanishes [W]
 CHAIN_TOL = 1e-9  # the closed chain's position residual accepted after the Newton steps [m, rad]
-_FLOORS = {"q": 0.05, "qd": 0.05, "qdd": 0.5, "state": 0.1, "f": 1.0, "tau_d": 0.1, "t": 0.0}
+_FLOORS = {"q": 0.05, "qd": 0.05, "qdd": 0.5, "state": 0.1, "f": 1.0, "tau_d": 0.1}
 _UNITS = {"q": "rad", "qd": "rad/s", "qdd": "rad/s^2", "state": "(controller state)", "f": "N, N m",
           "tau_d": "N m", "t": "s", "F": "N, N m"}
-
-
-def envelope(name: str, values, widen: float, floor: float, unit: str = "", *, angle: bool = False,
-             include_zero: bool = False) -> Signal:
-    """A signal's box: the envelope of ``values`` (N, size), widened about its centre by ``widen``, each half
-    width at least ``floor``; ``include_zero`` stretches it to contain 0 first."""
-    v = np.asarray(values, float).reshape(np.shape(values)[0], -1)
-    lo, hi = np.min(v, axis=0), np.max(v, axis=0)
-    if include_zero:
-        lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    half = np.maximum(half * widen, floor)
-    return Signal(name, tuple(mid - half), tuple(mid + half), unit, angle=angle)
 
 
 def _symbols(spec: LyapunovSpec, setup):
@@ -183,15 +170,16 @@ def spec_region(spec: LyapunovSpec, setup, res, *, widen: float = 1.5) -> Region
     """The run's envelope of every free signal, widened by ``widen`` (the contact wrenches F_k: the internal
     forces' envelope widened twice as much)."""
     samples = run_samples(spec, setup, res)
-    signals = [envelope("t", samples[0]["t"], 1.0, 0.0, "s")]
+    signals = []
     for k, smp in enumerate(samples, start=1):
         for key in ("q", "qd", "qdd", "state", "f", "tau_d"):
             if smp[key].shape[1]:
-                signals.append(envelope(f"{key}{k}", smp[key], widen, _FLOORS[key], _UNITS[key], angle=key == "q"))
-        signals.append(envelope(f"F{k}", smp["f"], 2 * widen, 1.0, _UNITS["F"]))
-    t = signals[0]
-    signals[0] = Signal("t", (0.0,), t.hi, "s")
-    return Region(tuple(signals), f"the run's envelope ({float(t.hi[0]):g} s), widened x {widen:g} about its centre")
+                signals.append(Signal(f"{key}{k}", *envelope(smp[key], widen, _FLOORS[key]), _UNITS[key],
+                                      angle=key == "q"))
+        signals.append(Signal(f"F{k}", *envelope(smp["f"], 2 * widen, 1.0), _UNITS["F"]))
+    t_end = float(samples[0]["t"][-1, 0])
+    signals.insert(0, Signal("t", (0.0,), (t_end,), "s"))
+    return Region(tuple(signals), f"the run's envelope ({t_end:g} s), widened x {widen:g} about its centre")
 
 
 def spec_region_plan(spec: LyapunovSpec, analysis, *, widen: float = 1.5):

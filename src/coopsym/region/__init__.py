@@ -13,10 +13,10 @@ estimates the ultimate bound of a UUB argument where V-dot <= 0 fails near the o
   program and its evaluation in intervals and in a prime field.
 """
 from .check import check_claim, check_claims, residual_level, sample_points
-from .claims import Region, RegionCheck, RegionClaim, Signal, flatten
+from .claims import Region, RegionCheck, RegionClaim, Signal, envelope, flatten
 from .identity import identity_test
 from .intervals import prove_nonpositive
 from .program import program
 
-__all__ = ["Region", "RegionCheck", "RegionClaim", "Signal", "check_claim", "check_claims", "flatten",
+__all__ = ["Region", "RegionCheck", "RegionClaim", "Signal", "check_claim", "check_claims", "envelope", "flatten",
            "identity_test", "program", "prove_nonpositive", "residual_level", "sample_points"]

@@ -44,6 +44,18 @@ class Signal:
         return len(self.lo)
 
 
+def envelope(values, widen: float, floor: float, *, include_zero: bool = False) -> tuple[tuple, tuple]:
+    """(lo, hi) of a box around samples ``values`` (N, size): their envelope widened about its centre by
+    ``widen``, each half width at least ``floor``; ``include_zero`` stretches the envelope to contain 0 first."""
+    v = np.asarray(values, float).reshape(np.shape(values)[0], -1)
+    lo, hi = np.min(v, axis=0), np.max(v, axis=0)
+    if include_zero:
+        lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    half = np.maximum(half * widen, floor)
+    return tuple(mid - half), tuple(mid + half)
+
+
 @dataclass(frozen=True)
 class Region:
     """A box over named signals, and how it was made (``origin``: e.g. "the run's envelope widened x 1.5")."""

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
-from ..region import Region, RegionClaim, Signal
+from ..region import Region, RegionClaim, Signal, envelope
 from ..control.cac import CACGains, cac_law
 from ..control.reference import desired_internal_force, sliding_reference
 from ..lyapunov.region import RegionPlan
@@ -234,16 +234,6 @@ def proof_claims(setup, *, alpha: float | None = None) -> list[RegionClaim]:
     return claims
 
 
-def _box(values: np.ndarray, widen: float, floor: float, *, include_zero: bool = False):
-    v = np.asarray(values, float).reshape(values.shape[0], -1)
-    lo, hi = np.min(v, axis=0), np.max(v, axis=0)
-    if include_zero:
-        lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    half = np.maximum(half * widen, floor)
-    return tuple(mid - half), tuple(mid + half)
-
-
 def default_region(setup, res, *, widen: float = 1.5, eps: dict | None = None) -> Region:
     """The run's envelope of every signal the claims read, each widened about its centre by ``widen`` (at least
     a floor per unit: 0.05 rad, 0.05 rad/s, 1 mm, 1 N); sliding variables and pose errors always include 0.
@@ -258,25 +248,25 @@ def default_region(setup, res, *, widen: float = 1.5, eps: dict | None = None) -
     signals = []
     x_err = sig[0].x_err
     ref = _reference(setup, time)
-    signals.append(Signal("x_err", *_box(x_err, widen, 1e-3, include_zero=True), "m, rad"))
-    signals.append(Signal("x", *_box(ref[0] + x_err, widen, 1e-3), "m, rad", angle=True))
-    signals.append(Signal("x_d", *_box(ref[0], widen, 1e-3), "m, rad"))
-    signals.append(Signal("xd_d", *_box(ref[1], widen, 1e-3), "m/s, rad/s"))
-    signals.append(Signal("xdot", *_box(_object_rate(setup, res), widen, 1e-3), "m/s, rad/s"))
+    signals.append(Signal("x_err", *envelope(x_err, widen, 1e-3, include_zero=True), "m, rad"))
+    signals.append(Signal("x", *envelope(ref[0] + x_err, widen, 1e-3), "m, rad", angle=True))
+    signals.append(Signal("x_d", *envelope(ref[0], widen, 1e-3), "m, rad"))
+    signals.append(Signal("xd_d", *envelope(ref[1], widen, 1e-3), "m/s, rad/s"))
+    signals.append(Signal("xdot", *envelope(_object_rate(setup, res), widen, 1e-3), "m/s, rad/s"))
     signals.append(Signal("t", (0.0,), (float(time[-1]),), "s"))
     for i, (dm, a) in enumerate(zip(model.arms, sig)):
         k = i + 1
-        signals.append(Signal(f"q{k}", *_box(np.asarray(res[f"q{k}"]), widen, 0.05), "rad", angle=True))
-        signals.append(Signal(f"qd{k}", *_box(np.asarray(res[f"qd{k}"]), widen, 0.05), "rad/s"))
-        signals.append(Signal(f"s{k}", *_box(a.s, widen, 1e-3, include_zero=True), "rad/s"))
+        signals.append(Signal(f"q{k}", *envelope(np.asarray(res[f"q{k}"]), widen, 0.05), "rad", angle=True))
+        signals.append(Signal(f"qd{k}", *envelope(np.asarray(res[f"qd{k}"]), widen, 0.05), "rad/s"))
+        signals.append(Signal(f"s{k}", *envelope(a.s, widen, 1e-3, include_zero=True), "rad/s"))
         signals.append(Signal(f"v{k}", (-1.0,) * dm.dof, (1.0,) * dm.dof, "(any vector)"))
         F = a.f_err + 0.0
-        signals.append(Signal(f"F{k}", *_box(F, widen * 2, 1.0), "N, N m"))
+        signals.append(Signal(f"F{k}", *envelope(F, widen * 2, 1.0), "N, N m"))
         phi_hat = np.asarray(res[f"phi_hat{k}"], float) if f"phi_hat{k}" in res.signals else None
         p = len(ctx.unknown)
         if phi_hat is not None:
             err = phi_hat.reshape(time.size, -1) - phi_star(model, ctx.unknown)
-            signals.append(Signal(f"phi_err{k}", *_box(err, widen, 0.1, include_zero=True), "kg"))
+            signals.append(Signal(f"phi_err{k}", *envelope(err, widen, 0.1, include_zero=True), "kg"))
         else:
             signals.append(Signal(f"phi_err{k}", (-1.0,) * p, (1.0,) * p, "kg"))
         if eps is not None and k in eps:
