@@ -11,7 +11,7 @@ VERDICT = {"proven": "proven", "no counterexample": "holds (no counterexample)",
 def _along(rep: dict, check_id: str) -> str:
     c = next((c for c in rep.get("checks", []) if c["id"] == check_id), None)
     if c is None:
-        return "-"
+        return "not checked alone"
     return f"{'holds' if c['passed'] else '**fails**'} ({c['max_residual']:.2g})"
 
 
