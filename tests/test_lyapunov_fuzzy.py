@@ -230,6 +230,9 @@ def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     assert "| cac_alpha1 | " in text and "| afc_alpha0 | " in text
     assert "**cac_alpha1**, `lyap.approximation_error`" in text  # eps = tau_d != 0 at alpha = 1
     assert "| afc_alpha0 | 1 | " in text  # the fit table
+    # the same proofs over a region, stored beside the checks (REPORT.md's next section)
+    ids = {c["id"] for c in lyap["cac_alpha1"]["region"]["region_checks"]}
+    assert {"lyap.region.skew_arm1", "lyap.region.internal_force_cancel", "lyap.region.vdot_alpha1"} <= ids
 
     def boom(*a, **k):
         raise AssertionError("recomputed")
