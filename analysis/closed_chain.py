@@ -23,9 +23,9 @@ from coopsym.errors import SimulationDiverged
 from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, make_config, simulate, thesis_compliance
 from coopsym.io import atomic_write_text
 from coopsym.progress import Stage
-from coopsym.report.claims import convergence_row, margin_text, neither_row, verdict
+from coopsym.thesis.claims import convergence_row, margin_text, neither_row, verdict
 from coopsym.report.figures import plt, report_style, save_png, simulation_figure
-from coopsym.verdicts import judge
+from coopsym.thesis.verdicts import judge
 
 KEYS = ("final_position_error", "final_orientation_error", "final_force_error", "max_abs_position_error_last_5s",
         "max_abs_force_error_last_5s", "effort_total", "constraint_drift_max", "wall_time_s")
@@ -163,7 +163,7 @@ def markdown(data: dict, quick: bool) -> str:
         "",
         "## What the thesis claims, and what we measured",
         "",
-        "The criterion and the verdicts of REPORT.md's claims table (`coopsym.verdicts`, `coopsym.report.claims`): "
+        "The criterion and the verdicts of REPORT.md's claims table (`coopsym.thesis.verdicts`, `coopsym.thesis.claims`): "
         "the errors are the maxima over the last 5 s, each against its line.",
         "",
         "| thesis says (Fig. 4.8-4.11) | we measured | measure and line (deciding part) | margin | holds? |",

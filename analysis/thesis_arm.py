@@ -9,7 +9,7 @@ from pathlib import Path
 
 import coopsym
 from coopsym.codegen import compile_function, generate_source
-from coopsym.models.audit import initial_configuration
+from coopsym.thesis.audit import initial_configuration
 from coopsym.models.thesis import thesis_arm
 from coopsym.report.figures import thesis_configuration_figure
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from coopsym.models import thesis as th
-from coopsym.models.audit import audit_thesis
+from coopsym.thesis.audit import audit_thesis
 from coopsym.report.markdown import AUDIT_NOTES, audit_markdown
 
 EXPECTED = {  # id -> does the printed text agree?

@@ -917,8 +917,8 @@ def test_the_calibration_journal_gives_back_what_it_saved(tmp_path):
     line of another context (other targets or coopsym) or cut short by a kill is ignored."""
     import math
 
-    from coopsym.calibration import Setup, Targets
-    from coopsym.calibration.journal import Journal
+    from coopsym.thesis.calibration import Setup, Targets
+    from coopsym.thesis.calibration.journal import Journal
 
     targets = Targets({"cac": {"total": 1.0}}, durations=(10.0,))
     path = tmp_path / "evaluations.jsonl"

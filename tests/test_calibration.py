@@ -6,8 +6,8 @@ import dataclasses
 import pytest
 
 from coopsym import ConfigError
-from coopsym.calibration import Setup, Targets, calibrate, load_targets, targets_from_setup, write_calibration
-from coopsym.report.reproduce import THESIS_EFFORT
+from coopsym.thesis.calibration import Setup, Targets, calibrate, load_targets, targets_from_setup, write_calibration
+from coopsym.thesis.report import THESIS_EFFORT
 
 
 def test_thesis_targets_are_tables_6_1_and_7_1():

@@ -1,4 +1,4 @@
-"""The one criterion (coopsym.verdicts) and the claims table (coopsym.report.claims) on made-up numbers."""
+"""The one criterion (coopsym.thesis.verdicts) and the claims table (coopsym.thesis.claims) on made-up numbers."""
 from __future__ import annotations
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from coopsym.report.claims import Part, claim_rows, claims_markdown, judge_parts
-from coopsym.verdicts import CRITERION, FORCE_TOL, MOMENT_TOL, ORIENT_TOL, POS_TOL, settling_time
+from coopsym.thesis.claims import Part, claim_rows, claims_markdown, judge_parts
+from coopsym.thesis.verdicts import CRITERION, FORCE_TOL, MOMENT_TOL, ORIENT_TOL, POS_TOL, settling_time
 
 
 def test_settling_time():

@@ -256,7 +256,7 @@ def test_threshold_above_every_rule_falls_back_to_full_basis():
 
 
 # ----------------------------------------------------------------------------------------------------
-# rule counts (imported by models.audit)
+# rule counts (imported by thesis.audit)
 # ----------------------------------------------------------------------------------------------------
 def test_rule_counts_unchanged():
     assert afc_rule_count(5, 3) == 46875

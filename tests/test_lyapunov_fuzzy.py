@@ -217,9 +217,9 @@ def test_cli_lyapunov_rejects_labels_for_the_cac(tmp_path, capsys):
 def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     """reproduce's Lyapunov section: one row per analysed run, failing steps listed with their measured reason,
     and a second reproduce reads the analysis back instead of recomputing it."""
-    import coopsym.experiments as ex
-    from coopsym.experiments import lyapunov_cached
-    from coopsym.report.reproduce import _lyapunov_markdown
+    import coopsym.thesis.experiments as ex
+    from coopsym.thesis.experiments import lyapunov_cached
+    from coopsym.thesis.report import _lyapunov_markdown
 
     runs = tmp_path / "runs"
     runs.mkdir()

@@ -188,9 +188,9 @@ def test_the_animation_is_titled_by_what_ran_not_by_its_file(tmp_path, monkeypat
 def test_figure_titles_labels_and_legends_leave_room():
     import types
 
-    from coopsym.experiments import thesis_experiments
+    from coopsym.thesis.experiments import thesis_experiments
     from coopsym.report.figures import lyapunov_figure, plt
-    from coopsym.report.reproduce import _sweep_figure, figure_title
+    from coopsym.thesis.report import _sweep_figure, figure_title
 
     e = next(x for x in thesis_experiments(quick=True) if x.id == "cac_alpha1")
     assert figure_title(e) == "CAC, alpha = 1 (Fig. 4.10-4.11)"

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from coopsym.report.claims import claim_rows, claims_markdown
+from coopsym.thesis.claims import claim_rows, claims_markdown
 
 REPORTS = Path(__file__).resolve().parents[1] / "reports"
 TIMING_ROWS = ("the HIC needs about 1/11", "the AFC is computationally slower")  # numbers vary run to run

@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from coopsym import ConfigError
-from coopsym import experiments
+from coopsym.thesis import experiments
 from coopsym import runs as ex
 from coopsym.runs import runner
 from coopsym.cli import main

@@ -12,7 +12,7 @@ import pytest
 from coopsym.errors import ConfigError
 from coopsym.lyapunov import check_gain_condition
 from coopsym.models import thesis as th
-from coopsym.report.reproduce import _metrics
+from coopsym.thesis.report import _metrics
 from coopsym.runs import THESIS_TRAJECTORY, make_config, disturbance_for, setup_run
 from coopsym.runs import setup as run_setup
 from coopsym.runs.simulate import desired_poses

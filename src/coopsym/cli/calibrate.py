@@ -1,4 +1,4 @@
-"""``coopsym calibrate TARGETS.toml``: fit the thesis's open choices to published numbers (:mod:`coopsym.calibration`)."""
+"""``coopsym calibrate TARGETS.toml``: fit the thesis's open choices to published numbers (:mod:`coopsym.thesis.calibration`)."""
 from __future__ import annotations
 
 import argparse
@@ -14,7 +14,7 @@ def add_calibrate_parser(sub) -> None:
                                    "file (default: the thesis's Tables 6.1/7.1). Writes OUT/CALIBRATION.md and "
                                    "OUT/calibration.json (default OUT: coopsym-out/calibration, not the tracked reports/).")
     p.add_argument("targets", nargs="?", metavar="TARGETS.toml", help="targets file (default: the thesis's tables, "
-                                                                     "coopsym/calibration/thesis_efforts.toml)")
+                                                                     "coopsym/thesis/calibration/thesis_efforts.toml)")
     p.add_argument("--out", default="coopsym-out/calibration", metavar="DIR",
                    help="output folder (default coopsym-out/calibration)")
     p.add_argument("--max-evals", type=int, default=24, help="cost evaluations of the gain search (default 24; "
@@ -29,8 +29,8 @@ def add_calibrate_parser(sub) -> None:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    from ..calibration import calibrate, load_targets, write_calibration
-    from ..calibration.journal import JOURNAL, Journal
+    from ..thesis.calibration import calibrate, load_targets, write_calibration
+    from ..thesis.calibration.journal import JOURNAL, Journal
     from ..io import make_directory
 
     targets = load_targets(args.targets)
@@ -47,7 +47,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if args.json:
         import json
 
-        from ..calibration.render import summary
+        from ..thesis.calibration.render import summary
         print(json.dumps(summary(cal), indent=2, default=str))
     else:
         print(f"best fit: {cal.best.label()} (cost {cal.cost:.4g}; default {cal.default['cost']:.4g})")

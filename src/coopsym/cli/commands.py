@@ -2,7 +2,7 @@
 the result.
 
 Each command imports its stage on its first line, not at the top: importing every stage costs 2.7 s (measured:
-coopsym.experiments, coopsym.study, coopsym.report.figures, coopsym.models.audit), which ``coopsym --help`` and a
+coopsym.thesis.experiments, coopsym.study, coopsym.report.figures, coopsym.thesis.audit), which ``coopsym --help`` and a
 ``coopsym check`` should not pay.
 """
 from __future__ import annotations
@@ -45,7 +45,7 @@ def _load_model(spec: str, args: argparse.Namespace | None = None):
 
 def _cmd_audit(args: argparse.Namespace) -> int:
     from ..io import atomic_write_text
-    from ..models.audit import audit_thesis
+    from ..thesis.audit import audit_thesis
     from ..report.figures import thesis_configuration_figure
     from ..report.markdown import audit_markdown
 
@@ -279,7 +279,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     with Stage("reproduce: start-up", 1, enabled=not args.no_progress, expected_s=5.0) as stage:
         stage.start("importing every stage")  # 2.7 s of CPU: seconds to a minute on a loaded machine
-        from ..experiments import reproduce
+        from ..thesis.experiments import reproduce
         stage.advance("importing every stage")
 
     only = [x.strip() for x in args.only.split(",")] if args.only else None
@@ -320,11 +320,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import csv
     import io
 
-    from ..experiments import sweep_jobs
+    from ..thesis.experiments import sweep_jobs
     from ..runs import CONTROLLERS, run_many
     from ..io import atomic_write_text
     from ..report.figures import plt
-    from ..report.reproduce import _sweep_figure
+    from ..thesis.report import _sweep_figure
 
     controllers = [c.strip() for c in args.controller.split(",") if c.strip()]
     bad = [c for c in controllers if c not in CONTROLLERS]

@@ -4,7 +4,7 @@ This module holds the thesis's numbers in one place: Table 3.1 (the payload), Ta
 physics* as links and joints in its one source, the shipped ``data/thesis_arm.toml``, read by :func:`thesis_arm`
 and under the thesis's symbols in :data:`ARM`), the bases and grasps, the desired trajectory (4.26) and the
 disturbance (3.16)-(3.17); and — kept apart, in plain numpy — the matrices and kinematics exactly *as printed*,
-so the audit (:mod:`coopsym.models.audit`) can compare the two.
+so the audit (:mod:`coopsym.thesis.audit`) can compare the two.
 
 The arm (Table 3.2, the matrices after it)
 ------------------------------------------

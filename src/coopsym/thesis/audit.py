@@ -16,7 +16,7 @@ from ..checks import ArmFunctions, CheckReport, CheckResult, check_regressor_ide
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from ..symbolic.lagrange import derive_arm
 from ..symbolic.regressor import base_parameters
-from . import thesis as th
+from ..models import thesis as th
 
 _EPS = np.finfo(float).eps
 TABLE_3_2_PARAMETERS = ("I1", "I2", "I3", "m1*", "m2*", "m3*", "I_col", "VV1", "VV2", "VV3", "VS1", "VS2", "VS3")

@@ -1,13 +1,13 @@
-"""The thesis's claims judged by one criterion (:mod:`coopsym.verdicts`), under the default setup and, where the
-calibration gave one, under the best-fit setup (:mod:`coopsym.calibration`). Reads the numbers
-:func:`coopsym.experiments.reproduce` stored (``data["experiments"][id]["criterion"]``, the sweep's summaries,
+"""The thesis's claims judged by one criterion (:mod:`coopsym.thesis.verdicts`), under the default setup and, where the
+calibration gave one, under the best-fit setup (:mod:`coopsym.thesis.calibration`). Reads the numbers
+:func:`coopsym.thesis.experiments.reproduce` stored (``data["experiments"][id]["criterion"]``, the sweep's summaries,
 the CPU timings); computes nothing from signals.
 
 Every row is *parts*: (what is measured, its value, the line, which side of the line the claim needs). A part's
 **margin** is how far its value is from the line as a fraction of the line, positive on the side the claim
 needs: (line - value) / line for "below", (value - line) / line for "above". A row of parts that must all hold
 takes the smallest margin (the part nearest to flipping), a row that needs any one of them the largest; the row
-holds when its margin is positive and is *marginal* within +-20 % (:data:`coopsym.verdicts.MARGINAL`).
+holds when its margin is positive and is *marginal* within +-20 % (:data:`coopsym.thesis.verdicts.MARGINAL`).
 Comparative claims ("slower", "outperforms", "less effort") are parts on the ratio itself, line 1.
 """
 from __future__ import annotations
@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
-from ..verdicts import CRITERION, FORCE_TOL, LINES, MARGINAL, MOMENT_TOL, ORIENT_TOL, POS_TOL
+from .verdicts import CRITERION, FORCE_TOL, LINES, MARGINAL, MOMENT_TOL, ORIENT_TOL, POS_TOL
 
 CONTROLLERS = ("cac", "afc", "hic")
 THESIS_TOTAL_EFFORT = {"cac": 1497.82, "afc": 1366.35, "hic": 1283.29}  # Tables 6.1, 7.1 (beta, alpha = 0)

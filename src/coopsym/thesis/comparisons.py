@@ -3,7 +3,7 @@ against its variant, the CAC's effort against FL's per joint (Sec. 4.3.3), the r
 superimposed controllers, and which of the thesis's figures have a counterpart. Reads stored numbers only."""
 from __future__ import annotations
 
-from .thesis_figures import NOT_MADE
+from .figures import NOT_MADE
 
 
 def _fmt(x, digits=3):

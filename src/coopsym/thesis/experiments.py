@@ -1,7 +1,7 @@
 """The thesis's experiments: every run of the report as data (an id, what it reproduces, its configuration), the
 robustness sweep, the controllers' CPU time (measured in one process), and ``coopsym reproduce``, which runs (or
 loads from the cache of :mod:`coopsym.runs.runner`) all of them, analyses the Lyapunov runs and hands the results
-to :mod:`coopsym.report.reproduce` to render. The runs are cached by a hash of their configuration, so a rerun with
+to :mod:`coopsym.thesis.report` to render. The runs are cached by a hash of their configuration, so a rerun with
 nothing changed only reads files, and a changed gain reruns only the runs whose configuration it changes."""
 from __future__ import annotations
 
@@ -15,17 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
-from .io import atomic_write_text
-from .linear.study import linear_study
-from .lyapunov import analyse
-from .progress import Stage
-from .report.reproduce import run_figure_names, save_lyapunov_figure, save_run_figures, write_report
-from .report.thesis_figures import save_thesis_figures, thesis_figure_plan
-from .runs.config import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, SimulationConfig, make_config
-from .runs.runner import config_key, run_cached, run_many
-from .runs.setup import setup_run
-from .runs.simulate import initial_state
+from ..errors import ConfigError
+from ..io import atomic_write_text
+from ..linear.study import linear_study
+from ..lyapunov import analyse
+from ..progress import Stage
+from .report import run_figure_names, save_lyapunov_figure, save_run_figures, write_report
+from .figures import save_thesis_figures, thesis_figure_plan
+from ..runs.config import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, SimulationConfig, make_config
+from ..runs.runner import config_key, run_cached, run_many
+from ..runs.setup import setup_run
+from ..runs.simulate import initial_state
 from .verdicts import chattering, judge, step_residuals
 
 
@@ -151,7 +151,7 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
     """Run everything and write ``out``/REPORT.md; returns its path. With ``only`` (experiment ids), run just
     those (into the cache) and return the cache folder; unknown ids are an error listing the valid ones.
 
-    ``best_fit``: a calibration.json (:mod:`coopsym.calibration`): the adaptive controllers' runs and the sweep
+    ``best_fit``: a calibration.json (:mod:`coopsym.thesis.calibration`): the adaptive controllers' runs and the sweep
     are repeated under its best-fit setup for the claims table's second column. Every number is this run's: the
     runs and Lyapunov analyses come from the cache only under their configuration's key (the same
     configuration), and the CPU timings are taken anew."""
@@ -292,7 +292,7 @@ def best_fit_runs(calibration_json, runs_dir: Path, alphas, *, quick: bool, proc
 
 def experiment_records(experiments, results: dict) -> dict:
     """What the report reads of each run: its summary, divergence, the criterion's numbers
-    (:func:`coopsym.verdicts.judge`) and, for FL, the effort over the trajectory's 30 s (Sec. 4.3.3 compares it
+    (:func:`coopsym.thesis.verdicts.judge`) and, for FL, the effort over the trajectory's 30 s (Sec. 4.3.3 compares it
     with the CAC's)."""
     out = {}
     for e in experiments:

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from ..symbolic.fuzzy import thesis_partition
-from ..verdicts import FORCE_TOL, POS_TOL, error_signals
-from .figures import plt, report_style, save_png
+from .verdicts import FORCE_TOL, POS_TOL, error_signals
+from ..report.figures import plt, report_style, save_png
 
 COLORS = {"cac": "C0", "afc": "C1", "hic": "C2", "fl": "C3"}
 

@@ -1,6 +1,6 @@
 """REPORT.md and its figures, rendered from results: the summaries of every experiment and of the sweep, the
 Lyapunov analyses' check reports and the controllers' CPU time, all computed and handed over by
-:func:`coopsym.experiments.reproduce`. This module renders; it runs nothing.
+:func:`coopsym.thesis.experiments.reproduce`. This module renders; it runs nothing.
 """
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from .claims import claims_markdown
 from .comparisons import comparisons_markdown
-from .figures import lyapunov_figure, plt, report_style, save_png, simulation_figure, tracking_figure
-from .linear import linear_markdown
+from ..report.figures import lyapunov_figure, plt, report_style, save_png, simulation_figure, tracking_figure
+from ..report.linear import linear_markdown
 
 # Tables 6.1 and 7.1 (alpha = 0): beta per joint, per robot, total.
 THESIS_EFFORT = {
@@ -30,7 +30,7 @@ THESIS_EFFORT = {
     "hic": {"arm1": (309.84, 248.07, 9.36), "arm2": (409.95, 284.79, 21.28), "arm1_total": 567.27,
             "arm2_total": 716.02, "total": 1283.29},
 }
-from ..verdicts import FORCE_TOL, POS_TOL  # noqa: F401 - the one criterion (kept importable from here)
+from .verdicts import FORCE_TOL, POS_TOL  # noqa: F401 - the one criterion (kept importable from here)
 
 TRACKING_FIGURES = ("cac_alpha0", "cac_alpha1", "afc_alpha1", "hic_alpha1")
 """The runs the report also draws with :func:`~coopsym.report.figures.tracking_figure`."""

@@ -8,7 +8,7 @@ both errors stay below those thresholds to the end of the run (``settling_both``
 reference the controller tracks: x_d, and for FL its stepped reference (logged as ``x_ref1``; its runs last 60 s,
 the steps span the first 30 s and the last level, x_d(30 s), is then held).
 
-Numeric only (it reads a :class:`~coopsym.sim.results.SimResult`); :mod:`coopsym.experiments` stores the
+Numeric only (it reads a :class:`~coopsym.sim.results.SimResult`); :mod:`coopsym.thesis.experiments` stores the
 judgement with each run and :mod:`coopsym.report` prints it.
 """
 from __future__ import annotations

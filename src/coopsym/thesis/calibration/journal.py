@@ -13,8 +13,8 @@ import json
 import math
 from pathlib import Path
 
-from .. import __version__
-from ..io import append_line, read_user_file
+from ... import __version__
+from ...io import append_line, read_user_file
 
 JOURNAL = "evaluations.jsonl"
 MAX_BYTES = 64 * 2**20

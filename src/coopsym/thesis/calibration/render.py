@@ -1,4 +1,4 @@
-"""CALIBRATION.md and calibration.json from a :class:`~coopsym.calibration.search.Calibration` (renders only)."""
+"""CALIBRATION.md and calibration.json from a :class:`~coopsym.thesis.calibration.search.Calibration` (renders only)."""
 from __future__ import annotations
 
 import dataclasses
@@ -6,8 +6,8 @@ import json
 import math
 from pathlib import Path
 
-from .. import __version__
-from ..io import atomic_write_text
+from ... import __version__
+from ...io import atomic_write_text
 from .search import CONTROLLERS, Calibration, number_keys, residuals, setup_config
 
 WITHIN = 0.25  # the issue's bar: each number within 25 % of the thesis's

@@ -9,7 +9,7 @@ other choice as in :mod:`coopsym.runs.config`). The residual of a published numb
 r = ln(ours / b) (a relative error that treats the wrists' 9-37 and the shoulders' 360-415 alike); the cost is
 sum r^2 over the six per-joint numbers of the fitted controller (the per-arm and total numbers follow from them and
 are reported, not fitted), plus a penalty of 10 when the fitted controller does not converge at alpha = 0
-(:mod:`coopsym.verdicts`, judged over the last 5 s of the longest run): the thesis's crisp claim, kept as a
+(:mod:`coopsym.thesis.verdicts`, judged over the last 5 s of the longest run): the thesis's crisp claim, kept as a
 constraint. The plant is a choice too: the rigid grasp, or Table 3.1's k_c read as a grasp spring
 ("compliant:<k_c>"); the run length T is the effort's window [0, t_f] (from 5 s: the thesis's t_f is "the time at
 which the robots motion ends").
@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..control.reference import FD_FRAMES
+from ...control.reference import FD_FRAMES
 from .targets_file import read_targets
-from ..errors import ConfigError, SimulationDiverged
-from ..runs.config import ELBOWS, GRASP_ASSIGNMENTS
-from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, make_config, simulate
+from ...errors import ConfigError, SimulationDiverged
+from ...runs.config import ELBOWS, GRASP_ASSIGNMENTS
+from ...runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, make_config, simulate
 from ..verdicts import FORCE_TOL, POS_TOL, WINDOW, error_signals
 
 try:
@@ -188,7 +188,7 @@ def efforts_of(result, duration: float) -> dict:
 
 
 def converged_by(result, duration: float) -> bool:
-    """The criterion (:mod:`coopsym.verdicts`) on the run cut at ``duration``."""
+    """The criterion (:mod:`coopsym.thesis.verdicts`) on the run cut at ``duration``."""
     if result.diverged is not None:
         return False
     pos, force = error_signals(result)
@@ -306,7 +306,7 @@ def calibrate(targets: Targets | None = None, *, max_evals: int = 24, evaluate: 
     fd_angle) and the profile: the cost with one gain moved by each of ``profile_steps`` in ln(gain) (x0.4 in
     rad for fd_angle), the others held; (6) the controllers in ``evaluate`` (with targets) at the best and at the
     printed fit. Convergence (the penalty) is judged on the whole run (the longest duration), the effort over
-    [0, T). ``journal``: a :class:`coopsym.calibration.journal.Journal` that saves each evaluation as it is made
+    [0, T). ``journal``: a :class:`coopsym.thesis.calibration.journal.Journal` that saves each evaluation as it is made
     and gives back those of an interrupted search."""
     from scipy.optimize import minimize
 

@@ -1,4 +1,4 @@
-"""The targets file's reader and schema, before :func:`coopsym.calibration.search.load_targets` interprets it:
+"""The targets file's reader and schema, before :func:`coopsym.thesis.calibration.search.load_targets` interprets it:
 read through the shared guarded reader (a regular UTF-8 file of bounded size: FIFOs, devices, binary, UTF-16 and
 deep nesting refused), then every key and type checked, all problems at once, each with its path and, for an
 unknown key, the close match (``[serach]`` -> did you mean 'search'?). Numbers must be finite (``inf > 0`` passes
@@ -9,8 +9,8 @@ import difflib
 import math
 from pathlib import Path
 
-from ..errors import ModelError
-from ..models.files import read_toml
+from ...errors import ModelError
+from ...models.files import read_toml
 
 TARGET_KEYS = {"arm1": 3, "arm2": 3, "arm1_total": 0, "arm2_total": 0, "total": 0}
 """A controller table's keys: per-joint efforts (3 numbers) or totals (a number)."""
@@ -53,7 +53,7 @@ def _type_problem(kind: str, v) -> str | None:
 def check_targets(data: dict) -> tuple[dict, list[str]]:
     """(the contents without what cannot be interpreted, the problems found): unknown keys (with close matches),
     tables that are not tables, ``[search]`` values of the wrong type, non-finite numbers. The values' ranges and
-    choices are :func:`~coopsym.calibration.search.load_targets`'s to check, on what is returned."""
+    choices are :func:`~coopsym.thesis.calibration.search.load_targets`'s to check, on what is returned."""
     problems, clean = [], {}
     for key, table in data.items():
         if key not in TABLES:
