@@ -209,15 +209,12 @@ def test_every_category_and_format_has_cases():
 def test_the_internal_error_handler_is_what_the_suite_would_see(capsys, monkeypatch, tmp_path):
     """The suite's check above must be able to fail: an unexpected exception is an internal error (70), one
     message and no traceback, the traceback only with --debug."""
-    import coopsym.cli.commands as commands
+    import coopsym.cli.check as check_command
 
     def broken(args):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(commands, "_cmd_check", broken)
-    from coopsym.cli import parser
-
-    monkeypatch.setattr(parser, "_cmd_check", broken)
+    monkeypatch.setattr(check_command, "run", broken)
     got, text, _ = drive(["check", "thesis"], tmp_path, capsys)
     assert got == INTERNAL_ERROR and "internal error, please report" in text and "Traceback" not in text
     got, text, _ = drive(["--debug", "check", "thesis"], tmp_path, capsys)
@@ -244,12 +241,12 @@ def test_an_unwritable_compile_cache_falls_back_with_a_warning(tmp_path, capsys,
 def test_an_os_error_from_anywhere_is_one_line_naming_the_path(capsys, monkeypatch, tmp_path):
     import errno
 
-    import coopsym.cli.parser as parser
+    import coopsym.cli.check as check_command
 
     def deep(args):
         raise OSError(errno.ENAMETOOLONG, "File name too long", "runs/" + "x" * 400)
 
-    monkeypatch.setattr(parser, "_cmd_check", deep)
+    monkeypatch.setattr(check_command, "run", deep)
     got, text, _ = drive(["check", "thesis"], tmp_path, capsys)
     assert got == 2 and "File name too long" in text and "Traceback" not in text and len(text) < 300
 
@@ -867,12 +864,12 @@ def test_a_tiny_indefinite_inertia_is_refused(tmp_path, capsys):
 
 
 def test_the_out_of_memory_hint_names_only_the_commands_options(tmp_path, capsys, monkeypatch):
-    import coopsym.cli.parser as parser
+    import coopsym.cli.check as check_command
 
     def oom(args):
         raise MemoryError
 
-    monkeypatch.setattr(parser, "_cmd_check", oom)
+    monkeypatch.setattr(check_command, "run", oom)
     got, text, _ = drive(["check", "thesis"], tmp_path, capsys)
     assert got == 2 and "--samples" in text and "--duration" not in text and "--dt" not in text, text
 

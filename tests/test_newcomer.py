@@ -71,7 +71,7 @@ def test_simulate_prints_units_and_says_it_did_not_diverge(capsys):
 
 
 def test_a_mode_at_zero_prints_no_nan_or_inf():
-    from coopsym.cli.commands import mode_line
+    from coopsym.cli.linearize import mode_line
     from coopsym.linear.statespace import Mode
 
     line = mode_line(Mode(z=1.0 + 0j, s=0j, damping=float("nan"), natural_frequency=0.0,

@@ -9,7 +9,7 @@ from coopsym.thesis import experiments
 from coopsym import runs as ex
 from coopsym.runs import runner
 from coopsym.cli import main
-from coopsym.cli.commands import _parse_range
+from coopsym.cli.common import parse_range as _parse_range
 
 
 def test_config_key_tracks_every_setting():

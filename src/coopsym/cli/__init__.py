@@ -12,8 +12,10 @@
 
 Exit status: 0 success, 1 a check or run failed (a diverged run: the time and cause named, the partial result
 saved), 2 bad input (one message, every problem, no traceback), 70 an internal error ("please report"; the
-traceback only with ``--debug``). The parser is :mod:`coopsym.cli.parser`, the commands
-:mod:`coopsym.cli.commands`.
+traceback only with ``--debug``). One module per command (:mod:`coopsym.cli.audit`, :mod:`coopsym.cli.simulate`,
+...), each with ``add_parser(subparsers)`` and ``run(args) -> int``; the options several share are
+:mod:`coopsym.cli.options`, the loaders and output checks :mod:`coopsym.cli.common`; :mod:`coopsym.cli.parser`
+assembles them (no command module imports it).
 """
 from __future__ import annotations
 
@@ -24,12 +26,19 @@ import threading
 import traceback
 
 from ..errors import CoopsymError, SimulationDiverged
-from .parser import build_parser
 
 MAX_SAMPLES = 10_000
 """The most random states per numeric check (``--samples``)."""
 INTERNAL_ERROR = 70
 """The exit status of an exception coopsym did not raise on purpose (a bug: EX_SOFTWARE of sysexits.h)."""
+
+
+def build_parser():
+    """The ``coopsym`` argument parser (:func:`coopsym.cli.parser.build_parser`; imported on use, so that importing
+    a command module does not import every other)."""
+    from .parser import build_parser as build
+
+    return build()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,5 @@
-"""``coopsym calibrate TARGETS.toml``: fit the thesis's open choices to published numbers (:mod:`coopsym.thesis.calibration`)."""
+"""``coopsym calibrate TARGETS.toml``: fit the thesis's open choices to published numbers (:mod:`coopsym.thesis.calibration`);
+thesis-specific by nature."""
 from __future__ import annotations
 
 import argparse
@@ -6,7 +7,7 @@ import dataclasses
 import sys
 
 
-def add_calibrate_parser(sub) -> None:
+def add_parser(sub) -> None:
     p = sub.add_parser("calibrate", help="fit the open choices (held ends, elbows, f_d frame, squeeze sign, run "
                                          "length, gains) to published efforts; writes CALIBRATION.md and "
                                          "calibration.json",
@@ -25,10 +26,10 @@ def add_calibrate_parser(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the fit's summary as JSON (free_choices, targets, "
                                                        "at_bound, the within-25 %% counts, "
                                                        "controller_difference_reproduced, the printed-setup fit)")
-    p.set_defaults(func=cmd_calibrate)
+    p.set_defaults(func=run)
 
 
-def cmd_calibrate(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..thesis.calibration import calibrate, load_targets, write_calibration
     from ..thesis.calibration.journal import JOURNAL, Journal
     from ..io import make_directory

@@ -7,7 +7,7 @@ import json
 import sys
 
 
-def add_export_parser(sub) -> None:
+def add_parser(sub) -> None:
     p = sub.add_parser("export", help="each arm's control law as a self-contained C99 library for a real-time target",
                        description="Write DIR/arm<i>/ per arm: <name>_arm<i>.c/.h (C99, no allocation, no global "
                                    "state: everything in a caller-owned struct), a Makefile, a CMakeLists.txt, a "
@@ -24,10 +24,10 @@ def add_export_parser(sub) -> None:
                    help="the C real type (default double; float: single precision, not bit-identical)")
     p.add_argument("--sil", type=float, metavar="T", help="then run the software-in-the-loop check over T seconds")
     p.add_argument("--json", action="store_true", help="print what was written (and the SIL result) as JSON")
-    p.set_defaults(func=cmd_export)
+    p.set_defaults(func=run)
 
 
-def cmd_export(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigError
     from ..export import controller_setup, export_controller
     from ..io import check_directory

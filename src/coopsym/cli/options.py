@@ -1,4 +1,5 @@
-"""What the command line checks about a run's options before anything runs, and how it names a run: options that
+"""The options several commands share (:func:`run_options`, :func:`common_options`, :func:`parallel_options`, ...),
+what the command line checks about a run's options before anything runs, and how it names a run: options that
 the chosen controller or plant would ignore are refused (every one at once), and figure titles list every
 run-defining option not left at its default."""
 from __future__ import annotations
@@ -6,6 +7,51 @@ from __future__ import annotations
 import argparse
 
 from ..errors import ConfigError
+from .values import finite_float, nonnegative_int, positive_float, positive_int
+
+
+def run_options(p: argparse.ArgumentParser) -> None:
+    """The options that say which run to make, shared by simulate and lyapunov."""
+    p.add_argument("--model", metavar="SYSTEM.toml",
+                   help="a cooperative-system file instead of the thesis's system (its [system.scenario] gives the "
+                        "trajectory, initial pose and gains, else the thesis's; joint angles by IK per grasp)")
+    p.add_argument("--alpha", type=finite_float, default=0.0, help="disturbance amplitude alpha of (3.16)-(3.17)")
+    p.add_argument("--duration", type=positive_float, default=30.0, help="simulated time [s] (default 30)")
+    p.add_argument("--dt", type=positive_float, default=1e-3, help="controller sample period [s] (default 0.001)")
+    p.add_argument("--arm-gamma", metavar="G1,G2", help="a gamma per arm (unequal gammas break the theorems' "
+                                                        "cancellation: allowed, with a warning)")
+    limits(p)
+    p.add_argument("--gain", action="append", metavar="NAME=VALUE",
+                   help="change a gain of the chosen controller, e.g. --gain K_s=30,30,5 --gain gamma=3 "
+                        "(HIC: cac.K_s=... for its CAC part, afc_every=1; AFC/HIC: labels=3); repeatable")
+
+
+def limits(p: argparse.ArgumentParser) -> None:
+    """``--max-log-gb``, of every command that simulates."""
+    p.add_argument("--max-log-gb", type=positive_float, metavar="GB",
+                   help="refuse a run whose log would pass GB GiB (default 4; $COOPSYM_MAX_LOG_GB)")
+
+
+def chain_links(p: argparse.ArgumentParser) -> None:
+    """``--base-link`` and ``--tip-link``: which chain of a URDF robot an arm model is (check, derive)."""
+    p.add_argument("--base-link", metavar="LINK", help="URDF only: the chain's first link (default: the root)")
+    p.add_argument("--tip-link", metavar="LINK", help="URDF only: the chain's last link (default: the longest "
+                                                      "chain that can be modelled)")
+
+
+def common_options(p: argparse.ArgumentParser) -> None:
+    """``--json``, ``--samples`` and ``--seed`` of the commands that check at seeded random states."""
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--samples", type=positive_int, default=20, help="random states per numeric check (default 20)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random states (default 0)")
+
+
+def parallel_options(p: argparse.ArgumentParser) -> None:
+    """Options of the commands that run many simulations over local processes."""
+    p.add_argument("--jobs", type=positive_int, default=None, help="local processes (default: all cores)")
+    limits(p)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
 
 def controller_argument(*, lyapunov: bool = False):
     """The type of ``--controller``: a registered controller's name, ``module:attribute`` or
