@@ -1,4 +1,4 @@
-"""The ``coopsym`` command line.
+"""The ``coopsym`` command line::
 
     coopsym audit thesis [--json] [--out DIR]      compare the thesis's printed model with the derivation
     coopsym check MODEL [--json]                    property checks (MODEL: 'thesis', .toml, .urdf or
