@@ -71,7 +71,7 @@ def test_simulate_prints_units_and_says_it_did_not_diverge(capsys):
 
 
 def test_a_mode_at_zero_prints_no_nan_or_inf():
-    from coopsym.cli.commands import mode_line
+    from coopsym.cli.linearize import mode_line
     from coopsym.linear.statespace import Mode
 
     line = mode_line(Mode(z=1.0 + 0j, s=0j, damping=float("nan"), natural_frequency=0.0,
@@ -188,9 +188,9 @@ def test_the_animation_is_titled_by_what_ran_not_by_its_file(tmp_path, monkeypat
 def test_figure_titles_labels_and_legends_leave_room():
     import types
 
-    from coopsym.experiments import thesis_experiments
+    from coopsym.thesis.experiments import thesis_experiments
     from coopsym.report.figures import lyapunov_figure, plt
-    from coopsym.report.reproduce import _sweep_figure, figure_title
+    from coopsym.thesis.report import _sweep_figure, figure_title
 
     e = next(x for x in thesis_experiments(quick=True) if x.id == "cac_alpha1")
     assert figure_title(e) == "CAC, alpha = 1 (Fig. 4.10-4.11)"

@@ -1,7 +1,7 @@
-"""REPORT.md's proof-steps-over-a-region section (coopsym.report.regions), from analyses shaped as reproduce
+"""REPORT.md's proof-steps-over-a-region section (coopsym.thesis.region_report), from analyses shaped as reproduce
 stores them: along the run beside over the region, unexpected falsifications named, residual sets against the
 run's settled error."""
-from coopsym.report.regions import region_markdown
+from coopsym.thesis.region_report import region_markdown
 
 
 def _check(cid, verdict, worst, expected, along="", state=None):
