@@ -250,3 +250,57 @@ def test_spatial_helpers_match_pinocchio():
     assert_close(dm(sp.cross_force(mot, frc)), np.r_[cf.angular, cf.linear], "crf", 1e-13)
     with pytest.raises(AssertionError):  # a transposed rotation is caught
         assert_close(dm(sp.motion_to_child(E.T, r, mot)), np.r_[child.angular, child.linear], "wrong", 1e-13)
+
+
+def _regressor_pair(model):
+    """A Function (q, qd, qr_dot, qr_ddot, p) -> (Y by the body-level split, Y by the two RNEA passes)."""
+    import casadi as ca
+
+    n, chain = model.dof, model.recursive
+    qr, qrr = ca.SX.sym("qr", n), ca.SX.sym("qrr", n)
+    return ca.Function("y", [model.q, model.qd, qr, qrr, model.params.symbols],
+                       [chain.regressor(model.qd, qr, qrr), chain.regressor_by_split(model.qd, qr, qrr)])
+
+
+def _compare_regressors(model, seed: int) -> float:
+    fn = _regressor_pair(model)
+    rng = np.random.default_rng(seed)
+    k, n, worst = model.params.nominal.size, model.dof, 0.0
+    for _ in range(4):
+        pv = model.params.nominal * (1.0 + 0.1 * rng.standard_normal(k)) + 1e-3 * rng.standard_normal(k)
+        Y, Y_ref = (np.array(x) for x in fn(rng.uniform(-np.pi, np.pi, n), *rng.normal(size=(3, n)), pv))
+        worst = max(worst, _relative(Y, Y_ref))
+    return worst
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_body_level_regressor_matches_the_two_pass_one(case):
+    """Y from one pass of (v, v_r, a_r) and the written-out body blocks (RecursiveChain.regressor) against Y from
+    the split's two RNEA passes and the Jacobian of each body force (regressor_by_split, the route before it), at
+    random states and perturbed parameters (geometry included), to 1e-12 relative; and fewer instructions."""
+    import casadi as ca
+
+    model = derive_arm(description(case), method="recursive", inertial="barycentric")
+    assert _compare_regressors(model, CASES.index(case)) <= RTOL
+    n, chain = model.dof, model.recursive
+    qr, qrr = ca.SX.sym("qr", n), ca.SX.sym("qrr", n)
+    sizes = [ca.Function("y", [model.q, model.qd, qr, qrr], [model.nominal(y(model.qd, qr, qrr))]).n_instructions()
+             for y in (chain.regressor, chain.regressor_by_split)]
+    assert sizes[0] < sizes[1], sizes
+
+
+def test_body_level_regressor_comparison_catches_another_factorization(monkeypatch):
+    """A body force I a_r + v x* I v_r (a valid C(q, qd) qd = h, not the Christoffel one) is caught."""
+    import casadi as ca
+
+    from coopsym.symbolic import rnea
+    from coopsym.symbolic import spatial as sp
+
+    def unpolarized(vel, ref, acc):
+        m, h, I_o = rnea._PI[0], rnea._PI[1:4], rnea._PI_INERTIA
+        f = sp.add(sp.inertia_times(m, h, I_o, acc), sp.cross_force(vel, sp.inertia_times(m, h, I_o, ref)))
+        return ca.jacobian(ca.vertcat(*f), rnea._PI)
+
+    model = derive_arm(description("chain2"), method="recursive", inertial="barycentric")
+    monkeypatch.setattr(rnea, "_reference_body_regressor", unpolarized)
+    assert _compare_regressors(model, 0) > 1e-3

@@ -38,9 +38,11 @@ def link_is_planar(desc: ArmDescription, upto: int) -> bool:
 
 
 def origin_parts(prefix: str, origin, builder: ParameterBuilder, zeros_symbolic: bool) -> tuple[ca.SX, ca.SX | None]:
-    """(xyz as SX (3, 1), its named symbols; the rotation as SX (3, 3) or None when it is the identity)."""
+    """(xyz as SX (3, 1), its named symbols; the rotation as SX (3, 3) or None when it is the identity). The
+    rotation's entries within :data:`kinematics.SNAP_TOL` of 0 or +-1 are made exact (:func:`kinematics.snap_rotation`),
+    so a quarter turn written to 11 digits folds like one written exactly."""
     xyz = builder.vec3(f"{prefix}.origin_", origin.xyz, zeros_symbolic=zeros_symbolic)
-    rot = ca.SX(kin._clean(kin.rpy_matrix(origin.rpy))) if any(origin.rpy) else None
+    rot = ca.SX(kin.snap_rotation(kin.rpy_matrix(origin.rpy))) if any(origin.rpy) else None
     return xyz, rot
 
 
@@ -115,7 +117,7 @@ def chain_pass(desc: ArmDescription, q: ca.SX, builder: ParameterBuilder, *, ine
         R, p = compose(R, p, xyz, rot)
         E = ca.SX.eye(3) if rot is None else rot
         r = xyz
-        index = None
+        index, joint_rot = None, None
         axis = np.asarray(j.axis, float) / np.linalg.norm(j.axis)
         if j.movable:
             index = k_mov
@@ -135,7 +137,9 @@ def chain_pass(desc: ArmDescription, q: ca.SX, builder: ParameterBuilder, *, ine
         world.append((link.name, R, p, omega_jac))
         bodies.append(body)
         if recursive:
-            rec_links.append(ChainLink(E, r, j.type, axis, index, body))
+            fixed = None if rot is None else np.array(ca.DM(rot))
+            rec_links.append(ChainLink(E, r, j.type, axis, index, body, fixed,
+                                       joint_rot if j.type == "revolute" and j.movable else None))
     xyz, rot = origin_parts("tool", desc.tool, builder, zeros_symbolic)
     R_ee, p_ee = compose(R, p, xyz, rot)
     chain = None

@@ -20,7 +20,7 @@ B^c is never formed as a 6x6 matrix: (1) splits into a symmetric and a skew part
 / 2, where Idot_k = (v_k x*) I_k - I_k (v_k x) is again of rigid-body form (mass 0, first moment
 w x h + m v_lin, rotational part [w] I_o - I_o [w] - [v_lin][h] - [h][v_lin]) and a congruence takes f xbar to
 (X^* f) xbar. So the composites are two rigid-body inertias (I^c, Idot^c) carried to the parent by the 3x3-block
-formula of :func:`spatial.inertia_to_parent`, and one force, the subtree's momentum p^c = sum I_k v_k:
+formula of :func:`rnea.inertia_to_parent`, and one force, the subtree's momentum p^c = sum I_k v_k:
 B^c S = (Idot^c S + S x* p^c) / 2 and B^c^T S = (Idot^c S - S x* p^c) / 2.
 """
 from __future__ import annotations
@@ -28,6 +28,7 @@ from __future__ import annotations
 import casadi as ca
 
 from . import spatial as sp
+from .rnea import inertia_to_parent
 
 
 def _skew(a: ca.SX) -> ca.SX:
@@ -47,10 +48,6 @@ def _dot(a: sp.Motion, f: sp.Force) -> ca.SX:
     return ca.dot(a[0], f[0]) + ca.dot(a[1], f[1])
 
 
-def _sum3(a, b):
-    return a[0] + b[0], a[1] + b[1], a[2] + b[2]
-
-
 def coriolis_matrix(links, velocities, subspace, project, n_theta: int) -> ca.SX:
     """C (n_theta, n_theta) in the joint variables theta, by (2) and (3).
 
@@ -68,8 +65,8 @@ def coriolis_matrix(links, velocities, subspace, project, n_theta: int) -> ca.SX
         pc[k] = sp.inertia_times(*body, velocities[k])
         if k + 1 < nl:
             child = links[k + 1]
-            Ic[k] = _sum3(Ic[k], sp.inertia_to_parent(child.E, child.r, Ic[k + 1]))
-            Idc[k] = _sum3(Idc[k], sp.inertia_to_parent(child.E, child.r, Idc[k + 1]))
+            Ic[k] = inertia_to_parent(child, Ic[k + 1], Ic[k])
+            Idc[k] = inertia_to_parent(child, Idc[k + 1], Idc[k])
             pc[k] = sp.add(pc[k], sp.force_to_parent(child.E, child.r, pc[k + 1]))
 
     C = ca.SX.zeros(n_theta, n_theta)

@@ -33,6 +33,28 @@ def _clean(matrix: np.ndarray, tol: float = 1e-15) -> np.ndarray:
     return out
 
 
+# Rotation entries within this of 0 or +-1 are taken as exactly that (:func:`snap_rotation`). URDFs write pi/2 and
+# pi to 11-12 digits (1.57079632679, 3.14159265359: entries of 4.9e-12 and 2.1e-13 where the rotation has a
+# structural zero), and those leftovers keep every product with them alive in the generated code (Kinova's M: 950
+# instructions, 548 snapped). 1e-9 is 200x the largest such leftover in example-robot-data and 10x below the
+# 1e-8 relative agreement benchmarks/pinocchio_cpp.py demands against Pinocchio, which keeps the URDF's values;
+# a rotation perturbed by at most ~1e-9 rad changes M, C, G by at most ~1e-9 relative. Angles meant to be off a
+# quarter turn by more (SO-101's pi written as 3.14159: 2.7e-6) are kept as written.
+SNAP_TOL = 1e-9
+
+
+def snap_rotation(matrix: np.ndarray, tol: float = SNAP_TOL) -> np.ndarray:
+    """``matrix`` (a rotation) with entries within ``tol`` of 0, 1 or -1 set to exactly that, provided the result
+    is still a rotation to within ``4 tol`` (else only round-off below 1e-15 is cleared, as :func:`_clean`)."""
+    out = np.array(matrix, dtype=float)
+    out[np.abs(out) < tol] = 0.0
+    unit = np.abs(np.abs(out) - 1.0) < tol
+    out[unit] = np.sign(out[unit])
+    if np.max(np.abs(out @ out.T - np.eye(3))) > 4 * tol or abs(np.linalg.det(out) - 1.0) > 4 * tol:
+        return _clean(matrix)
+    return out
+
+
 _BOTTOM_ROW = ca.SX(ca.DM([[0.0, 0.0, 0.0, 1.0]]))
 
 

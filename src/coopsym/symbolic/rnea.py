@@ -8,7 +8,7 @@ mapped to the coordinates q (``M_q = T^T M_theta T``, ``tau_q = T^T tau_theta``)
 * ``rnea(qd, qdd, gravity)``: the recursive Newton-Euler algorithm (Featherstone 2008, Table 5.1; Luh, Walker
   and Paul 1980): one outward pass for velocities and accelerations, one inward pass for forces. The ten
   barycentric parameters of each body enter linearly (Atkeson, An and Hollerbach 1986): ``regressor()`` builds
-  Y from the body regressors of the two passes of the velocity split below;
+  Y from one body regressor per link on the velocity split below taken apart at body level;
 * ``crba()``: M by the composite-rigid-body algorithm (Featherstone 2008, Table 6.2; Walker and Orin 1982);
 * ``C`` from RNEA's velocity term h(q, v) = RNEA(q, v, 0) without gravity, which is the quadratic form
   h_k = sum_ij Gamma_kij v_i v_j with the Christoffel symbols Gamma_kij (symmetric in i, j). Hence the velocity
@@ -39,7 +39,9 @@ class ChainLink:
     r : SX (3, 1), the link origin in parent coordinates (for a prismatic joint: including its travel);
     joint : 'revolute', 'prismatic' or 'fixed';  axis : ndarray (3,), unit, in link coordinates;
     index : the joint variable's position in theta (None for a fixed joint);
-    body : (m, h, I_o), SX: mass, first moment m c and inertia about the link origin, link coordinates.
+    body : (m, h, I_o), SX: mass, first moment m c and inertia about the link origin, link coordinates;
+    fixed : ndarray (3, 3) or None, the joint origin's rotation (E = fixed joint_rot; None: the identity);
+    joint_rot : SX (3, 3) or None, the revolute joint's rotation (its entries are E's cos and sin nodes).
     """
 
     E: ca.SX
@@ -48,6 +50,8 @@ class ChainLink:
     axis: np.ndarray
     index: int | None
     body: tuple
+    fixed: np.ndarray | None = None
+    joint_rot: ca.SX | None = None
 
 
 @dataclass(frozen=True)
@@ -123,17 +127,52 @@ class RecursiveChain:
             carried = sp.force_to_parent(link.E, link.r, f)
         return self._to_q(ca.vertcat(*tau))
 
+    def _forward_reference(self, qd: ca.SX, qr_dot: ca.SX, qr_ddot: ca.SX) -> list[tuple[sp.Motion, ...]]:
+        """The kinematics of the Slotine-Li torque, once: per link (v, v_r, a_r), link coordinates, with v the
+        velocity of qd, v_r that of qr_dot and a_r = X a_r + S qr_ddot + (v x S qr_dot + v_r x S qd) / 2 from
+        a_r = -g at the base. These are the split's two passes taken apart at body level: with v_u, v_w =
+        (v +- v_r) / 2, a_u - a_w = a_r and v_u x* I v_u - v_w x* I v_w = (v x* I v_r + v_r x* I v) / 2."""
+        thd, thr, thrr = self._to_theta(qd), self._to_theta(qr_dot), self._to_theta(qr_ddot)
+        zero = ca.SX.zeros(3, 1)
+        vel: sp.Motion = (zero, zero)
+        ref: sp.Motion = (zero, zero)
+        acc: sp.Motion = (zero, -self.gravity_base)
+        out = []
+        for link in self.links:
+            vel = sp.motion_to_child(link.E, link.r, vel)
+            ref = sp.motion_to_child(link.E, link.r, ref)
+            acc = sp.motion_to_child(link.E, link.r, acc)
+            if link.index is not None:
+                s_d, s_r = self._subspace(link, thd[link.index]), self._subspace(link, thr[link.index])
+                vel, ref = sp.add(vel, s_d), sp.add(ref, s_r)
+                mixed = sp.add(sp.cross_motion(vel, s_r), sp.cross_motion(ref, s_d))
+                acc = sp.add(sp.add(acc, self._subspace(link, thrr[link.index])), sp.scale(mixed, 0.5))
+            out.append((vel, ref, acc))
+        return out
+
     def regressor(self, qd: ca.SX, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
         """Y (n, 10 L) with ``split_velocity_torque(qd, qr_dot, qr_ddot, gravity=True) = Y pi``, pi the ten
         barycentric parameters of every link (Pinocchio's order, links in chain order).
 
-        The body force of a pass is linear in its body's parameters, f_k = A(a_k, v_k) pi_k (Atkeson, An and
-        Hollerbach 1986), so the split's is D_k = A(a_k^u, v_k^u) - A(a_k^w, v_k^w); and S_j^T X*_{j<-k} D_k =
-        (X_{k<-j} S_j)^T D_k, so each joint's axis is carried outward once (a 6-vector per link) instead of each
-        6x10 block inward."""
+        The body force is linear in its body's parameters (Atkeson, An and Hollerbach 1986): f_k = I_k a_r +
+        (v x* I_k v_r + v_r x* I_k v) / 2 = A_k pi_k, one 6x10 block per body from the kinematics of
+        :meth:`_forward_reference` (one pass for the three motions; the split's Christoffel C, since the
+        bilinear term is the symmetrized velocity product). And S_j^T X*_{j<-k} A_k = (X_{k<-j} S_j)^T A_k, so
+        each joint's axis is carried outward once (a 6-vector per link) instead of each 6x10 block inward."""
+        blocks = [_reference_body_regressor(*kin) for kin in self._forward_reference(qd, qr_dot, qr_ddot)]
+        return self._project_blocks(blocks)
+
+    def regressor_by_split(self, qd: ca.SX, qr_dot: ca.SX, qr_ddot: ca.SX) -> ca.SX:
+        """The same Y from the split's two RNEA passes, u = ((qd + qr_dot) / 2, qr_ddot, g) and w = ((qd -
+        qr_dot) / 2, 0, no g), block A(u) - A(w) per body (the route before :meth:`regressor`; kept as an
+        independent check)."""
         u = self._forward(0.5 * (qd + qr_dot), qr_ddot, gravity=True)
         w = self._forward(0.5 * (qd - qr_dot), None, gravity=False)
         blocks = [_body_regressor(*u[k][::-1]) - _body_regressor(*w[k][::-1]) for k in range(len(self.links))]
+        return self._project_blocks(blocks)
+
+    def _project_blocks(self, blocks: list[ca.SX]) -> ca.SX:
+        """Y[j, body k] = (X_{k<-j} S_j)^T A_k for k at or beyond joint j, in q."""
         Y = ca.SX.zeros(self.n_theta, 10 * len(self.links))
         for j, link in enumerate(self.links):
             if link.index is None:
@@ -151,11 +190,7 @@ class RecursiveChain:
         composite = [None] * nl
         for k in range(nl - 1, -1, -1):
             body = self.links[k].body
-            if k + 1 < nl:
-                child = self.links[k + 1]
-                m_c, h_c, I_c = sp.inertia_to_parent(child.E, child.r, composite[k + 1])
-                body = (body[0] + m_c, body[1] + h_c, body[2] + I_c)
-            composite[k] = body
+            composite[k] = body if k + 1 == nl else inertia_to_parent(self.links[k + 1], composite[k + 1], body)
         M = ca.SX.zeros(self.n_theta, self.n_theta)
         for i, link in enumerate(self.links):
             if link.index is None:
@@ -215,6 +250,94 @@ def _body_regressor(acc: sp.Motion, vel: sp.Motion) -> ca.SX:
     f = sp.add(sp.inertia_times(m, h, _PI_INERTIA, acc),
                sp.cross_force(vel, sp.inertia_times(m, h, _PI_INERTIA, vel)))
     return ca.jacobian(ca.vertcat(*f), _PI)
+
+
+# Pinocchio's order of the six inertia parameters as index pairs of I_o, and the Levi-Civita symbol
+_INERTIA_PAIRS = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+_EPS = {(0, 1, 2): 1.0, (1, 2, 0): 1.0, (2, 0, 1): 1.0, (0, 2, 1): -1.0, (2, 1, 0): -1.0, (1, 0, 2): -1.0}
+
+
+def _reference_body_regressor(vel: sp.Motion, ref: sp.Motion, acc: sp.Motion) -> ca.SX:
+    """A (6, 10) with I a_r + (v x* I v_r + v_r x* I v) / 2 = A pi (the Slotine-Li body force, linear in pi),
+    written out (Atkeson, An and Hollerbach 1986, in polarized form). With v = (w, nu), v_r = (w_r, nu_r),
+    a_r = (al, be), P = sym(w w_r^T) (the polarized w w^T) and g = be + (w x nu_r + w_r x nu) / 2:
+
+        moment = I_o al + (w x I_o w)~ - g x h,    force = m g + al x h + (P - tr(P) 1) h
+
+    where (w x I_o w)~_a = eps_acd (I_o)_db P_cb. Six products make P; every entry of A is then a signed sum of
+    a few of them, the accelerations and g (the generic Jacobian of the bilinear form spends ~300 instructions a
+    body, this ~60)."""
+    w, nu = vel
+    w_r, nu_r = ref
+    al, be = acc
+    P = [[None] * 3 for _ in range(3)]
+    for i in range(3):
+        P[i][i] = w[i] * w_r[i]
+        for j in range(i + 1, 3):
+            P[i][j] = P[j][i] = 0.5 * (w[i] * w_r[j] + w[j] * w_r[i])
+    g = be + 0.5 * (sp.cross(w, nu_r) + sp.cross(w_r, nu))
+    trace = P[0][0] + P[1][1] + P[2][2]
+    A = ca.SX(6, 10)  # structurally zero where no term lands
+    for a in range(3):
+        A[3 + a, 0] = g[a]
+        for b in range(3):  # the first moment h_b: moment -g x h, force al x h + (P - tr P) h
+            c = 3 - a - b
+            if a != b:  # (-g x h)_a = -eps_acb g_c h_b; (al x h)_a = eps_acb al_c h_b
+                sign = _EPS[(a, c, b)]
+                A[a, 1 + b] = -sign * g[c]
+                A[3 + a, 1 + b] = P[a][b] + al[c] if sign > 0 else P[a][b] - al[c]
+            else:
+                A[3 + a, 1 + b] = P[a][a] - trace
+        for col, (d, b) in enumerate(_INERTIA_PAIRS):  # (I_o)_db and, off the diagonal, (I_o)_bd
+            plus = ([al[b]] if a == d else []) + ([al[d]] if a == b and d != b else [])
+            minus = []
+            for dd, bb in ((d, b), (b, d)) if d != b else ((d, b),):
+                for c in range(3):
+                    sign = _EPS.get((a, c, dd), 0.0)
+                    (plus if sign > 0 else minus if sign < 0 else []).append(P[c][bb])
+            if plus or minus:
+                A[a, 4 + col] = _signed_sum(plus, minus)
+    return A
+
+
+def _signed_sum(plus: list, minus: list) -> ca.SX:
+    """sum(plus) - sum(minus), as additions and subtractions only (no negations where a term is added)."""
+    total = plus[0] if plus else -minus[0]
+    for x in plus[1:]:
+        total = total + x
+    for x in minus[0 if plus else 1:]:
+        total = total - x
+    return total
+
+
+def inertia_to_parent(link: ChainLink, body: tuple, onto=None) -> tuple:
+    """:func:`spatial.inertia_to_parent` through ``link`` (plus the body ``onto``, :func:`spatial.inertia_shift`).
+    A revolute joint about a coordinate axis whose origin
+    rotation is a signed permutation (every entry 0 or +-1, as URDF quarter turns are once snapped) is taken in
+    two steps: the joint's rotation by the double angle (:func:`spatial.rotate_inertia_about_axis`), then the
+    permutation, which costs no arithmetic; then the shift by r."""
+    k = _coordinate_axis(link)
+    fixed = np.eye(3) if link.fixed is None else link.fixed
+    if k is None or link.joint_rot is None or not np.all(np.isin(fixed, (-1.0, 0.0, 1.0))):
+        m, h, I_o = body
+        IEt = ca.mtimes(I_o, link.E.T)
+        rot = ca.SX.zeros(3, 3)
+        for a in range(3):
+            for b in range(a, 3):
+                rot[a, b] = rot[b, a] = ca.dot(link.E[a, :].T, IEt[:, b])
+        return sp.inertia_shift(link.r, (m, ca.mtimes(link.E, h), rot), onto)
+    i, j = (k + 1) % 3, (k + 2) % 3
+    m, h, I_o = sp.rotate_inertia_about_axis(k, link.joint_rot[i, i], link.joint_rot[j, i], body)
+    if link.fixed is not None:
+        F = ca.SX(fixed)
+        h, I_o = ca.mtimes(F, h), ca.mtimes(F, ca.mtimes(I_o, F.T))
+    return sp.inertia_shift(link.r, (m, h, I_o), onto)
+
+
+def _coordinate_axis(link: ChainLink) -> int | None:
+    """k where the joint axis is +-e_k, else None."""
+    nonzero = np.flatnonzero(link.axis)
+    return int(nonzero[0]) if nonzero.size == 1 else None
 
 
 def _is_identity(T: np.ndarray) -> bool:

@@ -74,25 +74,60 @@ def scale(a: tuple[ca.SX, ca.SX], s) -> tuple[ca.SX, ca.SX]:
 
 def inertia_to_parent(E: ca.SX, r: ca.SX, body: tuple[ca.SX, ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX, ca.SX]:
     """X^T I X: the body (m, h, I_o) about the child origin, as (m, h, I_o) about the parent origin in parent
-    coordinates (2.66): rotate, then h_p = h + m r and I_p = I - m [r]x^2 - ([r]x [h]x + [h]x [r]x), that is
-    I + m (|r|^2 1 - r r^T) - (r h^T + h r^T) + 2 (r . h) 1 (with [a]x [b]x = b a^T - (a . b) 1). Both terms
-    are symmetric, so only the six entries on and above the diagonal are computed (E I E^T as rows of E times
-    the columns of I E^T), and mirrored."""
+    coordinates (2.66): rotate, then :func:`inertia_shift`. E I E^T is symmetric, so only the six entries on and
+    above the diagonal are computed (rows of E times the columns of I E^T), and mirrored."""
     m, h, I_o = body
-    h_rot = ca.mtimes(E, h)
     IEt = ca.mtimes(I_o, E.T)
-    rh, rr = ca.dot(r, h_rot), ca.dot(r, r)
+    rot = ca.SX.zeros(3, 3)
+    for i in range(3):
+        for j in range(i, 3):
+            rot[i, j] = ca.dot(E[i, :].T, IEt[:, j])
+            if j != i:
+                rot[j, i] = rot[i, j]
+    return inertia_shift(r, (m, ca.mtimes(E, h), rot))
+
+
+def inertia_shift(r: ca.SX, body: tuple[ca.SX, ca.SX, ca.SX], onto=None) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """The body (m, h, I) about a point, in coordinates already aligned with the parent's, moved to the point -r
+    (the parent origin, r the child origin in parent coordinates): h_p = h + m r and I_p = I - m [r]x^2 - ([r]x
+    [h]x + [h]x [r]x), that is I + m (|r|^2 1 - r r^T) - (r h^T + h r^T) + 2 (r . h) 1 (with [a]x [b]x = b a^T
+    - (a . b) 1). Symmetric, so six entries are computed and mirrored. With ``onto`` (a body about the parent
+    origin) the sum of the two is returned, the terms in m and r first: at nominal parameters they and ``onto``
+    are numbers, which then fold into one constant per entry."""
+    m, h, I_o = body
+    m0, h0, I0 = onto if onto is not None else (ca.SX(0), ca.SX.zeros(3, 1), ca.SX.zeros(3, 3))
+    rh, rr = ca.dot(r, h), ca.dot(r, r)
     out = ca.SX.zeros(3, 3)
     for i in range(3):
         for j in range(i, 3):
-            rot = ca.dot(E[i, :].T, IEt[:, j])
-            shift = -m * r[i] * r[j] - (r[i] * h_rot[j] + h_rot[i] * r[j])
-            if i == j:
-                shift = shift + m * rr + 2.0 * rh
-            out[i, j] = rot + shift
+            fixed = I0[i, j] + (m * (rr - r[i] * r[j]) if i == j else -m * r[i] * r[j])
+            moving = -(r[i] * h[j] + h[i] * r[j]) + (2.0 * rh if i == j else 0.0)
+            out[i, j] = (fixed + I_o[i, j]) + moving
             if j != i:
                 out[j, i] = out[i, j]
-    return m, h_rot + m * r, out
+    return m0 + m, (h0 + m * r) + h, out
+
+
+def rotate_inertia_about_axis(k: int, c: ca.SX, s: ca.SX, body: tuple[ca.SX, ca.SX, ca.SX]):
+    """(m, R h, R I_o R^T) for R the rotation about coordinate axis k with R[i, i] = R[j, j] = c, R[j, i] = -R[i, j]
+    = s ((i, j, k) cyclic): in the (i, j) plane by the double angle (c2 = c^2 - s^2, s2 = 2 c s), so
+    a' = (a + e)/2 + t, e' = (a + e)/2 - t with t = (a - e)/2 c2 - b s2, b' = (a - e)/2 s2 + b c2 (~23 operations
+    instead of ~33 for the product of three matrices); the k column turns as a vector, I_kk stays."""
+    m, h, I_o = body
+    i, j = (k + 1) % 3, (k + 2) % 3
+    c2, s2 = c * c - s * s, 2.0 * c * s
+    a, e, b = I_o[i, i], I_o[j, j], I_o[i, j]
+    half_sum, half_diff = 0.5 * (a + e), 0.5 * (a - e)
+    t = half_diff * c2 - b * s2
+    out = ca.SX.zeros(3, 3)
+    out[i, i], out[j, j] = half_sum + t, half_sum - t
+    out[i, j] = out[j, i] = half_diff * s2 + b * c2
+    out[i, k] = out[k, i] = c * I_o[i, k] - s * I_o[j, k]
+    out[j, k] = out[k, j] = s * I_o[i, k] + c * I_o[j, k]
+    out[k, k] = I_o[k, k]
+    h_rot = ca.SX.zeros(3, 1)
+    h_rot[i], h_rot[j], h_rot[k] = c * h[i] - s * h[j], s * h[i] + c * h[j], h[k]
+    return m, h_rot, out
 
 
 def kinetic_energy(m: ca.SX, h: ca.SX, I_o: ca.SX, a: Motion) -> ca.SX:
