@@ -13,9 +13,9 @@ The interface the checks read: ``afc_wall_s``, ``hic_wall_s`` (fast mode, exact 
 (fast, firing threshold 1e-3), ``afc_sparse_final_error_change`` (relative change of the final payload position
 error against threshold 0), ``afc_wall_over_bound``, ``controller_cpu_us`` (per controller and mode: run CPU
 minus the plant-only run's, per sample), ``afc_over_hic_cpu``, ``exact_mode_bitwise_equal`` (the exact mode
-against the stored runs of the loop before the kernels, tests/data/fuzzy_loop_a568ddb.npz). ``--quick``: 0.2 s
-runs, one repetition, the fast mode only for HIC and AFC, thresholds 0 and 1e-3, and no bitwise comparison
-(``exact_mode_bitwise_equal`` is then null); the same keys.
+against the stored runs of the loop before the kernels, tests/data/fuzzy_loop_a568ddb.npz). ``--quick``: 0.1 s
+runs, one repetition, the fast mode only for HIC and AFC, thresholds 0 and 1e-3, one pass of the bound's loops,
+and no bitwise comparison (``exact_mode_bitwise_equal`` is then null); the same keys.
 
 Compute bound: the AFC's kernel must, per sample and adapted parameter, multiply-add it into U, square-add it into
 ||Theta||^2 and step it (6 flops), and read and write it once (16 bytes); ``flop_rate_Gflops`` is measured with a
@@ -85,8 +85,9 @@ def stat(values) -> dict:
     return {"best": float(min(values)), "range": [float(min(values)), float(max(values))]}
 
 
-def measured_bound(n_params: int) -> tuple[float, float]:
-    """(flop rate [flop/s], in-place bandwidth [byte/s]) of this machine, C compiled with the fast flags."""
+def measured_bound(n_params: int, reps: int = 7) -> tuple[float, float]:
+    """(flop rate [flop/s], in-place bandwidth [byte/s]) of this machine, C compiled with the fast flags: the best
+    of ``reps`` passes of each loop (a flop pass is 1.3 Gflop)."""
     from coopsym.codegen import find_compiler
     from coopsym.sim.split_loop import FAST_FLAGS
 
@@ -95,7 +96,7 @@ def measured_bound(n_params: int) -> tuple[float, float]:
         src.write_text(_BOUND_C)
         flags = [f for f in FAST_FLAGS if f not in ("-fPIC", "-shared")]
         subprocess.run([find_compiler(), *flags, "-o", str(exe), str(src)], check=True)
-        out = subprocess.run([str(exe), str(n_params), "7"], capture_output=True, text=True, check=True).stdout
+        out = subprocess.run([str(exe), str(n_params), str(reps)], capture_output=True, text=True, check=True).stdout
     fl, bw, _ = out.split()
     return float(fl), float(bw)
 
@@ -131,10 +132,10 @@ def main() -> int:
     p.add_argument("--json", action="store_true", help="JSON only on stdout (the default output is JSON too)")
     p.add_argument("--reps", type=int, default=3)
     p.add_argument("--duration", type=float, default=30.0)
-    p.add_argument("--quick", action="store_true", help="0.2 s, 1 repetition, fast mode only, 2 thresholds")
+    p.add_argument("--quick", action="store_true", help="0.1 s, 1 repetition, fast mode only, 2 thresholds")
     args = p.parse_args()
     if args.quick:
-        args.duration, args.reps = 0.2, 1
+        args.duration, args.reps = 0.1, 1
     fuzzy_modes = ("fast",) if args.quick else ("casadi", "exact", "fast")
     thresholds = (0.0, 1e-3) if args.quick else THRESHOLDS
     T, reps = args.duration, args.reps
@@ -175,7 +176,7 @@ def main() -> int:
     # compute bound of the AFC's kernel
     loop = ex.compiled_loop(ex.make_config("afc", duration=T, fuzzy_kernel="fast"))
     n_params = sum(b.rows * b.cols for law in loop.controller.split for b in law.blocks)
-    rate, bw = measured_bound(n_params)
+    rate, bw = measured_bound(n_params, reps=1 if args.quick else 7)
     flops, nbytes = 6.0 * n_params, 16.0 * n_params
     bound = max(flops / rate, nbytes / bw) * loop.n_steps
     out["bound"] = {"adapted_parameters": n_params, "flops_per_sample": flops, "bytes_per_sample": nbytes,

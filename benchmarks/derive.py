@@ -4,7 +4,7 @@ Prints ONE JSON object on stdout; progress and checks go to stderr. Run from the
 
     .venv/bin/python benchmarks/derive.py [--quick]
 
-``--quick``: 3 coopsym and 1 sympy repetitions, 1000 states, and the ambient compile cache (``regressor_compile_s``
+``--quick``: 3 coopsym and 1 sympy repetitions, 200 states, and the ambient compile cache (``regressor_compile_s``
 is then a cache hit when the regressor was built before); the same keys.
 
 What is timed (all on the same model, arm 1 of Sec. 3.5, in one process):
@@ -159,11 +159,11 @@ def pinocchio_arm():
 def main() -> int:
     global COOPSYM_REPEATS, SYMPY_REPEATS, N_STATES
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="3 coopsym and 1 sympy repetitions, 1000 states, the "
+    ap.add_argument("--quick", action="store_true", help="3 coopsym and 1 sympy repetitions, 200 states, the "
                                                          "ambient compile cache")
     quick = ap.parse_args().quick
     if quick:
-        COOPSYM_REPEATS, SYMPY_REPEATS, N_STATES = 3, 1, 1000
+        COOPSYM_REPEATS, SYMPY_REPEATS, N_STATES = 3, 1, 200
     import pinocchio as pin
     import sympy as sp
     from sympy.core.cache import clear_cache

@@ -18,7 +18,10 @@ the same way as ours, fixed base: base pose identity, base velocity zero), and `
 cleared; ``two_ur5_flags``: at -O1/-O2/-O3 with the run time of 1000 steps), ``instruction_growth_exponent`` (the largest fitted exponent p of instructions ~ n^p over random
 2-12-joint chains, recursive route; per quantity in ``instruction_growth_exponents``), ``eval_growth_exponent``,
 ``crossover`` (the routes compared on 2-7 joints) and ``flags`` (-O1/-O2/-O3 and -march=native: compile against
-run time on the Panda); the Panda's ``function_set_s``: derived and every function compiled, cold. ``--quick`` (< 60 s): fewer states, 2 repetitions, fewer chain sizes, same keys.
+run time on the Panda); the Panda's ``function_set_s``: derived and every function compiled, cold. ``--quick`` (seconds
+once its functions are in the compile cache): 200 states, 1 repetition, chains of 2, 3, 4 and 6 joints, the thesis arm
+and the UR5 (``panda`` and ``kinova`` then say "skipped in --quick"), compiles into the ambient cache; the same
+keys.
 """
 from __future__ import annotations
 
@@ -38,10 +41,17 @@ import numpy as np
 QUANTITIES = ("M", "C", "h", "tau", "Y", "fd")
 CFG = {"states": 10_000, "repeats": 3, "dofs": tuple(range(2, 13)), "eval_dofs": (2, 3, 4, 6, 8, 10, 12),
        "eval_quantities": QUANTITIES, "lagrange_dofs": tuple(range(2, 8)), "lagrange_eval_dofs": (2, 3, 4, 5),
-       "robots": ("ur5", "panda", "kinova"), "flags": True}
-QUICK = {"states": 2000, "repeats": 2, "dofs": tuple(range(2, 13)), "eval_dofs": (2, 4, 6),
-         "eval_quantities": ("M", "tau"), "lagrange_dofs": (2, 3, 4, 5), "lagrange_eval_dofs": (2, 3),
-         "robots": ("ur5", "panda"), "flags": False}
+       "robots": ("ur5", "panda", "kinova"), "flags": True, "cold": True}
+QUICK = {"states": 200, "repeats": 1, "dofs": (2, 3, 4, 6), "eval_dofs": (2, 4), "eval_quantities": ("M", "tau"),
+         "lagrange_dofs": (2, 3), "lagrange_eval_dofs": (2,), "robots": ("ur5",), "flags": False, "cold": False}
+
+
+def compile_dir(cfg):
+    """Where a timed compile goes: a fresh temporary directory (a real compile), or with --quick the ambient
+    compile cache (``directory=None``: a cache hit once built, so --quick's compile times say little)."""
+    import contextlib
+
+    return tempfile.TemporaryDirectory() if cfg["cold"] else contextlib.nullcontext(None)
 
 
 def log(*a):
@@ -117,7 +127,7 @@ def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
     lag = functions(*t_lag[2])
     row["instructions"] = {k: f.n_instructions() for k, f in ours.items()}
     row["instructions_lagrange"] = {k: f.n_instructions() for k, f in lag.items()}
-    with tempfile.TemporaryDirectory() as cold:
+    with compile_dir(cfg) as cold:
         t = time.perf_counter()
         compiled = dict(zip(ours, compile_functions(list(ours.values()), directory=cold)))
         row["compile_s"] = time.perf_counter() - t  # all six, cold, 2 compilers in parallel
@@ -136,7 +146,7 @@ def robot_row(label, desc, urdf, joint_names, cfg) -> dict:
     if label == "panda":
         row["function_set_s"] = function_set_seconds(desc)
     if label == "thesis":  # no URDF: the two routes compared with each other instead
-        with tempfile.TemporaryDirectory() as cold:
+        with compile_dir(cfg) as cold:
             comp_lag = dict(zip(lag, compile_functions(list(lag.values()), directory=cold)))
         for k, f in comp_lag.items():
             put(row, f"lagrange_{k}_eval_us", timed_batch(f, inputs(Q, V, A, k), cfg["repeats"]), 1e6 / N)
@@ -281,7 +291,7 @@ def dof_scaling(out: dict, cfg) -> None:
             if crossing or (method == "recursive" and n in cfg["eval_dofs"]):
                 keep = tuple(k for k in QUANTITIES if (crossing and k in ("M", "C", "tau"))
                              or (method == "recursive" and n in cfg["eval_dofs"] and k in cfg["eval_quantities"]))
-                with tempfile.TemporaryDirectory() as cold:
+                with compile_dir(cfg) as cold:
                     c0 = time.perf_counter()
                     comp = dict(zip(keep, compile_functions([fns[k] for k in keep], directory=cold)))
                     row[f"{tag}compile_s"] = time.perf_counter() - c0
@@ -308,12 +318,14 @@ def dof_scaling(out: dict, cfg) -> None:
 
 
 def two_ur5_compile(out: dict, cfg) -> None:
-    """The cooperative CAC loop of two UR5s (src/coopsym/models/data/two_ur5.toml), compiled with an empty cache;
-    without --quick also at -O1 and -O3 ($COOPSYM_CFLAGS), each with the wall time of 1 s simulated (1000 steps)."""
+    """The cooperative CAC loop of two UR5s (src/coopsym/models/data/two_ur5.toml), compiled with an empty cache
+    (--quick: the ambient cache); without --quick also at -O1 and -O3 ($COOPSYM_CFLAGS), each with the wall time
+    of 1 s simulated (1000 steps)."""
     old = os.environ.get("COOPSYM_CACHE")
     old_flags = os.environ.get("COOPSYM_CFLAGS")
     with tempfile.TemporaryDirectory() as cold:
-        os.environ["COOPSYM_CACHE"] = cold
+        if cfg["cold"]:
+            os.environ["COOPSYM_CACHE"] = cold
         try:
             from coopsym import runs as ex
             from coopsym.sim.engine import build_loop
@@ -392,7 +404,7 @@ def summary(out: dict) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print the JSON object on stdout")
-    ap.add_argument("--quick", action="store_true", help="fewer states, repetitions and chain sizes (< 60 s)")
+    ap.add_argument("--quick", action="store_true", help="200 states, 1 repetition, 4 chain sizes, the thesis arm and the UR5, the ambient cache")
     args = ap.parse_args(argv)
     cfg = QUICK if args.quick else CFG
     t0 = time.perf_counter()

@@ -4,14 +4,14 @@ Timings are never asserted (they belong to the benchmarks' own reports); the key
 scripts make of their own results (a benchmark that compares different things is worse than none). Each script
 runs in a subprocess with this session's compile cache (``$COOPSYM_CACHE``, tests/conftest.py), as a user runs it.
 
-The default suite keeps to the scripts whose --quick takes seconds (startup, simulate, optimal_control, and
-``pinocchio_cpp.py --quick --robots ur5`` when its harness is built); the others cost 40 s to minutes even in
---quick on this 2-core machine (cold compiles, spawned processes, sympy) and are marked slow: ``derive.py``
-(sympy.mechanics on the thesis arm), ``scaling.py`` (the
-two-UR5 loop compiled into an empty cache, two routes on three robots), ``pinocchio_cpp.py`` in full (the C++
-harness against the pin wheel takes minutes to build the first time; it is kept under ``$COOPSYM_HARNESS_DIR``
-or build/pinocchio_cpp), ``study.py`` (two spawned pools), ``controllers.py`` and ``firing_threshold.py``
-(five fuzzy-loop set-ups each).
+Every --quick here is in the default suite: one robot or arm, a few states, one repetition, the ambient compile
+cache, so each takes a few seconds of CPU once its functions are compiled (the first session on a machine
+compiles them). One exception: ``pinocchio_cpp.py`` needs its C++ harness against the pin wheel, minutes to build
+the first time (kept under ``$COOPSYM_HARNESS_DIR`` or build/pinocchio_cpp); the default suite runs its --quick
+on the UR5 when the harness is there and the slow test builds it. ``export.py`` and ``region.py`` are run by
+tests/test_benchmark_export.py and tests/test_region.py; ``study.py`` and ``firing_threshold.py`` (another
+owner's, moving to their own test file) are still run here, marked slow as before. The first test checks that
+some test file runs each script's --quick.
 """
 from __future__ import annotations
 
@@ -41,15 +41,22 @@ def has(obj: dict, *keys: str) -> None:
 
 
 def test_every_benchmark_has_a_quick_mode_tested_here():
+    """Each script has --quick, and a test file names the script and --quick; those of ``tested_here`` are in
+    the default suite."""
     scripts = {p.name for p in BENCH.glob("*.py")}
-    tested = {"controllers.py", "derive.py", "firing_threshold.py", "optimal_control.py", "pinocchio_cpp.py",
-              "scaling.py", "simulate.py", "startup.py", "study.py"}
-    elsewhere = {"export.py": "test_benchmark_export.py", "region.py": "test_region.py"}  # their owners' tests
-    for name, test in elsewhere.items():
-        assert f"{name}" in (ROOT / "tests" / test).read_text() and "--quick" in (ROOT / "tests" / test).read_text()
-    assert scripts == tested | set(elsewhere), f"benchmarks without a --quick test: {sorted(scripts - tested)}"
+    tested_here = {"controllers.py", "derive.py", "optimal_control.py", "pinocchio_cpp.py", "scaling.py",
+                   "simulate.py", "startup.py"}
+    texts = {p.name: p.read_text() for p in (ROOT / "tests").glob("test_*.py")}
+    untested = sorted(name for name in scripts
+                      if not any(f'"{name}"' in text and "--quick" in text for text in texts.values()))
+    assert not untested, f"benchmarks without a --quick test: {untested}"
     for name in scripts:
         assert "--quick" in (BENCH / name).read_text(), f"{name} has no --quick mode"
+    source = texts[Path(__file__).name]
+    for name in tested_here:
+        stem = name.removesuffix(".py")
+        assert f"def test_{stem}_quick(" in source, name
+        assert f"@pytest.mark.slow\ndef test_{stem}_quick(" not in source, f"{name}: its --quick test is slow"
 
 
 def test_startup_quick():
@@ -59,7 +66,6 @@ def test_startup_quick():
     assert out["repeats"] == 2
 
 
-@pytest.mark.slow
 def test_derive_quick():
     out = run_quick("derive.py")
     has(out, "coopsym_derive_s", "sympy_derive_s", "derive_speedup", "regressor_eval_us",
@@ -101,7 +107,6 @@ def test_optimal_control_quick():
         has(r, "coulomb", "goal", "intervals", "function", "iterations", "status", "effort", "cpu_s")
 
 
-@pytest.mark.slow
 def test_controllers_quick():
     out = run_quick("controllers.py")
     has(out, "modes", "plant_only_cpu_us", "controller_cpu_us", "afc_wall_s", "hic_wall_s", "afc_sparse_wall_s",
@@ -110,13 +115,14 @@ def test_controllers_quick():
     has(out["modes"], "none_casadi", "cac_casadi", "hic_fast", "afc_fast")
 
 
-@pytest.mark.slow
 def test_scaling_quick():
     out = run_quick("scaling.py", "--json")
     has(out, "two_ur5_setup_s", "two_ur5_compile_s", "two_ur5_arm_method", "thesis", "ur5", "panda",
         "instruction_growth_exponent", "eval_growth_exponent", "crossover", "dof_scaling")
-    for robot in ("ur5", "panda"):
-        has(out[robot], "instructions", "compile_s", "M_eval_us", "pin_M_eval_us", "M_ratio_pin_over_ours")
+    assert out["two_ur5_arm_method"] in ("recursive", "lagrange")  # the two-UR5 loop was set up and compiled
+    has(out["ur5"], "instructions", "compile_s", "M_eval_us", "pin_M_eval_us", "M_ratio_pin_over_ours")
+    assert out["panda"] == "skipped in --quick"
+    assert [r["dof"] for r in out["dof_scaling"]] == [2, 3, 4, 6]
 
 
 def _harness_built() -> bool:

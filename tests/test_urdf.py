@@ -197,8 +197,21 @@ def compare_with_pinocchio(path: str, *, tip_link=None, lock=None, seed=0, q_sca
     return worst
 
 
+@pytest.fixture(params=("snapped", "as written"))
+def snapping(request, monkeypatch):
+    """The tolerance a comparison with Pinocchio (which keeps the URDF's numbers) holds to: 1e-12 with the URDF's
+    rotations as written (SNAP_TOL = 0); with its quarter turns snapped (kinematics.snap_rotation: leftovers of
+    ~5e-12 on the UR5 and Talos) the snapped model is that far from the file's, 1e-10 relative in G, so RTOL."""
+    from coopsym.symbolic import kinematics
+
+    if request.param == "as written":
+        monkeypatch.setattr(kinematics, "SNAP_TOL", 0.0)
+        return 1e-12
+    return RTOL
+
+
 @pytest.mark.parametrize("method", ("lagrange", "recursive"))
-def test_ur5_matches_pinocchio(method):
+def test_ur5_matches_pinocchio(method, snapping):
     path = robot_file(UR5)
     imp = import_urdf(path)
     assert imp.description.dof == 6
@@ -206,7 +219,7 @@ def test_ur5_matches_pinocchio(method):
     assert imp.welded == {"base": "base_link", "tool0": "wrist_3_link"}
     assert "base_link" in imp.dropped  # fixed to the world: its 4 kg cannot move
     worst = compare_with_pinocchio(path, method=method)
-    assert max(worst.values()) < 1e-12, worst
+    assert max(worst.values()) < snapping, worst
 
 
 @pytest.mark.parametrize("method", ("lagrange", "recursive"))
@@ -225,7 +238,7 @@ def test_panda_matches_pinocchio(tip, method):
 
 
 @pytest.mark.parametrize("method", ("lagrange", "recursive"))
-def test_talos_left_arm_with_mimic_tags_on_fixed_joints_matches_pinocchio(method):
+def test_talos_left_arm_with_mimic_tags_on_fixed_joints_matches_pinocchio(method, snapping):
     """Talos's gripper carries <mimic> on fixed joints, which couple nothing: they are ignored (as Pinocchio
     does), so the arm imports, with the gripper joint at its tip, and agrees with Pinocchio's model."""
     path = robot_file(TALOS_LEFT_ARM)
@@ -233,7 +246,7 @@ def test_talos_left_arm_with_mimic_tags_on_fixed_joints_matches_pinocchio(method
     assert imp.description.dof == 7 and imp.chain[0] == "arm_left_1_link"
     assert "gripper_left_joint" in imp.joint_names
     worst = compare_with_pinocchio(path, seed=3, method=method)
-    assert max(worst.values()) < 1e-12, worst
+    assert max(worst.values()) < snapping, worst
 
 
 def test_a_mimic_on_a_movable_joint_still_refuses_the_chain(tmp_path):
@@ -768,3 +781,23 @@ def test_system_file_chooses_a_urdf_chain(tmp_path):
     with pytest.raises(CoopsymError, match="tip_link choose the chain of a .urdf model"):
         load_system(system('tip_link = "x"', model=str(Path(__file__).resolve().parents[1] / "src" / "coopsym"
                                                       / "models" / "data" / "thesis_arm.toml")))
+
+
+def test_quarter_turns_written_to_eleven_digits_fold_like_exact_ones():
+    """kinematics.snap_rotation: rpy = (pi/2 to 11 digits) gives exact 0 and 1 entries (its leftovers of 4.9e-12 are
+    within SNAP_TOL); SO-101's 3.14159 (a leftover of 2.7e-6) and a real angle stay as written; a matrix that
+    snapping would stop being a rotation is left alone. The UR5 above (three such quarter turns) still matches
+    Pinocchio, which keeps the URDF's values."""
+    from coopsym.symbolic.kinematics import SNAP_TOL, rpy_matrix, snap_rotation
+
+    R = rpy_matrix((1.57079632679, 0.0, 3.14159265359))
+    assert 0 < np.abs(R[np.abs(R) < 0.5]).max() < 1e-11
+    S = snap_rotation(R)
+    assert set(np.unique(S)) <= {-1.0, 0.0, 1.0} and np.abs(S - R).max() < SNAP_TOL
+    np.testing.assert_array_equal(S @ S.T, np.eye(3))
+    for rpy in ((3.14159, 0.0, 0.0), (1.5708, 0.0486795, 3.14159)):
+        np.testing.assert_array_equal(snap_rotation(rpy_matrix(rpy)), rpy_matrix(rpy))
+    skewed = np.eye(3)
+    skewed[0, 1] = 1e-10  # not a rotation: snapping would hide that, so only round-off below 1e-15 goes
+    skewed[1, 0] = 0.5
+    np.testing.assert_array_equal(snap_rotation(skewed), skewed)

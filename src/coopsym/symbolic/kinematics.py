@@ -43,13 +43,17 @@ def _clean(matrix: np.ndarray, tol: float = 1e-15) -> np.ndarray:
 SNAP_TOL = 1e-9
 
 
-def snap_rotation(matrix: np.ndarray, tol: float = SNAP_TOL) -> np.ndarray:
-    """``matrix`` (a rotation) with entries within ``tol`` of 0, 1 or -1 set to exactly that, provided the result
-    is still a rotation to within ``4 tol`` (else only round-off below 1e-15 is cleared, as :func:`_clean`)."""
+def snap_rotation(matrix: np.ndarray, tol: float | None = None) -> np.ndarray:
+    """``matrix`` (a rotation) with entries within ``tol`` (default :data:`SNAP_TOL`, read at call time) of 0 set to
+    0, and then an entry within ``tol`` of +-1 whose row and column are otherwise 0 set to +-1, provided the result
+    is still a rotation to within ``4 tol``; otherwise, and with ``tol = 0``, only round-off below 1e-15 is
+    cleared (as :func:`_clean`)."""
+    tol = SNAP_TOL if tol is None else tol
     out = np.array(matrix, dtype=float)
-    out[np.abs(out) < tol] = 0.0
-    unit = np.abs(np.abs(out) - 1.0) < tol
-    out[unit] = np.sign(out[unit])
+    out[np.abs(out) < max(tol, 1e-15)] = 0.0
+    for i, j in zip(*np.nonzero(np.abs(np.abs(out) - 1.0) < tol)):
+        if np.count_nonzero(out[i, :]) == 1 and np.count_nonzero(out[:, j]) == 1:
+            out[i, j] = np.sign(out[i, j])
     if np.max(np.abs(out @ out.T - np.eye(3))) > 4 * tol or abs(np.linalg.det(out) - 1.0) > 4 * tol:
         return _clean(matrix)
     return out
