@@ -11,7 +11,9 @@ What is timed (all on the same model, arm 1 of Sec. 3.5, in one process):
 
 * ``coopsym_derive_s``: ``derive_arm(thesis_arm(1))`` + ``regressor(model, linear_parameter_names(model))`` +
   the Functions ``fk``, ``jacobian``, ``mass_matrix``, ``coriolis``, ``gravity``; median of repeats after a
-  warm-up.
+  warm-up. Wall time (``perf_counter``) in ``*_derive_s`` and ``derive_speedup``; CPU time (``process_time``,
+  what a loaded shared machine distorts least) in ``*_derive_cpu_s`` and ``derive_speedup_cpu``; the target
+  (issue 24) is ``derive_target_speedup``.
 * ``sympy_derive_s``: ``sympy.physics.mechanics`` on the same arm, every parameter symbolic:
   ``LagrangesMethod.form_lagranges_equations``, ``mass_matrix``, ``forcing``, the torque
   ``M qdd - forcing + VV qd + VS sign(qd)``, its Jacobian w.r.t. the same 13 linear parameters (the regressor),
@@ -181,13 +183,15 @@ def main() -> int:
     t = time.perf_counter()
     model, reg, _ = coopsym_derive()
     first = time.perf_counter() - t
-    runs, cs_stages = [], []
+    runs, cpu_runs, cs_stages = [], [], []
     for _ in range(COOPSYM_REPEATS):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         model, reg, st = coopsym_derive()
         runs.append(time.perf_counter() - t)
+        cpu_runs.append(time.process_time() - c)
         cs_stages.append(st)
     out["coopsym_derive_s"] = statistics.median(runs)
+    out["coopsym_derive_cpu_s"] = statistics.median(cpu_runs)
     out["coopsym_stages_s"] = {n: statistics.median(s[n] for s in cs_stages) for n in cs_stages[0]}
     out["coopsym_derive_first_s"] = first
     out["coopsym_derive_repeats"] = COOPSYM_REPEATS
@@ -196,12 +200,13 @@ def main() -> int:
         f"(first {first * 1e3:.2f} ms); {len(reg.names)} parameters")
 
     # ---- sympy derivation
-    sympy_runs, stages = [], []
+    sympy_runs, sympy_cpu, stages = [], [], []
     for k in range(SYMPY_REPEATS):
         clear_cache()  # no reuse of the previous repeat's cached expressions
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         st, M_printed, Y_sym, syms = sympy_derive()
         sympy_runs.append(time.perf_counter() - t)
+        sympy_cpu.append(time.process_time() - c)
         stages.append(st)
         log(f"sympy derive {k + 1}/{SYMPY_REPEATS}: {sympy_runs[-1]:.3f} s "
             + ", ".join(f"{n} {v:.3f}" for n, v in st.items()))
@@ -209,7 +214,9 @@ def main() -> int:
     out["sympy_derive_repeats"] = SYMPY_REPEATS
     out["sympy_stages_s"] = {n: statistics.median(s[n] for s in stages) for n in stages[0]}
     out["derive_speedup"] = out["sympy_derive_s"] / out["coopsym_derive_s"]
-    out["derive_target_speedup"] = 50
+    out["sympy_derive_cpu_s"] = statistics.median(sympy_cpu)
+    out["derive_speedup_cpu"] = out["sympy_derive_cpu_s"] / out["coopsym_derive_cpu_s"]
+    out["derive_target_speedup"] = 100
     out["sympy_printed_form_residual"] = check_sympy_printed_form(M_printed, syms)
 
     # ---- random states (the same for every evaluator)

@@ -68,7 +68,8 @@ def test_startup_quick():
 
 def test_derive_quick():
     out = run_quick("derive.py")
-    has(out, "coopsym_derive_s", "sympy_derive_s", "derive_speedup", "regressor_eval_us",
+    has(out, "coopsym_derive_s", "sympy_derive_s", "derive_speedup", "coopsym_derive_cpu_s", "sympy_derive_cpu_s",
+        "derive_speedup_cpu", "derive_target_speedup", "regressor_eval_us",
         "pinocchio_regressor_eval_us", "regressor_eval_ratio", "machine")
     assert out["check_regressor_c_vs_vm_max_abs"] < 1e-9
     assert out["check_pinocchio_vs_coopsym_tau_max_abs"] < 1e-9

@@ -42,6 +42,11 @@ _FUNCTION_PREFIX = re.compile(r"^[A-Za-z](?:[A-Za-z0-9]|_(?=[A-Za-z0-9]))*$")
 
 
 def _vec3_problems(value: Any, where: str) -> list[str]:
+    if isinstance(value, (tuple, list)) and len(value) == 3 and all(type(v) in (float, int) for v in value):
+        # the common case, without numpy (a description holds dozens of these; validation runs on every copy)
+        if all(math.isfinite(v) for v in value):
+            return []
+        return [f"{where}: expected finite numbers, got {tuple(float(v) for v in value)}"]
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
