@@ -312,13 +312,17 @@ def _signed_sum(plus: list, minus: list) -> ca.SX:
 
 def inertia_to_parent(link: ChainLink, body: tuple, onto=None) -> tuple:
     """:func:`spatial.inertia_to_parent` through ``link`` (plus the body ``onto``, :func:`spatial.inertia_shift`).
-    A revolute joint about a coordinate axis whose origin
-    rotation is a signed permutation (every entry 0 or +-1, as URDF quarter turns are once snapped) is taken in
-    two steps: the joint's rotation by the double angle (:func:`spatial.rotate_inertia_about_axis`), then the
-    permutation, which costs no arithmetic; then the shift by r."""
+    A revolute joint about a coordinate axis is taken in two steps, E I E^T = F (R I R^T) F^T: the joint's
+    rotation R by the double angle (:func:`spatial.rotate_inertia_about_axis`), then the origin's fixed rotation
+    F: free when F is a signed permutation (every entry 0 or +-1, as URDF quarter turns are once snapped), by the
+    double angle again, with numeric cos and sin, when F turns about another coordinate axis (the xArm7's
+    quarter turns written as 1.5708 about x, its joints about z); then the shift by r. Other joints and origins
+    (a dense F, or one about the joint's own axis): E I E^T from E's rows, F folded into E once."""
     k = _coordinate_axis(link)
-    fixed = np.eye(3) if link.fixed is None else link.fixed
-    if k is None or link.joint_rot is None or not np.all(np.isin(fixed, (-1.0, 0.0, 1.0))):
+    F = link.fixed
+    permutation = F is None or bool(np.all(np.isin(F, (-1.0, 0.0, 1.0))))
+    turn = None if permutation else _rotation_axis(F)
+    if k is None or link.joint_rot is None or not (permutation or (turn is not None and turn != k)):
         m, h, I_o = body
         IEt = ca.mtimes(I_o, link.E.T)
         rot = ca.SX.zeros(3, 3)
@@ -328,10 +332,23 @@ def inertia_to_parent(link: ChainLink, body: tuple, onto=None) -> tuple:
         return sp.inertia_shift(link.r, (m, ca.mtimes(link.E, h), rot), onto)
     i, j = (k + 1) % 3, (k + 2) % 3
     m, h, I_o = sp.rotate_inertia_about_axis(k, link.joint_rot[i, i], link.joint_rot[j, i], body)
-    if link.fixed is not None:
-        F = ca.SX(fixed)
+    if turn is not None:
+        a, b = (turn + 1) % 3, (turn + 2) % 3
+        m, h, I_o = sp.rotate_inertia_about_axis(turn, ca.SX(F[a, a]), ca.SX(F[b, a]), (m, h, I_o))
+    elif F is not None:
+        F = ca.SX(F)
         h, I_o = ca.mtimes(F, h), ca.mtimes(F, ca.mtimes(I_o, F.T))
     return sp.inertia_shift(link.r, (m, h, I_o), onto)
+
+
+def _rotation_axis(F: np.ndarray) -> int | None:
+    """k where the numeric rotation F turns about coordinate axis k (F[:, k] = F[k, :] = e_k), else None."""
+    for k in range(3):
+        unit = np.zeros(3)
+        unit[k] = 1.0
+        if np.array_equal(F[:, k], unit) and np.array_equal(F[k, :], unit):
+            return k
+    return None
 
 
 def _coordinate_axis(link: ChainLink) -> int | None:
