@@ -304,3 +304,23 @@ def test_body_level_regressor_comparison_catches_another_factorization(monkeypat
     model = derive_arm(description("chain2"), method="recursive", inertial="barycentric")
     monkeypatch.setattr(rnea, "_reference_body_regressor", unpolarized)
     assert _compare_regressors(model, 0) > 1e-3
+
+
+def test_composites_through_each_origin_rotation_match_the_lagrangian_route():
+    """rnea.inertia_to_parent's paths on one chain: joints about z behind origins that are a signed permutation
+    (an exact and an 11-digit quarter turn, snapped), a turn about x written as 1.5708 (3.7e-6 off a quarter
+    turn: numeric double angle), one about the joint's own axis and a general rotation (E's rows), and a joint
+    about a non-coordinate axis; M, C and the rest against the Lagrangian route to 1e-12."""
+    from coopsym.symbolic.bodies import ArmDescription, Inertia, Joint, Link, Origin
+
+    rng = np.random.default_rng(5)
+    origins = [(0.0, 0.0, 0.0), (np.pi / 2, 0.0, 0.0), (1.57079632679, 0.0, 3.14159265359), (1.5708, 0.0, 0.0),
+               (0.0, 0.0, 0.7), (0.3, -0.4, 1.1), (-1.5708, 0.0, 0.0)]
+    axes = [(0.0, 0.0, 1.0)] * 6 + [(0.0, 0.6, 0.8)]
+    links = tuple(
+        Link(f"l{k}", Joint(f"j{k}", "revolute", axes[k], Origin(tuple(rng.uniform(-0.2, 0.2, 3)), rpy)),
+             mass=1.0 + k, com=tuple(rng.uniform(-0.1, 0.1, 3)),
+             inertia=Inertia(0.03, 0.02, 0.025, 0.001, -0.002, 0.0015))
+        for k, rpy in enumerate(origins))
+    worst = compare_routes(ArmDescription("origins", links), inertial="barycentric", seed=11, with_params=False)
+    assert max(worst.values()) <= RTOL, worst
