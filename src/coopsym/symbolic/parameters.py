@@ -48,6 +48,9 @@ class ParameterSet:
         if len(set(self.names)) != len(self.names):
             dup = sorted({n for n in self.names if self.names.count(n) > 1})
             raise ModelError(f"parameter names must be unique; repeated: {', '.join(dup)}")
+        # looked up by name many times per derivation: the positions once, the scalar symbols once
+        object.__setattr__(self, "_lookup", {n: k for k, n in enumerate(self.names)})
+        object.__setattr__(self, "_elements", ca.vertsplit(self.symbols) if self.names else [])
 
     def __len__(self) -> int:
         return len(self.names)
@@ -60,7 +63,7 @@ class ParameterSet:
     def indices(self, names: Iterable[str]) -> list[int]:
         """Positions of ``names``; unknown names raise one error listing each with its closest matches."""
         names = list(names)
-        lookup = {n: k for k, n in enumerate(self.names)}
+        lookup = self._lookup
         missing = [n for n in names if n not in lookup]
         if missing:
             lines = []
@@ -73,7 +76,11 @@ class ParameterSet:
         return [lookup[n] for n in names]
 
     def symbol(self, name: str) -> ca.SX:
-        return self.symbols[self.indices([name])[0]]
+        return self._elements[self.indices([name])[0]]
+
+    def column(self, indices: Sequence[int]) -> ca.SX:
+        """The symbols at ``indices`` as one column (SX (len, 1))."""
+        return ca.vertcat(*[self._elements[k] for k in indices]) if len(indices) else ca.SX(0, 1)
 
     def value(self, name: str) -> float:
         return float(self.nominal[self.indices([name])[0]])
@@ -84,7 +91,7 @@ class ParameterSet:
         idx = [k for k, n in enumerate(self.names) if n not in keep]
         if not idx:
             return list(exprs)
-        syms = ca.vertcat(*[self.symbols[k] for k in idx])
+        syms = self.symbols if len(idx) == len(self.names) else self.column(idx)
         return list(ca.substitute(list(exprs), [syms], [ca.SX(self.nominal[idx])]))
 
     def as_dict(self) -> dict[str, float]:

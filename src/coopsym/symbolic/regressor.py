@@ -98,7 +98,7 @@ def regressor(model, names, *, samples: int = 6, seed: int = 0) -> Regressor:
     qr_ddot = ca.SX.sym("qr_ddot", n)
     if _recursive_applies(model, names):
         return _recursive_regressor(model, names, idx, qr_dot, qr_ddot)
-    phi = ca.vertcat(*[model.params.symbols[k] for k in idx]) if idx else ca.SX(0, 1)
+    phi = model.params.column(idx)
     tau = model.nominal(model.reference_torque(qr_dot, qr_ddot), keep=names)
     Y = ca.jacobian(tau, phi)
 
