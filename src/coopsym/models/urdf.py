@@ -38,7 +38,9 @@ What is modelled
 * ``revolute`` and ``continuous`` joints become revolute joints (limits are ignored), ``prismatic`` joints
   prismatic, ``fixed`` joints fixed; a ``floating`` or ``planar`` joint below ``base_link`` raises a ModelError
   naming it. The ``<axis xyz>`` defaults to ``1 0 0`` (URDF's default) and is normalized.
-* Joint origins are ``xyz`` then ``rpy`` in the parent link's frame, as in the model (:mod:`coopsym.symbolic.bodies`).
+* Joint origins are ``xyz`` then ``rpy`` in the parent link's frame, as in the model (:mod:`coopsym.symbolic.bodies`);
+  the derivation takes a rotation's entries within 1e-9 of 0 or +-1 as exact (URDFs write pi/2 as 1.57079632679:
+  :func:`coopsym.symbolic.kinematics.snap_rotation`), so they fold like exact quarter turns.
   Each URDF link L whose parent joint is J becomes ``Link(name=L, joint=J)``.
 * ``<inertial>``: ``mass``, the CoM ``origin xyz`` and the inertia ``ixx..izz`` about the CoM in the inertial frame,
   rotated into the link frame by the inertial ``origin rpy`` (I_link = R I R^T). A link without ``<inertial>``
