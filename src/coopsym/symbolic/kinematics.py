@@ -33,6 +33,32 @@ def _clean(matrix: np.ndarray, tol: float = 1e-15) -> np.ndarray:
     return out
 
 
+# Rotation entries within this of 0 or +-1 are taken as exactly that (:func:`snap_rotation`). URDFs write pi/2 and
+# pi to 11-12 digits (1.57079632679, 3.14159265359: entries of 4.9e-12 and 2.1e-13 where the rotation has a
+# structural zero), and those leftovers keep every product with them alive in the generated code (Kinova's M: 950
+# instructions, 548 snapped). 1e-9 is 200x the largest such leftover in example-robot-data and 10x below the
+# 1e-8 relative agreement benchmarks/pinocchio_cpp.py demands against Pinocchio, which keeps the URDF's values;
+# a rotation perturbed by at most ~1e-9 rad changes M, C, G by at most ~1e-9 relative. Angles meant to be off a
+# quarter turn by more (SO-101's pi written as 3.14159: 2.7e-6) are kept as written.
+SNAP_TOL = 1e-9
+
+
+def snap_rotation(matrix: np.ndarray, tol: float | None = None) -> np.ndarray:
+    """``matrix`` (a rotation) with entries within ``tol`` (default :data:`SNAP_TOL`, read at call time) of 0 set to
+    0, and then an entry within ``tol`` of +-1 whose row and column are otherwise 0 set to +-1, provided the result
+    is still a rotation to within ``4 tol``; otherwise, and with ``tol = 0``, only round-off below 1e-15 is
+    cleared (as :func:`_clean`)."""
+    tol = SNAP_TOL if tol is None else tol
+    out = np.array(matrix, dtype=float)
+    out[np.abs(out) < max(tol, 1e-15)] = 0.0
+    for i, j in zip(*np.nonzero(np.abs(np.abs(out) - 1.0) < tol)):
+        if np.count_nonzero(out[i, :]) == 1 and np.count_nonzero(out[:, j]) == 1:
+            out[i, j] = np.sign(out[i, j])
+    if np.max(np.abs(out @ out.T - np.eye(3))) > 4 * tol or abs(np.linalg.det(out) - 1.0) > 4 * tol:
+        return _clean(matrix)
+    return out
+
+
 _BOTTOM_ROW = ca.SX(ca.DM([[0.0, 0.0, 0.0, 1.0]]))
 
 
