@@ -17,7 +17,7 @@ from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count
 from .claims import claims_markdown
-from .comparisons import comparisons_markdown
+from .comparisons import comparisons_markdown, motion_share
 from .figures import lyapunov_figure, plt, report_style, save_png, simulation_figure, tracking_figure
 from .linear import linear_markdown
 
@@ -90,6 +90,17 @@ def _sweep_figure(rows):
 
 LYAP_IDS = ("lyap.derivative_consistency", "lyap.internal_force_terms_cancel", "lyap.adaptation_terms_vanish",
             "lyap.approximation_error", "lyap.nonincreasing", "lyap.gain_condition", "lyap.skew_along_trajectory")
+
+
+def _squeeze_reason(E) -> str:
+    """How much of the CAC's effort the motion itself costs: FL (4.5), which tracks the same motion and squeezes
+    nothing, against the CAC (the rest is the static squeeze J^T f_d)."""
+    share = motion_share(E)
+    if not share or share[0] >= 0.5 * share[1]:
+        return ""
+    return (f"the effort table is mostly the static squeeze J^T f_d (FL, the same motion without the squeeze, "
+            f"needs {100 * share[0] / share[1]:.0f} % of the CAC's total beta), so f_d's direction decides it "
+            "(see CALIBRATION.md); ")
 
 
 def _lyapunov_markdown(lyap: dict) -> list[str]:
@@ -189,9 +200,8 @@ def markdown(data: dict, experiments, results: dict[str, SimResult], out_dir: st
           f"*Position and internal-force errors ({what}) of each run against the disturbance amplitude alpha of "
           "(3.16)-(3.17) (cf. Fig. 6.10, 7.10).*", "",
           "Reasons we can state from the runs: FL as printed (4.5) cancels the measured internal force, so nothing "
-          "drives it to f_d; the effort table is ~95 % the static squeeze J^T f_d, so f_d's direction decides it "
-          "(see CALIBRATION.md); the settling times and the sweep depend on gains the thesis does not give, and "
-          "ours are shared by all three adaptive controllers.", ""]
+          "drives it to f_d; " + _squeeze_reason(data["experiments"]) + "the settling times and the sweep depend "
+          "on gains the thesis does not give, and ours are shared by all three adaptive controllers.", ""]
 
     L += comparisons_markdown(data)
 
