@@ -1,6 +1,7 @@
 """The committed report's claims table: it is what the code renders from the committed reproduce.json, every
 row states its measure, line and margin, nothing in it is reused from another run; (slow) a regenerated report
-has the same claims table, up to the CPU timings."""
+has the same claims table, up to the CPU timings, and is the committed report up to timings (the date, the CPU
+rows, the runs' wall times), its figures byte for byte."""
 from __future__ import annotations
 
 import json
@@ -64,3 +65,44 @@ def test_regenerated_report_has_the_committed_claims_table(tmp_path):
     new = _claims_section((tmp_path / "REPORT.md").read_text())
     old = _claims_section((REPORTS / "REPORT.md").read_text())
     assert [_comparable(r) for r in new] == [_comparable(r) for r in old]
+    # the whole report, up to its timings
+    assert _untimed_report((tmp_path / "REPORT.md").read_text()) == _untimed_report((REPORTS / "REPORT.md").read_text())
+    assert (_untimed(json.loads((tmp_path / "reproduce.json").read_text()))
+            == _untimed(json.loads((REPORTS / "reproduce.json").read_text())))
+    made = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert len(made) >= 40
+    differ = [name for name in made if (tmp_path / name).read_bytes() != (REPORTS / name).read_bytes()]
+    assert differ == [], f"figures that differ from the committed ones: {differ}"
+
+
+TIMING_KEYS = ("wall_time_s", "compile_s", "build_s")
+
+
+def _untimed(data):
+    """reproduce.json without what varies between runs: the CPU timings and each run's wall, build, compile time."""
+    if isinstance(data, dict):
+        return {k: _untimed(v) for k, v in data.items() if k not in TIMING_KEYS and k != "cpu"}
+    if isinstance(data, list):
+        return [_untimed(v) for v in data]
+    return data
+
+
+def _untimed_report(text: str) -> list[str]:
+    """REPORT.md's lines without its timings: the generation date, the CPU rows, the runs table's wall times."""
+    import re
+
+    out, wall = [], None
+    for line in text.splitlines():
+        line = re.sub(r"\(coopsym ([^,)]+), \d{4}-\d{2}-\d{2}\)", r"(coopsym \1)", line)
+        cells = line.split(" | ")
+        if line.startswith("| ") and any("wall time" in c for c in cells):
+            wall = next(i for i, c in enumerate(cells) if "wall time" in c)
+        elif not line.startswith("|"):
+            wall = None
+        if any(t in line for t in TIMING_ROWS):
+            line = cells[0]
+        elif wall is not None and line.startswith("| ") and len(cells) > wall:
+            cells[wall] = "-"
+            line = " | ".join(cells)
+        out.append(line)
+    return out

@@ -3,6 +3,8 @@ against its variant, the CAC's effort against FL's per joint (Sec. 4.3.3), the r
 superimposed controllers, and which of the thesis's figures have a counterpart. Reads stored numbers only."""
 from __future__ import annotations
 
+import math
+
 from ..verdicts import FORCE_TOL, POS_TOL
 from .thesis_figures import NOT_MADE
 
@@ -55,15 +57,16 @@ def _unscaled(E, D) -> str:
     if len(f) < 2:
         return ""
     j, rising = E["fl_model_1.01"]["criterion"], sum(b > a for a, b in zip(f, f[1:]))
+    span = E["fl_model_1.01"].get("staircase_s", 30.0)
     s = ("with the 1.01 x model and the force term unscaled the rigid chain's internal-force error "
-         + (f"grows at every step" if rising == len(f) - 1 else f"rises at {rising} of {len(f) - 1} steps")
+         + ("grows at every step" if rising == len(f) - 1 else f"rises at {rising} of {len(f) - 1} steps")
          + f" ({_fmt(f[0])} to {_fmt(f[-1])} N)")
     growth = rising == len(f) - 1 and j["force"] > FORCE_TOL
     if j.get("force_half") is not None:
         s += (" and keeps growing after the motion stops" if j["force"] > j["force_half"] else
-              " and stops growing once the motion stops") + (f" ({_fmt(j['force_half'])} N in the 5 s before 30 s, "
-                                                             f"{_fmt(j['force'])} N in the last 5 s"
-                                                             + ("; Fig. 4.5's growth)" if growth else ")"))
+              " and stops growing once the motion stops")
+        s += (f" ({_fmt(j['force_half'])} N in the 5 s before {span:g} s, {_fmt(j['force'])} N in the last 5 s"
+              + ("; Fig. 4.5's growth)" if growth else ")"))
     elif growth:
         s += " (Fig. 4.5's growth)"
     if D.get("fl_model_1.01"):
@@ -95,11 +98,13 @@ def _compliant(E) -> str:
     if not ref or not keys:
         return ""
     lines = {"position": POS_TOL, "force": FORCE_TOL}
-    moved = max(abs(E[k]["criterion"][m] - ref[m]) / lines[m] for k in keys for m in lines)
+    vals = [(E[k]["criterion"].get(m), ref.get(m), lines[m]) for k in keys for m in lines]
+    moved = max((abs(a - b) / line if a is not None and b is not None else math.inf) for a, b, line in vals)
     rigid = E.get("fl_exact", {}).get("criterion"), E.get("fl_model_1.01", {}).get("criterion")
     against = ""
     if all(rigid):
-        against = f"; on the rigid chain, the force error by {_fmt(100 * abs(rigid[1]['force'] - rigid[0]['force']) / FORCE_TOL)} %"
+        rigid_moved = abs(rigid[1]["force"] - rigid[0]["force"]) / FORCE_TOL
+        against = f"; on the rigid chain, the force error by {_fmt(100 * rigid_moved)} %"
     return ("the compliant grasp's springs make the 1 % model error "
             + ("nearly invisible" if moved < NEARLY_INVISIBLE else "visible")
             + f" (it moves the criterion's position and force errors by at most {_fmt(100 * moved, 2)} % of "
