@@ -52,7 +52,7 @@ def _comparable(row: str) -> str:
 
 
 @pytest.mark.slow
-def test_regenerated_report_has_the_committed_claims_table(tmp_path):
+def test_regenerated_report_has_the_committed_claims_table(tmp_path, monkeypatch):
     # `make demo`'s reproduce step into a fresh folder (the runs cache reused when this checkout has one: its keys
     # are the configurations' hashes, so a hit is the same run) must give the committed claims table
     from coopsym.cli import main
@@ -60,15 +60,15 @@ def test_regenerated_report_has_the_committed_claims_table(tmp_path):
     cache = REPORTS / "runs"
     if cache.is_dir():
         os.symlink(cache, tmp_path / "runs")
-    assert main(["reproduce", "--out", str(tmp_path), "--best-fit", str(REPORTS / "calibration.json"),
-                 "--no-progress"]) == 0
+    monkeypatch.chdir(REPORTS.parent)  # the calibration's path as make demo gives it (reproduce.json records it)
+    assert main(["reproduce", "--out", str(tmp_path), "--best-fit", "reports/calibration.json", "--no-progress"]) == 0
     new = _claims_section((tmp_path / "REPORT.md").read_text())
     old = _claims_section((REPORTS / "REPORT.md").read_text())
     assert [_comparable(r) for r in new] == [_comparable(r) for r in old]
     # the whole report, up to its timings
     assert _untimed_report((tmp_path / "REPORT.md").read_text()) == _untimed_report((REPORTS / "REPORT.md").read_text())
-    assert (_untimed(json.loads((tmp_path / "reproduce.json").read_text()))
-            == _untimed(json.loads((REPORTS / "reproduce.json").read_text())))
+    assert _leaf_diffs(_untimed(json.loads((tmp_path / "reproduce.json").read_text())),
+                       _untimed(json.loads((REPORTS / "reproduce.json").read_text()))) == []
     made = sorted(p.name for p in tmp_path.glob("*.png"))
     assert len(made) >= 40
     differ = [name for name in made if (tmp_path / name).read_bytes() != (REPORTS / name).read_bytes()]
@@ -76,6 +76,16 @@ def test_regenerated_report_has_the_committed_claims_table(tmp_path):
 
 
 TIMING_KEYS = ("wall_time_s", "compile_s", "build_s")
+
+
+def _leaf_diffs(a, b, path=""):
+    """The paths at which two JSON values differ (a readable failure instead of two whole reports)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [p for k in sorted(set(a) | set(b), key=str)
+                for p in (_leaf_diffs(a[k], b[k], f"{path}/{k}") if k in a and k in b else [f"{path}/{k}"])]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [p for i, (x, y) in enumerate(zip(a, b)) for p in _leaf_diffs(x, y, f"{path}[{i}]")]
+    return [] if a == b else [path]
 
 
 def _untimed(data):
@@ -88,11 +98,16 @@ def _untimed(data):
 
 
 def _untimed_report(text: str) -> list[str]:
-    """REPORT.md's lines without its timings: the generation date, the CPU rows, the runs table's wall times."""
+    """REPORT.md's non-blank lines without its timings: the generation date, the CPU rows (their verdicts too: in
+    the failed and the marginal lists), the runs table's wall times."""
     import re
 
     out, wall = [], None
     for line in text.splitlines():
+        if not line.strip() or (line.startswith("* ") and any(t in line for t in TIMING_ROWS)):
+            continue
+        if line.startswith("Marginal verdicts"):
+            line = re.sub(r"(; )?\b(cpu|cpu_cac) \([^)]*\)", "", line).replace(": ; ", ": ")
         line = re.sub(r"\(coopsym ([^,)]+), \d{4}-\d{2}-\d{2}\)", r"(coopsym \1)", line)
         cells = line.split(" | ")
         if line.startswith("| ") and any("wall time" in c for c in cells):
