@@ -228,122 +228,236 @@ static void coopsym_block_rows3(const coopsym_block* b, casadi_real* z, const ca
 }
 
 #ifdef COOPSYM_FAST
-#ifndef COOPSYM_SPARSE_TAIL
-#define COOPSYM_SPARSE_TAIL 2  /* inputs in a chunk: kappa^2 = 25 rows for the thesis's labels */
+#ifdef __AVX512F__
+#include <immintrin.h>
 #endif
-/* Thresholded firing, sparse: rule r = (a, l) (head product a, tail product l, r = a n_tail + l) fires when its
-   strength w_r = hw[a] tw[l] reaches thr. Every membership is <= 1, so a head product below thr fires no rule
-   of its chunk of n_tail rows: only the chunks with a rule that fires are visited (``heads``, their count
-   returned); in a chunk the rules that do not fire get xi_r = 0 and keep their parameters. Out: the tail's
-   length, 1 / (sum of the fired strengths) (the normalization of the thresholded basis), the number of rules
-   fired and the threshold in force: when none fires, every rule with thr = -1 (as basis() falls back to the
-   unthresholded basis). */
-static casadi_int coopsym_sparse_chunks(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* thr,
-                                        casadi_real* hw, casadi_real* tw, casadi_int* n_tail, casadi_int* heads,
-                                        casadi_real* scale, casadi_real* fired) {
-  casadi_int h = d - 1 < COOPSYM_SPARSE_TAIL ? d - 1 : COOPSYM_SPARSE_TAIL, n_head, a, l, n = 0;
-  casadi_real st = 0, count = 0, t = *thr;
-  n_head = coopsym_kron_into(d - h, kappa, mu, 1, hw);
-  tw[0] = 1;
-  *n_tail = h ? coopsym_kron_into(h, kappa, mu + (d - h) * kappa, 1, tw) : 1;
-  for (a = 0; a < n_head; ++a) {
-    casadi_real sa = 0, ca = 0, ha = hw[a];
-    if (ha < t) continue;
-    _Pragma("omp simd reduction(+:sa,ca)")
-    for (l = 0; l < *n_tail; ++l) {
-      casadi_real q = ha * tw[l];
-      sa += q >= t ? q : 0;
-      ca += q >= t ? 1 : 0;
-    }
-    if (ca > 0) {
-      heads[n++] = a;
-      st += sa;
-      count += ca;
-    }
+/* One level of the walk below: the products of a level's K labels (memberships ``mj``, sorted decreasing,
+   ``lj`` their labels, stride ``K0``: kappa, or kappa^2 for the last two inputs taken as one) with the n partial
+   products (ci, cw) that can still reach t once multiplied by b (the largest product of the later inputs'
+   memberships), into (ni, nw), their count returned; with ``pre`` (the prefix sums of mj and of its squares,
+   K + 1 each), the sum of the kept products and of their squares added into sums[0], sums[1]. Rule index
+   r K0 + l. The labels are sorted, so a partial product's children that qualify come first: every child is
+   written and the count moves by those that qualify (no branch, no compaction). */
+#ifdef __AVX512F__
+#define COOPSYM_FIRE_AVX(G)                                                                                     \
+  {                                                                                                             \
+    __m512d mu[G], mub[G], tv = _mm512_set1_pd(t);                                                              \
+    __m512i lab[G];                                                                                             \
+    __mmask8 lanes[G];                                                                                          \
+    casadi_int g;                                                                                               \
+    for (g = 0; g < G; ++g) {                                                                                   \
+      lanes[g] = (__mmask8) (K - 8 * g >= 8 ? 0xff : (1u << (K - 8 * g)) - 1);                                  \
+      mu[g] = _mm512_maskz_loadu_pd(lanes[g], mj + 8 * g);                                                      \
+      mub[g] = _mm512_mul_pd(mu[g], _mm512_set1_pd(b));                                                         \
+      lab[g] = _mm512_maskz_loadu_epi64(lanes[g], lj + 8 * g);                                                  \
+    }                                                                                                           \
+    for (i = 0; i < n; ++i) {                                                                                   \
+      __m512d w = _mm512_set1_pd(cw[i]);                                                                        \
+      __m512i r = _mm512_set1_epi64(ci[i] * K0);                                                                \
+      casadi_int c = 0;                                                                                         \
+      for (g = 0; g < G; ++g) {                                                                                 \
+        c += __builtin_popcount(_mm512_mask_cmp_pd_mask(lanes[g], _mm512_mul_pd(w, mub[g]), tv, _CMP_GE_OQ));   \
+        _mm512_storeu_pd(nw + m + 8 * g, _mm512_mul_pd(w, mu[g]));                                              \
+        _mm512_storeu_si512((void*) (ni + m + 8 * g), _mm512_add_epi64(r, lab[g]));                             \
+      }                                                                                                         \
+      if (pre) { /* four partial sums: no chain of dependent additions from one parent to the next */         \
+        s1[i & 3] += cw[i] * pre[c];                                                                            \
+        s2[i & 3] += cw[i] * cw[i] * pre[K + 1 + c];                                                            \
+      }                                                                                                         \
+      m += c;                                                                                                   \
+    }                                                                                                           \
   }
-  if (n == 0) {
+#endif
+
+static casadi_int coopsym_fire_level(casadi_int K, casadi_int K0, const casadi_real* mj, const casadi_int* lj,
+                                     casadi_real b, casadi_real t, const casadi_int* ci, const casadi_real* cw,
+                                     casadi_int n, casadi_int* ni, casadi_real* nw, const casadi_real* pre,
+                                     casadi_real* sums) {
+  casadi_int i, l, m = 0;
+  casadi_real s1[4] = {0, 0, 0, 0}, s2[4] = {0, 0, 0, 0};
+#ifdef __AVX512F__
+  if (K <= 8) COOPSYM_FIRE_AVX(1)
+  else if (K <= 32) COOPSYM_FIRE_AVX(4)
+  else
+#endif
+  for (i = 0; i < n; ++i) {
+    casadi_real wi = cw[i];
+    casadi_int c = 0;
+    for (l = 0; l < K; ++l) {
+      ni[m + l] = ci[i] * K0 + lj[l];
+      nw[m + l] = wi * mj[l];
+      c += wi * mj[l] * b >= t;
+    }
+    if (pre) {
+      s1[i & 3] += wi * pre[c];
+      s2[i & 3] += wi * wi * pre[K + 1 + c];
+    }
+    m += c;
+  }
+  if (pre) {
+    sums[0] += (s1[0] + s1[1]) + (s1[2] + s1[3]);
+    sums[1] += (s2[0] + s2[1]) + (s2[2] + s2[3]);
+  }
+  return m;
+}
+
+/* v[0..K-1] (K <= kappa^2) sorted decreasing into out, their labels into lab_out (insertion sort). */
+static void coopsym_sort_labels(casadi_int K, const casadi_real* v, const casadi_int* lab, casadi_real* out,
+                                casadi_int* lab_out) {
+  casadi_int l, k;
+  for (l = 0; l < K; ++l) {
+    casadi_real x = v[l];
+    for (k = l; k > 0 && out[k - 1] < x; --k) {
+      out[k] = out[k - 1];
+      lab_out[k] = lab_out[k - 1];
+    }
+    out[k] = x;
+    lab_out[k] = lab[l];
+  }
+}
+
+/* Thresholded firing, sparse: rule r = (l_1, ..., l_d) (r = sum_j l_j kappa^(d-j), input 1 slowest) fires when
+   its strength w_r = mu_1(l_1) mu_2(l_2) ... mu_d(l_d) reaches thr. The rules that fire are found without
+   visiting the others: the products input by input (the last two inputs as one of kappa^2 labels), a partial
+   product kept only while it times the largest product of the later inputs' memberships reaches thr. The
+   product is formed as ((mu_1 mu_2) ...) (mu_(d-1) mu_d), which differs from basis()'s left-to-right order in
+   the last bit (a rule within an ulp of thr may fire in one and not the other). Out: the fired rules' indices
+   ``idx`` and strengths ``w`` (unnormalized), their count returned; ``*scale`` = 1 / the sum of the fired w
+   (the thresholded basis of (5.3) is xi_r = w_r scale) and ``*sq`` = sum of xi_r^2; ``idx2``, ``w2``: scratch;
+   all four hold kappa^d + 32. When none fires: every rule, unthresholded, and thr = -1 (basis() falls back to
+   the unthresholded basis). */
+static casadi_int coopsym_fired_rules(casadi_int d, casadi_int kappa, const casadi_real* mu, casadi_real* thr,
+                                      casadi_int* idx, casadi_real* w, casadi_int* idx2, casadi_real* w2,
+                                      casadi_real* scale, casadi_real* sq) {
+  casadi_int j, l, k, n = 0, levels = d >= 2 ? d - 1 : d, K[d], K0[d], at[d], lab[d * kappa + kappa * kappa];
+  casadi_real sums[2] = {0, 0}, t = *thr, bound[d + 1], srt[d * kappa + kappa * kappa], pre[2 * kappa * kappa + 2];
+  for (j = 0, k = 0; j < levels; ++j) {
+    casadi_real v[kappa * kappa];
+    casadi_int lb[kappa * kappa];
+    at[j] = k;
+    if (d >= 2 && j == levels - 1) {  /* the last two inputs: kappa^2 labels */
+      casadi_int a, c;
+      for (a = 0; a < kappa; ++a)
+        for (c = 0; c < kappa; ++c) {
+          v[a * kappa + c] = mu[(d - 2) * kappa + a] * mu[(d - 1) * kappa + c];
+          lb[a * kappa + c] = a * kappa + c;
+        }
+      K[j] = K0[j] = kappa * kappa;
+    } else {
+      for (l = 0; l < kappa; ++l) {
+        v[l] = mu[j * kappa + l];
+        lb[l] = l;
+      }
+      K[j] = K0[j] = kappa;
+    }
+    coopsym_sort_labels(K[j], v, lb, srt + at[j], lab + at[j]);
+    k += K[j];
+  }
+  bound[levels] = 1;
+  for (j = levels - 1; j >= 0; --j) bound[j] = bound[j + 1] * srt[at[j]];
+  pre[0] = pre[K[levels - 1] + 1] = 0;  /* the last level's prefix sums (strengths and squares) */
+  for (l = 0; l < K[levels - 1]; ++l) {
+    casadi_real v = srt[at[levels - 1] + l];
+    pre[l + 1] = pre[l] + v;
+    pre[K[levels - 1] + 2 + l] = pre[K[levels - 1] + 1 + l] + v * v;
+  }
+  for (;;) {
+    casadi_int* ci = (levels & 1) ? idx2 : idx;  /* ping-pong, so that the last level lands in idx, w */
+    casadi_real* cw = (levels & 1) ? w2 : w;
+    ci[0] = 0;
+    cw[0] = 1;
+    n = 1;
+    for (j = 0; j < levels && n; ++j) {
+      casadi_int* ni = ci == idx ? idx2 : idx;
+      casadi_real* nw = cw == w ? w2 : w;
+      n = coopsym_fire_level(K[j], K0[j], srt + at[j], lab + at[j], bound[j + 1], t, ci, cw, n, ni, nw,
+                             j == levels - 1 ? pre : 0, sums);
+      ci = ni;
+      cw = nw;
+    }
+    if (n || *thr < 0) break;
+    t = -INFINITY;  /* none fires: every rule */
     *thr = -1;
-    for (a = 0; a < n_head; ++a) {
-      heads[n++] = a;
-      for (l = 0; l < *n_tail; ++l) st += hw[a] * tw[l];
-    }
-    count = (casadi_real) (n_head * *n_tail);
   }
-  *scale = 1 / st;
-  *fired = count;
+  *scale = 1 / sums[0];
+  *sq = sums[1] / (sums[0] * sums[0]);
   return n;
 }
 
-/* Sparse step over the visited chunks. Running sums: run[norm] and run[err_sq] move by the visited rows'
-   change; acc[err_rate] gets the trace. */
-static void coopsym_block_chunks(const coopsym_block* b, casadi_real* z, const casadi_int* heads, casadi_int n_act,
-                                 const casadi_real* hw, const casadi_real* tw, casadi_int n_tail, casadi_real thr,
-                                 casadi_real scale, const casadi_real* c, casadi_real* u, casadi_real* acc,
-                                 casadi_real* run, int adapt) {
-  casadi_int j, i, l, L = b->rows;
-  for (j = 0; j < b->cols; ++j) {
-    casadi_real* th = z + b->offset + j * L;
-    const casadi_real* st = b->star >= 0 ? z + b->star + j * L : 0;
-    casadi_real cj = adapt ? c[j] : 0, uj = 0, dn = 0, dsq = 0, rt = 0;
-    for (i = 0; i < n_act; ++i) {
-      casadi_real ha = hw[heads[i]], *p = th + heads[i] * n_tail;
-      if (st) {
-        const casadi_real* s = st + heads[i] * n_tail;
-        _Pragma("omp simd reduction(+:uj,dn,dsq,rt)")
-        for (l = 0; l < n_tail; ++l) {
-          casadi_real q = ha * tw[l], x = q >= thr ? q * scale : 0, v = p[l], nx = v + x * cj;
-          casadi_real e = v - s[l], en = nx - s[l];
-          uj += x * v;
-          dn += nx * nx - v * v;
-          dsq += en * en - e * e;
-          rt += e * (nx - v);
-          p[l] = nx;
-        }
-      } else {
-        _Pragma("omp simd reduction(+:uj,dn)")
-        for (l = 0; l < n_tail; ++l) {
-          casadi_real q = ha * tw[l], x = q >= thr ? q * scale : 0, v = p[l], nx = v + x * cj;
-          uj += x * v;
-          dn += nx * nx - v * v;
-          p[l] = nx;
-        }
-      }
+/* The sparse kernels keep a block's Theta rule by rule (row r at rows + r * W, W = cols rounded up to 4, the
+   padding zero), so that a fired rule's outputs are one short vector: copied in at the start of a run and back
+   at its end. */
+static casadi_int coopsym_row_width(const coopsym_block* b) { return (b->cols + 3) / 4 * 4; }
+
+static void coopsym_rows_copy(const coopsym_block* b, casadi_int from, casadi_real* z, casadi_real* rows, int back) {
+  casadi_int r, j, L = b->rows, W = coopsym_row_width(b);
+  for (r = 0; r < L; ++r)
+    for (j = 0; j < W; ++j) {
+      if (back && j < b->cols) z[from + j * L + r] = rows[r * W + j];
+      else if (!back) rows[r * W + j] = j < b->cols ? z[from + j * L + r] : 0;
     }
-    if (b->norm >= 0) run[b->norm] += dn;
-    if (st) {
-      run[b->err_sq] += dsq;
-      acc[b->err_rate] += rt;
-    }
-    u[j] = uj;
-  }
 }
 
-/* The same, three outputs and no Theta*: one pass over each visited chunk's rows, the three columns together. */
-static void coopsym_block_chunks3(const coopsym_block* b, casadi_real* z, const casadi_int* heads, casadi_int n_act,
-                                  const casadi_real* hw, const casadi_real* tw, casadi_int n_tail, casadi_real thr,
-                                  casadi_real scale, const casadi_real* c, casadi_real* u, casadi_real* run,
-                                  int adapt) {
-  casadi_int i, l, L = b->rows;
-  casadi_real c0 = adapt ? c[0] : 0, c1 = adapt ? c[1] : 0, c2 = adapt ? c[2] : 0;
-  casadi_real u0 = 0, u1 = 0, u2 = 0, dn = 0;
-  for (i = 0; i < n_act; ++i) {
-    casadi_real ha = hw[heads[i]], *p0 = z + b->offset + heads[i] * n_tail, *p1 = p0 + L, *p2 = p1 + L;
-    _Pragma("omp simd reduction(+:u0,u1,u2,dn)")
-    for (l = 0; l < n_tail; ++l) {
-      casadi_real q = ha * tw[l], x = q >= thr ? q * scale : 0, v0 = p0[l], v1 = p1[l], v2 = p2[l];
-      casadi_real n0 = v0 + x * c0, n1 = v1 + x * c1, n2 = v2 + x * c2;
-      u0 += x * v0;
-      u1 += x * v1;
-      u2 += x * v2;
-      dn += (n0 * n0 - v0 * v0) + (n1 * n1 - v1 * v1) + (n2 * n2 - v2 * v2);
-      p0[l] = n0;
-      p1[l] = n1;
-      p2[l] = n2;
+/* Sparse step of a block over the fired rules (idx, strengths xi; n of them; normalized by ``scale``, the sum of
+   the normalized squares sq), 4 columns at a time (one vector), 4 rules in flight: U_j = sum_r xi_r Theta_rj,
+   Theta_rj += xi_r c_j (6.7), the scale folded into U and c. The sums the laws log
+   move by exact identities of the step: ||Theta||^2 by 2 c_j U_j + c_j^2 sq (into run[norm]); with Theta*,
+   E_j = sum_r xi_r (Theta_rj - Theta*_rj), ||Theta - Theta*||^2 by 2 c_j E_j + c_j^2 sq (run[err_sq]) and the
+   trace by c_j E_j (acc[err_rate]). ``rows`` and ``star`` 32-byte aligned. */
+typedef double coopsym_v4 __attribute__((vector_size(32)));
+
+static void coopsym_rows_fired(const coopsym_block* b, casadi_real* rows, const casadi_real* star,
+                               const casadi_int* idx, const casadi_real* xi, casadi_int n, casadi_real scale,
+                               casadi_real sq, const casadi_real* c, casadi_real* u, casadi_real* acc,
+                               casadi_real* run, int adapt) {
+  casadi_int g, i, k, W = coopsym_row_width(b);
+  casadi_real dn = 0, dsq = 0, rt = 0;
+  for (g = 0; g < W; g += 4) {
+    coopsym_v4 cg = {0, 0, 0, 0}, U0 = cg, U1 = cg, U2 = cg, U3 = cg, E0 = cg, E1 = cg, E2 = cg, E3 = cg;
+    coopsym_v4* base = (coopsym_v4*) (rows + g);
+    casadi_int w4 = W / 4;
+    for (k = 0; k < 4; ++k) cg[k] = adapt && g + k < b->cols ? c[g + k] * scale : 0;
+    if (star) {
+      const coopsym_v4* sb = (const coopsym_v4*) (star + g);
+      for (i = 0; i < n; ++i) {
+        coopsym_v4 *p = base + idx[i] * w4, v = *p, e = v - sb[idx[i] * w4];
+        E0 += xi[i] * e;
+        U0 += xi[i] * v;
+        *p = v + xi[i] * cg;
+      }
+    } else {
+      for (i = 0; i + 4 <= n; i += 4) {
+        coopsym_v4 *p0 = base + idx[i] * w4, *p1 = base + idx[i + 1] * w4, *p2 = base + idx[i + 2] * w4,
+                   *p3 = base + idx[i + 3] * w4, v0 = *p0, v1 = *p1, v2 = *p2, v3 = *p3;
+        U0 += xi[i] * v0;
+        U1 += xi[i + 1] * v1;
+        U2 += xi[i + 2] * v2;
+        U3 += xi[i + 3] * v3;
+        *p0 = v0 + xi[i] * cg;
+        *p1 = v1 + xi[i + 1] * cg;
+        *p2 = v2 + xi[i + 2] * cg;
+        *p3 = v3 + xi[i + 3] * cg;
+      }
+      for (; i < n; ++i) {
+        coopsym_v4 *p = base + idx[i] * w4, v = *p;
+        U0 += xi[i] * v;
+        *p = v + xi[i] * cg;
+      }
+    }
+    U0 = ((U0 + U1) + (U2 + U3)) * scale;
+    E0 = ((E0 + E1) + (E2 + E3)) * scale;
+    for (k = 0; k < 4 && g + k < b->cols; ++k) {
+      casadi_real ck = adapt ? c[g + k] : 0;
+      u[g + k] = U0[k];
+      dn += 2 * ck * U0[k] + ck * ck * sq;
+      dsq += 2 * ck * E0[k] + ck * ck * sq;
+      rt += ck * E0[k];
     }
   }
-  u[0] = u0;
-  u[1] = u1;
-  u[2] = u2;
   if (b->norm >= 0) run[b->norm] += dn;
+  if (star) {
+    run[b->err_sq] += dsq;
+    acc[b->err_rate] += rt;
+  }
 }
 #endif

@@ -18,9 +18,10 @@ Modes (``kernel``):
   stored run of the loop before the split).
 * ``"fast"``: the kernel forms xi from the memberships itself and the reductions are vectorized, compiled with
   ``-O3 -march=native -fopenmp-simd`` (never ``-ffast-math``); results agree with ``"exact"`` to rounding.
-  With a firing threshold the basis is *sparse*: only the chunks of rules (one per product of the first inputs'
-  labels) where a rule's strength reaches it are visited, and only the rules that fire are updated
-  (``coopsym_sparse_chunks``); the norms are kept as running sums.
+  With a firing threshold the basis is *sparse*: the rules that fire are found input by input (a partial product
+  of memberships is dropped as soon as it cannot reach the threshold, ``coopsym_fired_rules``) and only they are
+  read and updated, Theta kept rule by rule (one short vector per rule) while the loop runs; the norms are
+  running sums moved by the step's exact identities (``coopsym_rows_fired``).
 
 The C entry ``coopsym_split_loop_<name>(n, z0, t0, dt, w, z_final, logs, stats)`` has the whole-law loop's
 arguments plus ``stats`` = (rules fired, fuzzy-system evaluations, parameter rows visited).
@@ -197,9 +198,9 @@ def _arm_source(name: str, i: int, law, arm: dict, kernel: str, buffers: dict) -
             lines += [f"      coopsym_kron_exact({d}, {kappa}, XB + {basis_at[b]}, xi{i}_{b});"]
         elif sparse:
             lines += [f"      thr{i}_{b} = {law.threshold!r};",
-                      f"      nact{i}_{b} = coopsym_sparse_chunks({d}, {kappa}, XB + {basis_at[b]}, &thr{i}_{b}, "
-                      f"hw{i}_{b}, tw{i}_{b}, &ntail{i}_{b}, heads{i}_{b}, &scale{i}_{b}, &fired);",
-                      f"      stats[0] += fired; stats[1] += 1; stats[2] += nact{i}_{b} * ntail{i}_{b};"]
+                      f"      nf{i}_{b} = coopsym_fired_rules({d}, {kappa}, XB + {basis_at[b]}, &thr{i}_{b}, fi{i}_{b}, "
+                      f"fw{i}_{b}, scratch_i, scratch_w, &scale{i}_{b}, &sq{i}_{b});",
+                      f"      stats[0] += nf{i}_{b}; stats[1] += 1; stats[2] += nf{i}_{b};"]
         else:
             lines.append(f"      ntail{i}_{b} = coopsym_kron_factors({d}, {kappa}, XB + {basis_at[b]}, head{i}_{b}, "
                          f"tail{i}_{b});")
@@ -221,16 +222,12 @@ def _arm_source(name: str, i: int, law, arm: dict, kernel: str, buffers: dict) -
         if kernel == "exact" and blk.cols == 3 and blk.norm < 0 and blk.star < 0:
             lines.append(f"      coopsym_block_rows3(&blocks{i}[{k}], z, coopsym_one, xi{i}_{blk.basis}, {blk.rows}, "
                          f"P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, {int(law.adapt)});")
-        elif sparse and _fused(blk):
-            lines.append(f"      coopsym_block_chunks3(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
-                         f"hw{i}_{blk.basis}, tw{i}_{blk.basis}, ntail{i}_{blk.basis}, thr{i}_{blk.basis}, "
-                         f"scale{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, run{i}, "
-                         f"{int(law.adapt)});")
         elif sparse:
-            lines.append(f"      coopsym_block_chunks(&blocks{i}[{k}], z, heads{i}_{blk.basis}, nact{i}_{blk.basis}, "
-                         f"hw{i}_{blk.basis}, tw{i}_{blk.basis}, ntail{i}_{blk.basis}, thr{i}_{blk.basis}, "
-                         f"scale{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, run{i}, "
-                         f"{int(law.adapt)});")
+            bb = blk.basis
+            star = f"star{i}_{k}" if blk.star >= 0 else "0"
+            lines.append(f"      coopsym_rows_fired(&blocks{i}[{k}], rows{i}_{k}, {star}, fi{i}_{bb}, fw{i}_{bb}, "
+                         f"nf{i}_{bb}, scale{i}_{bb}, sq{i}_{bb}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, "
+                         f"acc{i}, run{i}, {int(law.adapt)});")
         elif kernel == "fast" and _fused(blk):
             lines.append(f"      coopsym_block_rows3(&blocks{i}[{k}], z, head{i}_{blk.basis}, tail{i}_{blk.basis}, "
                          f"ntail{i}_{blk.basis}, P + {coef_at[blk.coefficient]}, UA + {u_at[k]}, acc{i}, "
@@ -272,7 +269,7 @@ def _loop_source(name, controller, layout, arms, pre, post, basis_steps, kernel)
             gather.append(f"    memcpy(zs + {at}, z + {offs[i] + off}, sizeof(casadi_real) * {size});")
             scatter.append(f"    memcpy(z + {offs[i] + off}, zn + {at}, sizeof(casadi_real) * {size});")
             at += size
-    decls, init, frees, buffers = [], [], [], {}
+    decls, init, frees, back, buffers, n_scratch = [], [], [], [], {}, 0
     body = "\n".join(_arm_source(name, i, law, arm, kernel, buffers) for i, (law, arm) in enumerate(zip(laws, arms)))
     tables = []
     for i, law in enumerate(laws):
@@ -285,10 +282,13 @@ def _loop_source(name, controller, layout, arms, pre, post, basis_steps, kernel)
                 decls.append(f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});")
                 init.append(f"  if (!xi{i}_{b}) flag = 2;")
                 frees.append(f"free(xi{i}_{b});")
-            elif buffers[i]["sparse"]:
-                n_head, n_tail = kappa ** (d - 1), kappa ** min(d - 1, 3)  # ample for any chunk size
-                decls += [f"  casadi_real thr{i}_{b} = 0, scale{i}_{b} = 0, hw{i}_{b}[{n_head}], tw{i}_{b}[{n_tail}];",
-                          f"  casadi_int nact{i}_{b} = 0, ntail{i}_{b} = 1, heads{i}_{b}[{n_head}];"]
+            elif buffers[i]["sparse"]:  # the fired rules (index, strength), kappa^d + 32 (vector stores run past)
+                decls += [f"  casadi_real thr{i}_{b} = 0, scale{i}_{b} = 0, sq{i}_{b} = 0;",
+                          f"  casadi_int nf{i}_{b} = 0, *fi{i}_{b} = (casadi_int*) malloc(sizeof(casadi_int) * {kappa ** d + 32});",
+                          f"  casadi_real* fw{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d + 32});"]
+                init.append(f"  if (!fi{i}_{b} || !fw{i}_{b}) flag = 2;")
+                frees.append(f"free(fi{i}_{b}); free(fw{i}_{b});")
+                n_scratch = max(n_scratch, kappa ** d + 32)
             else:
                 decls += [f"  casadi_real* xi{i}_{b} = (casadi_real*) malloc(sizeof(casadi_real) * {kappa ** d});",
                           f"  casadi_real head{i}_{b}[{kappa ** (d - min(d - 1, 3))}], tail{i}_{b}[{kappa ** min(d - 1, 3)}];",
@@ -297,6 +297,20 @@ def _loop_source(name, controller, layout, arms, pre, post, basis_steps, kernel)
                 frees.append(f"free(xi{i}_{b});")
         if buffers[i]["running"]:
             init.append(f"  for (j = 0; !flag && j < {len(law.blocks)}; ++j) coopsym_block_sums(&blocks{i}[j], z, run{i});")
+        if buffers[i]["sparse"]:  # Theta (and Theta*) rule by rule while the loop runs (coopsym_rows_copy)
+            for k, blk in enumerate(law.blocks):
+                width = (blk.cols + 3) // 4 * 4
+                size = f"sizeof(casadi_real) * {blk.rows * width}"
+                decls.append(f"  casadi_real* rows{i}_{k} = (casadi_real*) aligned_alloc(32, {size});")
+                init.append(f"  if (!rows{i}_{k}) flag = 2;")
+                init.append(f"  if (!flag) coopsym_rows_copy(&blocks{i}[{k}], blocks{i}[{k}].offset, z, rows{i}_{k}, 0);")
+                back.append(f"  if (!flag) coopsym_rows_copy(&blocks{i}[{k}], blocks{i}[{k}].offset, z, rows{i}_{k}, 1);")
+                frees.append(f"free(rows{i}_{k});")
+                if blk.star >= 0:
+                    decls.append(f"  casadi_real* star{i}_{k} = (casadi_real*) aligned_alloc(32, {size});")
+                    init.append(f"  if (!star{i}_{k}) flag = 2;")
+                    init.append(f"  if (!flag) coopsym_rows_copy(&blocks{i}[{k}], blocks{i}[{k}].star, z, star{i}_{k}, 0);")
+                    frees.append(f"free(star{i}_{k});")
     fns = (pre, post, *basis_steps)
     sz_arg = max(*(f.sz_arg() for f in fns), 5)
     sz_res = max(*(f.sz_res() for f in fns), 2)
@@ -304,6 +318,11 @@ def _loop_source(name, controller, layout, arms, pre, post, basis_steps, kernel)
     n_xb = max(sum(sum(a["xb_sizes"]) for a in arms), 1)
     n_z, n_log = layout.n_z, layout.n_log
     max_tmp = max(2 * kappa ** d for law in laws for d, kappa in law.bases_shape)  # ample for head and tail
+    if n_scratch:
+        decls += [f"  casadi_int* scratch_i = (casadi_int*) malloc(sizeof(casadi_int) * {n_scratch});",
+                  f"  casadi_real* scratch_w = (casadi_real*) malloc(sizeof(casadi_real) * {n_scratch});"]
+        init.insert(0, "  if (!scratch_i || !scratch_w) flag = 2;")
+        frees.append("free(scratch_i); free(scratch_w);")
     return f"""
 #include <stdlib.h>
 #include <string.h>
@@ -346,6 +365,7 @@ CASADI_SYMBOL_EXPORT int coopsym_split_loop_{name}(casadi_int n, const casadi_re
 {chr(10).join(scatter)}
     z[{n_z - 1}] = zn[{n_s - 1}];
   }}
+{chr(10).join(back)}
   if (!flag) memcpy(z_final, z, sizeof(casadi_real) * {n_z});
   free(iw); free(w); free(z); free(zs); free(zn); free(P); free(UA); free(XB); free(kron_tmp); {' '.join(frees)}
   return flag;
