@@ -329,8 +329,8 @@ def test_local_pool_retries_the_runs_of_a_dead_worker(tmp_path):
     proc = subprocess.Popen(cmd, env=ENV, stderr=subprocess.PIPE, text=True)
     try:
         assert _wait_rows(out, 2, proc) < 16
-        workers = [p for p in psutil.Process(proc.pid).children(recursive=True)
-                   if "spawn_main" in " ".join(p.cmdline())]
+        workers = [p for p in psutil.Process(proc.pid).children(recursive=True)  # forked (Linux) or spawned
+                   if "resource_tracker" not in " ".join(p.cmdline())]
         assert workers
         workers[0].kill()
         _, err = proc.communicate(timeout=600)

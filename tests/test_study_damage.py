@@ -165,7 +165,8 @@ def test_pool_workers_die_with_their_parent():
     parent = subprocess.Popen([sys.executable, "-c", script])
     try:
         deadline = time.time() + 60
-        while len(_children(parent.pid)) < 3 and time.time() < deadline:  # 2 workers + the resource tracker
+        # 2 workers (+ multiprocessing's resource tracker under spawn, started before them; forked workers have none)
+        while len(_children(parent.pid)) < 2 and time.time() < deadline:
             time.sleep(0.2)
         workers = _children(parent.pid)
         assert len(workers) >= 2, workers

@@ -113,7 +113,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 IN_FLIGHT: set[str] = set()
 """The temporary files being written in this process (a worker terminated by its pool removes them on the way
-out: :func:`remove_in_flight`)."""
+out: :func:`remove_in_flight`). A forked child starts with none: those are its parent's."""
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=IN_FLIGHT.clear)
 
 
 def remove_in_flight() -> None:

@@ -16,6 +16,7 @@ import json
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -106,16 +107,28 @@ def run_cached(config: SimulationConfig, cache: str, name: str) -> SimResult:
     return result
 
 
+def pool_context():
+    """The start method of the pool's workers: ``fork`` on Linux (a worker starts in milliseconds with this
+    process's imports and memoized setups, compiled loops loaded: a spawned one re-imports coopsym and loads
+    its loops, ~0.7 s of CPU each, more than 30 five-second CAC runs), ``spawn`` elsewhere (fork is unsafe on
+    macOS). ``COOPSYM_POOL_START=spawn`` forces spawn."""
+    method = os.environ.get("COOPSYM_POOL_START", "")
+    if method not in ("fork", "spawn"):
+        method = "fork" if sys.platform.startswith("linux") else "spawn"
+    return multiprocessing.get_context(method)
+
+
 def run_pool(work, items: list, record, *, processes: int, retries: int, error_row) -> None:
-    """``record(item, work(item))`` for every item, over ``processes`` spawned worker processes that live for the
-    whole call (each keeps its memoized setups and compiled loops across its runs). ``work(item)`` that raises is
-    recorded as ``error_row(item, message)``; a worker that dies loses every unfinished item of the pool, which is
-    restarted and those items resubmitted, up to ``retries`` times per item.
+    """``record(item, work(item))`` for every item, over ``processes`` worker processes (:func:`pool_context`)
+    that live for the whole call (each keeps its memoized setups and compiled loops across its runs).
+    ``work(item)`` that raises is recorded as ``error_row(item, message)``; a worker that dies loses every
+    unfinished item of the pool, which is restarted and those items resubmitted, up to ``retries`` times per
+    item.
 
     Interrupted (KeyboardInterrupt: Ctrl-C, or SIGTERM turned into one by the command line), every item already
     finished is recorded, the queued ones are dropped and the workers (which ignore SIGINT: the parent decides)
     are terminated at once; then the KeyboardInterrupt goes on to the caller."""
-    ctx = multiprocessing.get_context("spawn")
+    ctx = pool_context()
     attempts = {id(item): 0 for item in items}
     pending = list(items)
     while pending:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import io
 import json
 import math
@@ -22,7 +23,7 @@ from ..errors import ConfigError, CoopsymError, SimulationDiverged
 from ..io import append_line, atomic_write_text, make_directory
 from ..progress import Stage
 from ..runs import setup_run, simulate
-from ..runs.runner import run_pool
+from ..runs.runner import pool_context, run_pool
 from .lock import hold, holder
 from .plan import RunSpec, Study
 from .resume import load_done, write_manifest
@@ -162,13 +163,42 @@ class _Recorder:
         self.failed = sum(1 for r in rows.values() if r["status"] != "ok")
         atomic_write_text(out / "results.csv", table_csv(study, list(rows.values())))
 
-    def record(self, row: dict) -> None:
-        atomic_write_text(self.out / "rows" / f"{row['id']}.json", json.dumps(row, default=_json_number) + "\n")
+    def record(self, row: dict, written: bool = False) -> None:
+        """``written``: the row file is already there (a pool worker wrote it)."""
+        if not written:
+            write_row(self.out, row)
         self.rows[row["id"]] = row
         append_line(self.out / "results.csv", csv_line(self.study, row))
         if row["status"] != "ok":
             self.failed += 1
         self.bar.advance(f"{row['id']} ({row['status']}" + (f"; {self.failed} failed so far)" if self.failed else ")"))
+
+
+def write_row(out: Path, row: dict) -> None:
+    """A finished run's row file ``rows/<id>.json``, written atomically (flushed to disk before the rename)."""
+    atomic_write_text(out / "rows" / f"{row['id']}.json", json.dumps(row, default=_json_number) + "\n")
+
+
+def execute_into(out: str, spec: RunSpec) -> tuple[dict, bool]:
+    """In a pool worker: :func:`execute` and the row file written there (the writes and their fsync run in the
+    workers, side by side, not one after another in the parent); (row, True)."""
+    row = execute(spec)
+    write_row(Path(out), row)
+    return row, True
+
+
+def _warm(todo: list[RunSpec]) -> None:
+    """Before a forked pool: this process sets up (builds or loads the compiled loop of) the first run of each
+    controller, so that every worker starts with it instead of loading it again. A failure is left to the run
+    (its row records it)."""
+    firsts = {}
+    for spec in todo:
+        firsts.setdefault(spec.controller, spec)
+    for spec in firsts.values():
+        try:
+            setup_run(spec.config)
+        except Exception:  # noqa: BLE001 - execute() records it on the run's row
+            pass
 
 
 def _json_number(obj):
@@ -266,8 +296,14 @@ def _run_locked(study: Study, out: Path, start: float, *, processes, scheduler, 
             for spec in todo:
                 recorder.record(execute(spec))
         else:
-            run_pool(execute, todo, lambda spec, row: recorder.record(row), processes=processes or os.cpu_count() or 1,
-                     retries=retries, error_row=_error_row)
+            if pool_context().get_start_method() == "fork":
+                _warm(todo)
+
+            def record(spec, out):  # (row, True) from a worker that wrote the row file, or an error row
+                recorder.record(*out) if isinstance(out, tuple) else recorder.record(out)
+
+            run_pool(functools.partial(execute_into, str(out)), todo, record,
+                     processes=processes or os.cpu_count() or 1, retries=retries, error_row=_error_row)
     finally:
         bar.close()
         atomic_write_text(out / "results.csv", table_csv(study, list(recorder.rows.values())))

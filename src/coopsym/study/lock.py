@@ -14,6 +14,20 @@ from typing import Iterator
 from ..errors import ConfigError
 
 LOCK = ".lock"
+_HELD: set[int] = set()  # this process's lock descriptors: a forked pool worker closes its copies
+
+
+def _close_held_in_child() -> None:
+    """After a fork: the child's copies of the lock descriptors closed (the parent alone holds the lock: a
+    worker outliving a killed study for a moment must not keep the folder locked)."""
+    for fd in list(_HELD):
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _HELD.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_close_held_in_child)
 
 
 class StudyInUse(ConfigError):
@@ -47,8 +61,10 @@ def hold(out: Path) -> Iterator[None]:
             raise StudyInUse(out, _holder(fd)) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        _HELD.add(fd)
         yield
     finally:
+        _HELD.discard(fd)
         os.close(fd)  # releases the lock
 
 
