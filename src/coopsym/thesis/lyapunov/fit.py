@@ -14,8 +14,10 @@ from ...errors import ConfigError
 from ...lyapunov.signals import run_context
 from ...runs.setup import RunSetup
 from ...sim.results import SimResult
-from ...symbolic.fuzzy import basis_gram, basis_numpy, partition
+from ...symbolic.fuzzy import normalized_memberships, partition
 from .signals import ArmSignals, arm_signals
+
+PREDICT_ROWS = 64  # samples per block of the prediction's Gram matrix (64 x 1500 doubles: 0.8 MB, in L2)
 
 @dataclass(frozen=True)
 class FuzzyFit:
@@ -48,24 +50,103 @@ def _fuzzy_inputs(controller: str, q, qd, qr_ddot, dt: float) -> tuple:
     return ((q, qr_ddot), np.hstack([q, qd]))
 
 
-def _grams(controller: str, part, rates, A: tuple, B: tuple) -> list[np.ndarray]:
-    """rate_k xi^k(A) xi^k(B)^T per system (HIC system 1: times qr_ddot(A) . qr_ddot(B))."""
-    if controller == "afc":
-        return [r * basis_gram(part, a, b) for r, a, b in zip(rates, A, B)]
-    (qa, wa), (qb, wb) = A[0], B[0]
-    return [rates[0] * basis_gram(part, qa, qb) * (wa @ wb.T), rates[1] * basis_gram(part, A[1], B[1])]
-
-
 def _take(inputs: tuple, idx) -> tuple:
     return tuple(tuple(x[idx] for x in sysin) if isinstance(sysin, tuple) else sysin[idx] for sysin in inputs)
 
 
-def _predict(controller: str, part, rates, inputs: tuple, points: tuple, weights: np.ndarray) -> list[np.ndarray]:
+def _memberships(controller: str, part, inputs: tuple) -> list[tuple]:
+    """Per system: the normalized memberships of each of its inputs at every sample ((N, kappa) each: the Gram
+    matrix of two batches is their product over the inputs, :func:`coopsym.symbolic.fuzzy.basis_gram`), and the
+    HIC's system 1 its qr_ddot weights."""
+    def of(X):
+        return [normalized_memberships(part, X[:, j]) for j in range(X.shape[1])]
+
+    if controller == "afc":
+        return [(of(X), None) for X in inputs]
+    (q, w), X = inputs
+    return [(of(q), w), (of(X), None)]
+
+
+def _shared(ma: list, mb: list) -> list[int]:
+    """Per system, how many of its first inputs it shares with system 1 on both sides (the joint angles q lead
+    every system's inputs): the partial Gram product over them is system 1's, the same numbers."""
+    out = []
+    for a, b in zip(ma, mb):
+        j = 0
+        while (j < min(len(a[0]), len(ma[0][0])) and np.array_equal(a[0][j], ma[0][0][j])
+               and np.array_equal(b[0][j], mb[0][0][j])):
+            j += 1
+        out.append(j)
+    return out
+
+
+def _gram_blocks(rates, ma: list, mb: list, rows: int):
+    """(slice, [rate_k K^k]) for blocks of ``rows`` samples of ``ma`` against all of ``mb``: rate_k xi^k(A)
+    xi^k(B)^T with the arithmetic of :func:`coopsym.symbolic.fuzzy.basis_gram` (the product over inputs of the
+    memberships' Gram matrices, left to right; the HIC's system 1 times qr_ddot(A) qr_ddot(B)^T), each block small
+    enough to stay in cache, the product over the inputs shared with system 1 formed once."""
+    n, shared = ma[0][0][0].shape[0], _shared(ma, mb)
+    for c0 in range(0, n, rows):
+        c = slice(c0, c0 + rows)
+        prefix, out = {}, []
+        for k, ((a, wa), (b, wb)) in enumerate(zip(ma, mb)):
+            K = None
+            for j, (aj, bj) in enumerate(zip(a, b)):
+                if j < shared[k] and (j + 1) in prefix:
+                    K = prefix[j + 1]
+                    continue
+                K = aj[c] @ bj.T if K is None else K * (aj[c] @ bj.T)  # = ones * ...: the first product exactly
+                if k == 0:
+                    prefix[j + 1] = K
+            out.append(rates[k] * K if wa is None else rates[k] * K * (wa[c] @ wb.T))
+        yield c, out
+
+
+def _predict(controller: str, part, rates, inputs: tuple, points: tuple, weights: np.ndarray,
+             rows: int = PREDICT_ROWS) -> list[np.ndarray]:
     """Each system's output with Theta* at every sample of ``inputs``, through the Gram matrix with the fit
-    samples ``points`` (chunks of 4000 samples keep the N x N_fit matrices small)."""
-    n = (inputs[0][0] if isinstance(inputs[0], tuple) else inputs[0]).shape[0]
-    chunks = [_grams(controller, part, rates, _take(inputs, slice(c0, c0 + 4000)), points) for c0 in range(0, n, 4000)]
-    return [np.vstack([c[k] @ weights for c in chunks]) for k in range(len(chunks[0]))]
+    samples ``points`` (:func:`_gram_blocks`: 64-sample blocks; the 4000-sample chunks before streamed N x N_fit
+    matrices through memory, 9 of a 30 s AFC fit's 14 s of CPU)."""
+    ma, mb = _memberships(controller, part, inputs), _memberships(controller, part, points)
+    n = ma[0][0][0].shape[0]
+    outs = [np.empty((n, weights.shape[1])) for _ in ma]
+    for c, Ks in _gram_blocks(rates, ma, mb, rows):
+        for k, K in enumerate(Ks):
+            outs[k][c] = K @ weights
+    return outs
+
+
+def _fit_gram(controller: str, part, rates, P: tuple) -> np.ndarray:
+    """sum_k rate_k K^k(P, P), the fit's Gram matrix."""
+    m = _memberships(controller, part, P)
+    n = m[0][0][0].shape[0]
+    K = np.empty((n, n))
+    for c, Ks in _gram_blocks(rates, m, m, PREDICT_ROWS):
+        K[c] = sum(Ks)
+    return K
+
+
+def _scaled_bases_T(part, X: np.ndarray, rate: float, rows: int = 16) -> np.ndarray:
+    """(rate * basis_numpy(part, X)).T, the same numbers (each Kronecker stage the same products, a label of
+    the new input at a time so that numpy's inner loops run over the long axis, not over kappa), built ``rows``
+    samples at a time in cache (the 200 x 15,625 bases went through memory six times)."""
+    N, n = X.shape
+    kappa = part.kappa
+    mus = [part.numpy(X[:, j]) for j in range(n)]
+    total = np.prod(np.stack([m.sum(axis=1) for m in mus], axis=1), axis=1)
+    out = np.empty((N, kappa ** n))
+    stages = [np.empty((rows, kappa ** (j + 1))) for j in range(1, n)]
+    for r0 in range(0, N, rows):
+        r = slice(r0, r0 + rows)
+        w = mus[0][r]
+        for m, buf in zip(mus[1:], stages):  # row-wise Kronecker product: w_next[:, a kappa + l] = w[:, a] m[:, l]
+            nxt = buf[: w.shape[0]].reshape(w.shape[0], -1, kappa)
+            for l in range(kappa):
+                np.multiply(w, m[r][:, l : l + 1], out=nxt[:, :, l])
+            w = nxt.reshape(w.shape[0], -1)
+        np.divide(w, total[r, None], out=out[r])
+        np.multiply(rate, out[r], out=out[r])
+    return out.T
 
 
 def targets_of(controller: str, a: ArmSignals, model_scale: float) -> np.ndarray:
@@ -118,7 +199,7 @@ def fit_theta_star(setup: RunSetup, res: SimResult, *, n_fit: int = 1500, ridge:
                                dt)
         U = targets_of(controller, a, scale)
         P = _take(inputs, fit_idx)
-        K = sum(_grams(controller, part, rates, P, P))
+        K = _fit_gram(controller, part, rates, P)
         a_dual = np.linalg.solve(K + ridge * float(np.mean(np.diag(K))) * np.eye(K.shape[0]), U[fit_idx])
         # Theta^k* = rate_k sum_n phi^k(x_n) a_n^T, in chunks (the bases are N x L)
         mats = []
@@ -130,13 +211,13 @@ def fit_theta_star(setup: RunSetup, res: SimResult, *, n_fit: int = 1500, ridge:
             else:
                 th = np.zeros((L, n))
             for c0 in range(0, X.shape[0], 200):
-                xi = basis_numpy(part, X[c0 : c0 + 200])
+                xiT = _scaled_bases_T(part, X[c0 : c0 + 200], rates[k])  # rate_k xi^T
                 if controller == "hic" and k == 0:
                     w = P[0][1][c0 : c0 + 200]
                     for j in range(n):
-                        th[j] += rates[0] * xi.T @ (w[:, j : j + 1] * a_dual[c0 : c0 + 200])
+                        th[j] += xiT @ (w[:, j : j + 1] * a_dual[c0 : c0 + 200])
                 else:
-                    th += rates[k] * xi.T @ a_dual[c0 : c0 + 200]
+                    th += xiT @ a_dual[c0 : c0 + 200]
             mats.extend(th if isinstance(th, list) else [th])
         w = sum(_predict(controller, part, rates, inputs, P, a_dual)) - U
         rms_U = float(np.sqrt(np.mean(U**2)))
