@@ -186,7 +186,19 @@ def _worker_init(parent: int) -> None:
     records what finished and terminates the workers); the worker exits when its parent is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _terminated)  # the pool's terminate(): no half-written run file left behind
+    _fresh_stdio()
     _die_with_parent(parent)
+
+
+def _fresh_stdio() -> None:
+    """sys.stdout and sys.stderr anew on the same descriptors: in a forked worker, a thread of the parent (the
+    progress heartbeat) may have held the old objects' locks at the fork, and a warning printed here would then
+    wait for them forever."""
+    for name, fd in (("stdout", 1), ("stderr", 2)):
+        old = getattr(sys, name)
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            setattr(sys, name, open(fd, "w", buffering=1, encoding=getattr(old, "encoding", None) or "utf-8",
+                                    errors=getattr(old, "errors", None) or "backslashreplace", closefd=False))
 
 
 def _terminated(signum, frame) -> None:

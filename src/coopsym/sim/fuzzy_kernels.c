@@ -231,13 +231,11 @@ static void coopsym_block_rows3(const coopsym_block* b, casadi_real* z, const ca
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
-/* One level of the walk below: the products of a level's K labels (memberships ``mj``, sorted decreasing,
-   ``lj`` their labels, stride ``K0``: kappa, or kappa^2 for the last two inputs taken as one) with the n partial
-   products (ci, cw) that can still reach t once multiplied by b (the largest product of the later inputs'
-   memberships), into (ni, nw), their count returned; with ``pre`` (the prefix sums of mj and of its squares,
-   K + 1 each), the sum of the kept products and of their squares added into sums[0], sums[1]. Rule index
-   r K0 + l. The labels are sorted, so a partial product's children that qualify come first: every child is
-   written and the count moves by those that qualify (no branch, no compaction). */
+/* One level of the walk below: the n partial products (ci, cw) times a level's K labels (memberships ``mj``
+   sorted decreasing, ``lj`` their labels, index r K0 + l), those that can still reach t once multiplied by b
+   into (ni, nw), their count returned; with ``pre`` (prefix sums of mj and of its squares), the kept products'
+   sum and sum of squares into sums. Sorted, a parent's qualifying children come first: all are written and
+   the count moves by those that qualify (no branch, no compaction). */
 #ifdef __AVX512F__
 #define COOPSYM_FIRE_AVX(G)                                                                                     \
   {                                                                                                             \
@@ -260,7 +258,7 @@ static void coopsym_block_rows3(const coopsym_block* b, casadi_real* z, const ca
         _mm512_storeu_pd(nw + m + 8 * g, _mm512_mul_pd(w, mu[g]));                                              \
         _mm512_storeu_si512((void*) (ni + m + 8 * g), _mm512_add_epi64(r, lab[g]));                             \
       }                                                                                                         \
-      if (pre) { /* four partial sums: no chain of dependent additions from one parent to the next */         \
+      if (pre) { /* four partial sums: no chain of dependent additions */                                     \
         s1[i & 3] += cw[i] * pre[c];                                                                            \
         s2[i & 3] += cw[i] * cw[i] * pre[K + 1 + c];                                                            \
       }                                                                                                         \
@@ -384,9 +382,8 @@ static casadi_int coopsym_fired_rules(casadi_int d, casadi_int kappa, const casa
   return n;
 }
 
-/* The sparse kernels keep a block's Theta rule by rule (row r at rows + r * W, W = cols rounded up to 4, the
-   padding zero), so that a fired rule's outputs are one short vector: copied in at the start of a run and back
-   at its end. */
+/* The sparse kernels keep a block's Theta rule by rule (row r at rows + r W, W = cols rounded up to 4, padding
+   zero): a fired rule's outputs are one short vector. Copied in at the start of a run and back at its end. */
 static casadi_int coopsym_row_width(const coopsym_block* b) { return (b->cols + 3) / 4 * 4; }
 
 static void coopsym_rows_copy(const coopsym_block* b, casadi_int from, casadi_real* z, casadi_real* rows, int back) {
@@ -398,12 +395,11 @@ static void coopsym_rows_copy(const coopsym_block* b, casadi_int from, casadi_re
     }
 }
 
-/* Sparse step of a block over the fired rules (idx, strengths xi; n of them; normalized by ``scale``, the sum of
-   the normalized squares sq), 4 columns at a time (one vector), 4 rules in flight: U_j = sum_r xi_r Theta_rj,
-   Theta_rj += xi_r c_j (6.7), the scale folded into U and c. The sums the laws log
-   move by exact identities of the step: ||Theta||^2 by 2 c_j U_j + c_j^2 sq (into run[norm]); with Theta*,
-   E_j = sum_r xi_r (Theta_rj - Theta*_rj), ||Theta - Theta*||^2 by 2 c_j E_j + c_j^2 sq (run[err_sq]) and the
-   trace by c_j E_j (acc[err_rate]). ``rows`` and ``star`` 32-byte aligned. */
+/* Sparse step of a block over the n fired rules (idx, strengths xi times ``scale``; sq: the sum of the normalized
+   squares), 4 columns at a time (one vector), 4 rules in flight: U_j = sum_r xi_r Theta_rj, Theta_rj += xi_r c_j
+   (6.7). The logged sums move by exact identities of the step: ||Theta||^2 by 2 c_j U_j + c_j^2 sq (run[norm]);
+   with Theta*, E_j = sum_r xi_r (Theta_rj - Theta*_rj): ||Theta - Theta*||^2 by 2 c_j E_j + c_j^2 sq
+   (run[err_sq]), the trace by c_j E_j (acc[err_rate]). ``rows`` and ``star`` 32-byte aligned. */
 typedef double coopsym_v4 __attribute__((vector_size(32)));
 
 static void coopsym_rows_fired(const coopsym_block* b, casadi_real* rows, const casadi_real* star,
