@@ -134,10 +134,12 @@ def run_pool(work, items: list, record, *, processes: int, retries: int, error_r
     while pending:
         pool = concurrent.futures.ProcessPoolExecutor(processes, mp_context=ctx, initializer=_worker_init,
                                                       initargs=(os.getpid(),))
-        futures = {pool.submit(work, item): item for item in pending}
+        futures: dict = {}
         recorded: set = set()
         lost = []
-        try:
+        try:  # forked workers start at the first submit: an interrupt may come while the rest are submitted
+            for item in pending:
+                futures[pool.submit(work, item)] = item
             for fut in concurrent.futures.as_completed(futures):
                 item = futures[fut]
                 recorded.add(fut)
