@@ -11,7 +11,7 @@ Prints ONE JSON object (progress on stderr):
   starting its processes (a real study pays that too); the cluster is started, and its workers warmed by one run
   each, before the clock starts (a cluster outlives studies).
 * ``cpu_s``: {``pool_1``, ``pool_2`` (this process and its workers together)}: the CPU time of the same calls.
-* ``loop_cpu_s``: the compiled loop's CPU time for one run (the median of a few calls, nothing around them).
+* ``loop_cpu_s``: the compiled loop's CPU time for one run (the least of 7 calls, nothing around them).
 * ``overhead_per_run_cpu_s``: {``pool_1``, ``pool_2``}: CPU time per run minus ``loop_cpu_s``: what the study
   adds to each run (initial state, packaging, summary, the row file and CSV line; for the pool, starting the
   workers and sending runs and rows between processes too). CPU time, so it holds under load.
@@ -66,17 +66,18 @@ def _cpu() -> float:
 
 
 def loop_cpu(study) -> float:
-    """The compiled loop's CPU time for one run of ``study`` (median of 5 calls)."""
+    """The compiled loop's CPU time for one run of ``study`` (the least of 7 calls: the load of other processes
+    only ever adds to it)."""
     from coopsym.runs import initial_state, setup_run
 
     setup = setup_run(study.runs[0].config)
     X0, w = initial_state(setup), setup.parameter_vector()
     times = []
-    for _ in range(5):
+    for _ in range(7):
         c = time.process_time()
         setup.loop.run(X0, w)
         times.append(time.process_time() - c)
-    return float(np.median(times))
+    return float(min(times))
 
 
 def main() -> None:
