@@ -226,6 +226,9 @@ def setup_run(config: SimulationConfig) -> RunSetup:
                           kernel=config.run.fuzzy_kernel)
         _SETUPS[key] = RunSetup(key, desc, model, scenario, traj, disturbance, loop)
     setup = _SETUPS[key]
+    # the log limit ($COOPSYM_MAX_LOG_GB) may have changed since the setup was memoized: checked every time
+    check_log_size(config.run.n_steps, log_values(setup.loop.plant, setup.loop.controller), config.run.duration,
+                   config.run.dt)
     check_alpha(setup, config.alpha)  # raises when alpha asks for a disturbance there is not
     return dataclasses.replace(setup, config=config)
 
