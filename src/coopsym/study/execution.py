@@ -299,8 +299,8 @@ def _run_locked(study: Study, out: Path, start: float, *, processes, scheduler, 
             if pool_context().get_start_method() == "fork":
                 _warm(todo)
 
-            def record(spec, out):  # (row, True) from a worker that wrote the row file, or an error row
-                recorder.record(*out) if isinstance(out, tuple) else recorder.record(out)
+            def record(spec, result):  # (row, True) from a worker that wrote the row file, or an error row
+                recorder.record(*result) if isinstance(result, tuple) else recorder.record(result)
 
             run_pool(functools.partial(execute_into, str(out)), todo, record,
                      processes=processes or os.cpu_count() or 1, retries=retries, error_row=_error_row)
