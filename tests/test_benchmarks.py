@@ -9,9 +9,8 @@ cache, so each takes a few seconds of CPU once its functions are compiled (the f
 compiles them). One exception: ``pinocchio_cpp.py`` needs its C++ harness against the pin wheel, minutes to build
 the first time (kept under ``$COOPSYM_HARNESS_DIR`` or build/pinocchio_cpp); the default suite runs its --quick
 on the UR5 when the harness is there and the slow test builds it. ``export.py`` and ``region.py`` are run by
-tests/test_benchmark_export.py and tests/test_region.py; ``study.py`` and ``firing_threshold.py`` (another
-owner's, moving to their own test file) are still run here, marked slow as before. The first test checks that
-some test file runs each script's --quick.
+tests/test_benchmark_export.py and tests/test_region.py, ``study.py`` and ``firing_threshold.py`` by
+tests/test_benchmarks_runtime.py. The first test checks that some test file runs each script's --quick.
 """
 from __future__ import annotations
 
@@ -74,24 +73,6 @@ def test_derive_quick():
     assert out["check_regressor_c_vs_vm_max_abs"] < 1e-9
     assert out["check_pinocchio_vs_coopsym_tau_max_abs"] < 1e-9
     assert out["check_pinocchio_regressor_times_params_vs_coopsym_tau_max_abs"] < 1e-9
-
-
-@pytest.mark.slow
-def test_firing_threshold_quick():
-    out = run_quick("firing_threshold.py")
-    has(out, "benchmark", "duration_s", "kernel", "runs")
-    assert [r["threshold"] for r in out["runs"]] == [None, 1e-3]
-    for r in out["runs"]:
-        has(r, "wall_s", "cpu_s", "rules_fired_per_system_sample", "rows_visited_per_system_sample",
-            "final_position_error", "final_force_error")
-    assert out["runs"][1]["rules_fired_per_system_sample"] < out["runs"][0]["rules_fired_per_system_sample"]
-
-
-@pytest.mark.slow
-def test_study_quick():
-    out = run_quick("study.py")
-    has(out, "runs", "duration_s", "runs_per_s", "run_s", "overhead_per_run_s", "speedup_2_over_1")
-    has(out["runs_per_s"], "pool_1", "pool_2")
 
 
 def test_simulate_quick():
