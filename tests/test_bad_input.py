@@ -287,6 +287,21 @@ def test_the_log_estimate_is_the_loops_log(controller):
     assert log_values(setup.loop.plant, setup.loop.controller) == setup.loop.layout.n_log
 
 
+def test_a_lowered_log_limit_holds_for_a_setup_built_before(monkeypatch):
+    """The limit was checked only when a setup was first built: once another test (or an earlier command in
+    the same process) had built the 1 s CAC setup, ``--max-log-gb 1e-6`` let the run through (the case
+    ``max_log_gb_lowered`` failed in some test orders)."""
+    from coopsym.errors import ConfigError
+    from coopsym.runs import make_config, setup_run
+
+    config = make_config("cac", duration=1.0)
+    monkeypatch.delenv("COOPSYM_MAX_LOG_GB", raising=False)
+    setup_run(config)  # built (or found) under the default limit
+    monkeypatch.setenv("COOPSYM_MAX_LOG_GB", "1e-6")
+    with pytest.raises(ConfigError, match="above the limit of 1e-06 GiB"):
+        setup_run(config)
+
+
 # ---------------------------------------------------------------------------------------- the compile cache
 PLANT_SOURCE = r"""
 #include <stdio.h>

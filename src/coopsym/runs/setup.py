@@ -226,6 +226,8 @@ def setup_run(config: SimulationConfig) -> RunSetup:
                           kernel=config.run.fuzzy_kernel)
         _SETUPS[key] = RunSetup(key, desc, model, scenario, traj, disturbance, loop)
     setup = _SETUPS[key]
+    # again on a memoized setup: the limit ($COOPSYM_MAX_LOG_GB, set per command) may be lower than when it was built
+    check_log_size(config.run.n_steps, setup.loop.layout.n_log, config.run.duration, config.run.dt)
     check_alpha(setup, config.alpha)  # raises when alpha asks for a disturbance there is not
     return dataclasses.replace(setup, config=config)
 
