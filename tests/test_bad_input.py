@@ -231,6 +231,56 @@ def test_a_long_chain_within_the_limit_is_derived_in_seconds(tmp_path, capsys):
     assert seconds < TIME_BOUND_S
 
 
+def _random_axis_urdf(n: int, seed: int) -> str:
+    """A valid chain of ``n`` revolute joints on random axes, with random origins and orientations."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    inertial = ('<inertial><origin xyz="0.05 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
+                'ixy="0" ixz="0" iyz="0"/></inertial>')
+    parts = ['<robot name="twisted">', '<link name="l0"/>']
+    for i in range(1, n + 1):
+        axis = rng.standard_normal(3)
+        xyz, rpy, axis = (" ".join(f"{v:.5f}" for v in a) for a in
+                          (rng.uniform(-0.1, 0.1, 3), rng.uniform(-1, 1, 3), axis / np.linalg.norm(axis)))
+        parts += [f'<link name="l{i}">{inertial}</link>',
+                  f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+                  f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/></joint>']
+    return "\n".join(parts + ["</robot>"])
+
+
+def test_jacobian_dot_fd_passes_a_valid_spatial_chain_near_the_euler_singularity(tmp_path):
+    """Ja (ZYX Euler angles) grows like 1/cos(pitch), Jadot like its square, and the FD check measured both
+    against |J| |qd| with one step: valid random-axis chains failed near the singularity (1.4e-6 over 2000 random
+    states of a 20-link chain, 3e-5 over 40 of a 200-link one). Here an 8-link chain at cos(pitch) = 0.001
+    (the old measure: 0.07 to 1.2) passes, and an analytic Jadot off by 0.1% still fails."""
+    import dataclasses
+
+    import numpy as np
+
+    from coopsym.checks import ArmFunctions, check_jacobian_dot_fd, sample_states
+    from coopsym.models.urdf import load_urdf
+    from coopsym.symbolic.lagrange import derive_arm
+
+    path = tmp_path / "twisted.urdf"
+    path.write_text(_random_axis_urdf(8, seed=0))
+    model = derive_arm(load_urdf(path))
+    assert model.pose_kind == "spatial"
+    fns = ArmFunctions.of(model)
+    near = []
+    for q, *rest in sample_states(8, 3, seed=1):  # Newton steps on the pitch to pi/2 - 0.001
+        for _ in range(20):
+            pitch, row = fns.fk(q)[1][4], fns.jacobian(q)[1][4]
+            q = q + row * (np.copysign(np.pi / 2 - 1e-3, pitch) - pitch) / (row @ row)
+        assert abs(np.cos(fns.fk(q)[1][4])) < 1.1e-3
+        near.append((q, *rest))
+    good = check_jacobian_dot_fd(fns, near, "arm")
+    assert good.passed and good.max_residual < 1e-7, good
+    off = dataclasses.replace(fns, jacobian_dot=lambda q, qd: (lambda d: (d[0], 1.001 * d[1]))(fns.jacobian_dot(q, qd)))
+    assert not check_jacobian_dot_fd(off, near, "arm").passed
+    assert check_jacobian_dot_fd(fns, sample_states(8, 50, seed=0), "arm").max_residual < 1e-7
+
+
 def test_an_unwritable_compile_cache_falls_back_with_a_warning(tmp_path, capsys, monkeypatch):
     (tmp_path / "afile").write_text("")
     monkeypatch.setenv("COOPSYM_CACHE", str(tmp_path / "afile" / "cache"))

@@ -285,16 +285,28 @@ def check_analytic_jacobian_fd(fns: ArmFunctions, states, prefix: str, h: float 
 
 
 def check_jacobian_dot_fd(fns: ArmFunctions, states, prefix: str, h: float = 1e-6) -> CheckResult:
+    """Jdot and the analytic Jadot against a central difference of J (Ja) along qd, Richardson-extrapolated from
+    steps h and h/2 (error O(h^4) + O(eps/h)), each relative to its own magnitudes: max(|J| max |qd|, |Jdot|).
+
+    Both matter on spatial arms: Ja is the derivative of the ZYX Euler angles, which grows like 1/cos(pitch) and
+    Jadot like 1/cos(pitch)^2 near the angles' singularity, while J stays bounded. Measured relative to
+    |J| |qd| with one step (as before), valid random-axis chains failed near it (20 links: 1.4e-6 at
+    cos(pitch) = 0.08 over 2000 random states; 200 links: 3e-5 over 40; 8 links at cos(pitch) = 0.001: 1.2),
+    the geometric part at 1e-9; as here, 2e-9 at cos(pitch) = 0.001 (tests/test_bad_input.py)."""
     worst = 0.0
     for q, qd, *_ in states:
-        Jd, Jad = fns.jacobian_dot(q, qd)
-        Jp, Jap = fns.jacobian(q + h * qd)
-        Jm, Jam = fns.jacobian(q - h * qd)
-        scale = max(np.abs(fns.jacobian(q)[0]).max() * np.abs(qd).max(), 1.0)
-        err = max(np.abs((Jp - Jm) / (2 * h) - Jd).max(), np.abs((Jap - Jam) / (2 * h) - Jad).max())
-        worst = _worse(worst, err / scale)
+        J, Ja = fns.jacobian(q)
+        derivatives = fns.jacobian_dot(q, qd)
+        central = [[(p - m) / (2 * step) for p, m in zip(fns.jacobian(q + step * qd), fns.jacobian(q - step * qd))]
+                   for step in (h, h / 2)]
+        speed = np.abs(qd).max()
+        for k, (jac, exact) in enumerate(zip((J, Ja), derivatives)):
+            fd = (4 * central[1][k] - central[0][k]) / 3
+            scale = max(np.abs(jac).max() * speed, np.abs(exact).max(), 1.0)
+            worst = _worse(worst, np.abs(fd - exact).max() / scale)
     return result(f"{prefix}.jacobian_dot_fd", worst, 1e-6,
-                  f"Jdot (geometric and analytic) vs a central difference of J along qd, step {h:g}", len(states),
+                  f"Jdot (geometric and analytic) vs central differences of J along qd, steps {h:g} and {h / 2:g} "
+                  f"extrapolated, relative to max(|J| max |qd|, |Jdot|) (Ja, Jadot for the analytic)", len(states),
                   "Jdot matches finite differences")
 
 
