@@ -458,9 +458,10 @@ ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "sr
        + os.environ.get("PYTHONPATH", ""), "PYTHONWARNINGS": "ignore"}
 
 
-def _study_file(tmp: Path, runs: int, duration: float = 0.5, substeps: int = 10) -> Path:
-    """``runs`` CAC runs, slowed by RK4 substeps (a structural field: its compiled loop is cached after the first
-    test that builds it)."""
+def _study_file(tmp: Path, runs: int, duration: float = 0.05, substeps: int = 1) -> Path:
+    """``runs`` CAC runs of 0.05 s: the loop the cases above compiled (a structural field such as the duration or
+    the substeps makes another), each run ~10 ms of a study's bookkeeping, so that a 300-run study lasts
+    seconds."""
     path = tmp / f"study{runs}.toml"
     path.write_text(f"""[study]
 name = "hostile"
@@ -517,11 +518,13 @@ def _wait_for(predicate, proc, timeout: float = 120.0) -> None:
         time.sleep(0.01)
 
 
-def test_a_second_study_on_a_running_studys_folder_is_refused_and_harms_nothing(tmp_path):
-    """Five times in the life of a running study (each time it is frozen with SIGSTOP wherever it is, maybe with
-    a row half written, then let go on), a second ``coopsym study`` on its folder is refused with its pid and
-    exit 2, and twice a ``--report-only`` look at the partial results succeeds; the first study then finishes
-    with every row intact (before the lock, 7 of 8 newcomers failed or broke the running study)."""
+@pytest.mark.parametrize("times", [2, pytest.param(5, marks=pytest.mark.slow)])
+def test_a_second_study_on_a_running_studys_folder_is_refused_and_harms_nothing(times, tmp_path):
+    """``times`` times in the life of a running study (each time it is frozen with SIGSTOP wherever it is, maybe
+    with a row half written, then let go on), a second ``coopsym study`` on its folder is refused with its pid and
+    exit 2, and at the second and fourth a ``--report-only`` look at the partial results succeeds; the first
+    study then finishes with every row intact (before the lock, 7 of 8 newcomers failed or broke the running
+    study). Twice in the default suite, five times with ``-m slow`` (each newcomer is a process of its own)."""
     import signal
 
     from coopsym.study import read_table
@@ -533,7 +536,7 @@ def test_a_second_study_on_a_running_studys_folder_is_refused_and_harms_nothing(
     first = subprocess.Popen(_study_cmd(toml, out, "--jobs", "1"), env=ENV, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(lambda: holder(out) == str(first.pid), first)
-        for k in range(5):
+        for k in range(times):
             _wait_for(lambda: _rows(out) >= 2 * k + 1, first)
             first.send_signal(signal.SIGSTOP)
             try:
