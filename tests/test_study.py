@@ -316,7 +316,7 @@ def test_kill_and_resume_loses_nothing_and_matches_an_uninterrupted_run(tmp_path
     rows = read_table(out / "results.csv")
     ids = [r["id"] for r in rows]
     assert len(ids) == 24 and len(set(ids)) == 24
-    whole = run_study(study_from_dict(data), tmp_path / "whole", processes=1, progress=False)
+    whole = run_study(study_from_dict(data), tmp_path / "whole", processes=1, progress=False, report=False)
     assert metrics_of(rows) == metrics_of(whole.rows)
 
 
@@ -399,48 +399,49 @@ class _DaskProcesses:
         self.log.close()
 
 
-def test_study_on_real_dask_scheduler_and_workers(tmp_path):
+@pytest.fixture(scope="module")
+def dask_processes(tmp_path_factory):
+    """One real scheduler and two workers for the two tests below (starting them is most of each test's time); the
+    second test kills a worker, so it comes last."""
     pytest.importorskip("distributed")
     if not DASK.exists():
         pytest.skip("no dask command next to the interpreter")
+    cluster = _DaskProcesses(tmp_path_factory.mktemp("dask"), 2)
+    try:
+        yield cluster
+    finally:
+        cluster.close()
+
+
+def test_study_on_real_dask_scheduler_and_workers(dask_processes, tmp_path):
     data = small(controllers=["cac", "none"])
     toml = write_toml(tmp_path / "s.toml", data)
-    cluster = None
-    try:
-        cluster = _DaskProcesses(tmp_path, 2)
-        res = subprocess.run([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(tmp_path / "o"),
-                              "--scheduler", cluster.address, "--no-progress"], env=ENV, capture_output=True,
-                             text=True, timeout=600)
-    finally:
-        if cluster is not None:
-            cluster.close()
+    res = subprocess.run([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(tmp_path / "o"),
+                          "--scheduler", dask_processes.address, "--no-progress"], env=ENV, capture_output=True,
+                         text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     rows = read_table(tmp_path / "o" / "results.csv")
     local = run_study(study_from_dict(data), tmp_path / "local", processes=1, progress=False, report=False)
     assert metrics_of(rows) == metrics_of(local.rows)
 
 
-def test_a_killed_dask_worker_has_its_runs_retried(tmp_path):
-    pytest.importorskip("distributed")
-    if not DASK.exists():
-        pytest.skip("no dask command next to the interpreter")
+def test_a_killed_dask_worker_has_its_runs_retried(dask_processes, tmp_path):
     data = _slow_study(tmp_path, 16)
     toml = write_toml(tmp_path / "slow.toml", data)
     out = tmp_path / "o"
-    cluster = proc = None
+    cluster, proc = dask_processes, None
+    assert all(w.poll() is None for w in cluster.workers)  # both alive: the test before left them so
     try:
-        cluster = _DaskProcesses(tmp_path, 2)
         proc = subprocess.Popen([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(out),
                                  "--scheduler", cluster.address, "--no-progress"], env=ENV, stderr=subprocess.PIPE,
                                 text=True)
         assert _wait_rows(out, 2, proc) < 16
         cluster.workers[0].kill()  # SIGKILL mid-study: its task in flight is lost with it
         _, err = proc.communicate(timeout=600)
+        cluster.workers[0].wait(timeout=30)
     finally:
         if proc is not None and proc.poll() is None:
             proc.kill()
-        if cluster is not None:
-            cluster.close()
     assert cluster.workers[0].returncode == -signal.SIGKILL
     assert proc.returncode == 0, err
     rows = read_table(out / "results.csv")
