@@ -825,11 +825,14 @@ THESIS_ARM = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" 
 
 @pytest.mark.parametrize("change", [("com = [0.165, 0.0, 0.0]", "com = [1e300, 0.0, 0.0]"),
                                     ("xyz = [0.425, 0.0, 0.0]", "xyz = [1e300, 0.0, 0.0]"),
-                                    ('axis = [0, 0, 1], xyz = [0.425', 'axis = [1e300, 1e300, 0], xyz = [0.425')],
-                         ids=["com_1e300", "origin_1e300", "axis_1e300"])
+                                    ('axis = [0, 0, 1], xyz = [0.425', 'axis = [1e300, 1e300, 0], xyz = [0.425'),
+                                    ("joint_map = [[1.0, 0.0, 0.0]", "joint_map = [[1e300, 0.0, 0.0]"),
+                                    ("[-1.0, 1.0, 0.0]", "[-1e300, 1.0, 0.0]")],
+                         ids=["com_1e300", "origin_1e300", "axis_1e300", "joint_map_1e300", "joint_map_coupling_1e300"])
 def test_a_model_that_evaluates_to_nan_fails_its_checks(change, tmp_path, capsys):
-    """1e300 in an origin, a centre of mass or an axis (which passes the non-zero test and normalizes to NaN)
-    made M NaN, and mass_symmetric, skew, mass_dot_fd, regressor_identity reported pass with residual 0."""
+    """1e300 in an origin, a centre of mass, a joint-map value or an axis (which passes the non-zero test and
+    normalizes to NaN) made M NaN, and mass_symmetric, skew, mass_dot_fd, regressor_identity reported pass with
+    residual 0. Each is now refused as input or fails those checks, named."""
     import json
     import math
 
@@ -839,8 +842,9 @@ def test_a_model_that_evaluates_to_nan_fails_its_checks(change, tmp_path, capsys
     path.write_text(text.replace(change[0], change[1], 1))
     got, out, seconds = drive(["check", str(path), "--samples", "3", "--json"], tmp_path, capsys)
     assert "Traceback" not in out and got != INTERNAL_ERROR, out
-    if got == 2:  # refused as input: fine, if it says why
-        assert "axis: must be a non-zero vector of moderate length" in out, out
+    if got == 2:  # refused as input: fine, if it says why (a joint map of condition ~1e300 is singular in floats)
+        assert ("axis: must be a non-zero vector of moderate length" in out
+                or "joint_map: must be invertible" in out), out
         return
     assert got == 1, out
     report = json.loads(out[out.index("{"):])
