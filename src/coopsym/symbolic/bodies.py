@@ -33,7 +33,10 @@ from ..errors import ModelError
 
 JOINT_TYPES = ("revolute", "prismatic", "fixed")
 MAX_LINKS = 200
-"""The most links an arm may have (a stated bound on the derivation's work; the recursive core takes ~4 s for 100)."""
+"""The most links an arm may have (a stated bound on the derivation's work). Measured on planar URDF chains, 2
+shared cores (load ~4): 100 links derive in 7 s, 200 in 25 s (the recursive CRBA and Coriolis terms, ~n^1.8); the
+checks at 2 states add 3 s and 9 s; ``coopsym derive``'s base parameters (a pivoted QR of the regressor stacked at
+200 states, 200 n rows) add 9 s and 41 s."""
 INERTIA_FRAMES = ("com", "joint")
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 # Arm names prefix the generated functions' names, which CasADi wants to start with a letter and hold no
@@ -292,7 +295,8 @@ class ArmDescription:
             out.append("links: an arm needs at least one link, got none")
         if len(self.links) > MAX_LINKS:
             out.append(f"links: at most {MAX_LINKS} links, got {len(self.links)} (the derivation and the compiled "
-                       f"functions grow with the chain: 100 joints take about 4 s to derive and check)")
+                       f"functions grow with the chain: on 2 cores 100 links take ~10 s to derive and check, 200 "
+                       f"~35 s, and `coopsym derive`'s base parameters 10 s and 40 s more)")
             return out
         seen: dict[str, str] = {}
 
