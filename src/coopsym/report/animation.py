@@ -146,9 +146,14 @@ def animate(sc: Scene, path: str | os.PathLike, *, fps: float = 15.0, dpi: int =
     fig, draw = figure(sc)
     writer = mpl_animation.PillowWriter(fps=fps) if path.suffix.lower() == ".gif" else \
         mpl_animation.FFMpegWriter(fps=fps)
+    def save(tmp) -> None:  # each frame drawn once, by the writer's grab (FuncAnimation.save drew it twice)
+        with writer.saving(fig, tmp, dpi):
+            for k in range(sc.frames):
+                draw(k)
+                writer.grab_frame()
+
     try:
-        anim = mpl_animation.FuncAnimation(fig, draw, frames=sc.frames, blit=False)
-        atomic_write(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi))
+        atomic_write(path, save)
     finally:
         plt.close(fig)
     return path
