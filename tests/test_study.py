@@ -238,7 +238,7 @@ def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path,
         return real(setup)
 
     monkeypatch.setattr(st, "simulate", flaky)
-    run_study(study, tmp_path, processes=1, progress=False)
+    run_study(study, tmp_path, processes=1, progress=False, report=False)
     rows = {r["id"]: r for r in read_table(tmp_path / "results.csv")}
     assert len(rows) == 12
     assert {r["status"] for r in rows.values() if r["controller"] == "cac"} == {"diverged"}
@@ -255,17 +255,17 @@ def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path,
 
 def test_resume_skips_done_runs_and_refuses_a_changed_study(tmp_path):
     data = small()
-    first = run_study(study_from_dict(data), tmp_path, processes=1, progress=False)
-    again = run_study(study_from_dict(data), tmp_path, processes=1, progress=False)
+    first = run_study(study_from_dict(data), tmp_path, processes=1, progress=False, report=False)
+    again = run_study(study_from_dict(data), tmp_path, processes=1, progress=False, report=False)
     assert first.ran == 6 and again.ran == 0 and again.skipped == 6
     more = small(draws=5)  # more draws: the first three are the same runs
-    extended = run_study(study_from_dict(more), tmp_path, processes=1, progress=False)
+    extended = run_study(study_from_dict(more), tmp_path, processes=1, progress=False, report=False)
     assert extended.ran == 4 and extended.skipped == 6
     changed = small()
     changed["base"]["duration"] = 1.5
     with pytest.raises(ConfigError, match="--fresh"):
         run_study(study_from_dict(changed), tmp_path, processes=1, progress=False)
-    fresh = run_study(study_from_dict(changed), tmp_path, processes=1, progress=False, fresh=True)
+    fresh = run_study(study_from_dict(changed), tmp_path, processes=1, progress=False, report=False, fresh=True)
     assert fresh.ran == 6 and len(read_table(tmp_path / "results.csv")) == 6
 
 

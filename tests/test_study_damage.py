@@ -47,7 +47,7 @@ def test_damaged_rows_are_moved_aside_and_rerun_to_the_same_table(undamaged, tmp
     assert len(rows) == len(DAMAGE)
     for (kind, damage), path in zip(DAMAGE.items(), rows):
         path.write_bytes(damage(path.read_bytes()))
-    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False)
+    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False, report=False)
     assert outcome.ran == len(DAMAGE) and outcome.skipped == 0 and len(outcome.damaged) == len(DAMAGE)
     assert sorted(p.name for p in (out / "rows" / "damaged").iterdir()) == sorted(p.name for p in rows)
     for needle in ("empty", "not JSON", "a JSON list", "lacks key", "lacks id", "not UTF-8"):
@@ -60,7 +60,7 @@ def test_one_damaged_row_reruns_only_that_run(undamaged, tmp_path):
     shutil.copytree(undamaged, out)
     first = sorted((out / "rows").glob("*.json"))[0]
     first.write_text("")
-    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False)
+    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False, report=False)
     assert outcome.ran == 1 and outcome.skipped == len(DAMAGE) - 1
     assert table_without_times(out / "results.csv") == table_without_times(undamaged / "results.csv")
 
@@ -84,7 +84,7 @@ def test_a_damaged_plan_file_is_reported_with_what_to_do(undamaged, tmp_path):
     (out / "study.json").write_text('{"name": "damage", "metr')
     with pytest.raises(ConfigError, match=r"study.json is damaged .* remove .* or run with --fresh"):
         run_study(study_from_dict(study_data()), out, processes=1, progress=False)
-    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False, fresh=True)
+    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False, report=False, fresh=True)
     assert outcome.ran == len(DAMAGE)
 
 
@@ -187,6 +187,6 @@ def test_the_temporary_file_of_a_killed_write_is_no_row(undamaged, tmp_path):
     leftover = out / "rows" / f".{first.stem}.k3j2x9.json"  # as io.atomic_path names them
     leftover.write_text('{"id": "cac-g0-d0')
     first.unlink()
-    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False)
+    outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False, report=False)
     assert outcome.ran == 1 and outcome.damaged == () and not leftover.exists()
     assert table_without_times(out / "results.csv") == table_without_times(undamaged / "results.csv")
