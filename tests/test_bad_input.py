@@ -984,6 +984,24 @@ def test_ctrl_c_stops_a_sweep_at_once_and_keeps_its_finished_runs(tmp_path):
     assert not list((out / "runs").glob(".*"))  # no temporary file of a write the interrupt cut short
 
 
+@pytest.mark.slow
+def test_ctrl_c_stops_calibrate_at_once_and_the_rerun_resumes_from_its_journal(tmp_path):
+    """Ctrl-C of ``calibrate`` left nothing to resume from: it stops within 5 s with its evaluations saved, and the
+    same command again reads them back (interrupted in turn once it says so)."""
+    out = tmp_path / "cal"
+    cmd = [sys.executable, "-m", "coopsym.cli", "calibrate", "--out", str(out), "--no-progress", "--no-evaluate"]
+    journal = out / "evaluations.jsonl"
+    lines = lambda: journal.read_text().count("\n") if journal.exists() else 0  # noqa: E731
+    status, took, text = _interrupt(cmd, lambda: lines() >= 2)
+    assert status == 130 and took < 5.0, (status, took, text)
+    assert "interrupted (SIGINT)" in text and "run the same command again to resume" in text, text
+    assert "Traceback" not in text, text
+    saved = lines()
+    assert saved >= 2 and not (out / "calibration.json").exists()
+    status, _, text = _interrupt(cmd, lambda: lines() > saved)  # a new evaluation: the saved ones were read first
+    assert status == 130 and f"calibrate: {saved} evaluations of an earlier search read from" in text, text
+
+
 def test_the_calibration_journal_gives_back_what_it_saved(tmp_path):
     """``calibrate`` saves each evaluation as it goes (evaluations.jsonl) and a rerun takes them from there; a
     line of another context (other targets or coopsym) or cut short by a kill is ignored."""
