@@ -531,7 +531,7 @@ def test_a_second_study_on_a_running_studys_folder_is_refused_and_harms_nothing(
     from coopsym.study.lock import holder
     from coopsym.study.resume import row_problem
 
-    runs = 24
+    runs = 60  # ~15 ms each: about a second of running in all, still running at the last freeze
     toml, out = _study_file(tmp_path, runs), tmp_path / "s"
     first = subprocess.Popen(_study_cmd(toml, out, "--jobs", "1"), env=ENV, stderr=subprocess.PIPE, text=True)
     try:
