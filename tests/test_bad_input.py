@@ -228,6 +228,56 @@ def test_a_long_chain_within_the_limit_is_derived_in_seconds(tmp_path, capsys):
     assert seconds < TIME_BOUND_S
 
 
+def _random_axis_urdf(n: int, seed: int) -> str:
+    """A valid chain of ``n`` revolute joints on random axes, with random origins and orientations."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    inertial = ('<inertial><origin xyz="0.05 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" '
+                'ixy="0" ixz="0" iyz="0"/></inertial>')
+    parts = ['<robot name="twisted">', '<link name="l0"/>']
+    for i in range(1, n + 1):
+        axis = rng.standard_normal(3)
+        xyz, rpy, axis = (" ".join(f"{v:.5f}" for v in a) for a in
+                          (rng.uniform(-0.1, 0.1, 3), rng.uniform(-1, 1, 3), axis / np.linalg.norm(axis)))
+        parts += [f'<link name="l{i}">{inertial}</link>',
+                  f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+                  f'<origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/></joint>']
+    return "\n".join(parts + ["</robot>"])
+
+
+def test_jacobian_dot_fd_passes_a_valid_spatial_chain_near_the_euler_singularity(tmp_path):
+    """Ja (ZYX Euler angles) grows like 1/cos(pitch), Jadot like its square, and the FD check measured both
+    against |J| |qd| with one step: valid random-axis chains failed near the singularity (1.4e-6 over 2000 random
+    states of a 20-link chain, 3e-5 over 40 of a 200-link one). Here an 8-link chain at cos(pitch) = 0.001
+    (the old measure: 0.07 to 1.2) passes, and an analytic Jadot off by 0.1% still fails."""
+    import dataclasses
+
+    import numpy as np
+
+    from coopsym.checks import ArmFunctions, check_jacobian_dot_fd, sample_states
+    from coopsym.models.urdf import load_urdf
+    from coopsym.symbolic.lagrange import derive_arm
+
+    path = tmp_path / "twisted.urdf"
+    path.write_text(_random_axis_urdf(8, seed=0))
+    model = derive_arm(load_urdf(path))
+    assert model.pose_kind == "spatial"
+    fns = ArmFunctions.of(model)
+    near = []
+    for q, *rest in sample_states(8, 3, seed=1):  # Newton steps on the pitch to pi/2 - 0.001
+        for _ in range(20):
+            pitch, row = fns.fk(q)[1][4], fns.jacobian(q)[1][4]
+            q = q + row * (np.copysign(np.pi / 2 - 1e-3, pitch) - pitch) / (row @ row)
+        assert abs(np.cos(fns.fk(q)[1][4])) < 1.1e-3
+        near.append((q, *rest))
+    good = check_jacobian_dot_fd(fns, near, "arm")
+    assert good.passed and good.max_residual < 1e-7, good
+    off = dataclasses.replace(fns, jacobian_dot=lambda q, qd: (lambda d: (d[0], 1.001 * d[1]))(fns.jacobian_dot(q, qd)))
+    assert not check_jacobian_dot_fd(off, near, "arm").passed
+    assert check_jacobian_dot_fd(fns, sample_states(8, 50, seed=0), "arm").max_residual < 1e-7
+
+
 def test_an_unwritable_compile_cache_falls_back_with_a_warning(tmp_path, capsys, monkeypatch):
     (tmp_path / "afile").write_text("")
     monkeypatch.setenv("COOPSYM_CACHE", str(tmp_path / "afile" / "cache"))
@@ -282,6 +332,21 @@ def test_the_log_estimate_is_the_loops_log(controller):
 
     setup = setup_run(make_config(controller, duration=0.05))
     assert log_values(setup.loop.plant, setup.loop.controller) == setup.loop.layout.n_log
+
+
+def test_a_lowered_log_limit_holds_for_a_setup_built_before(monkeypatch):
+    """The limit was checked only when a setup was first built: once another test (or an earlier command in
+    the same process) had built the 1 s CAC setup, ``--max-log-gb 1e-6`` let the run through (the case
+    ``max_log_gb_lowered`` failed in some test orders)."""
+    from coopsym.errors import ConfigError
+    from coopsym.runs import make_config, setup_run
+
+    config = make_config("cac", duration=1.0)
+    monkeypatch.delenv("COOPSYM_MAX_LOG_GB", raising=False)
+    setup_run(config)  # built (or found) under the default limit
+    monkeypatch.setenv("COOPSYM_MAX_LOG_GB", "1e-6")
+    with pytest.raises(ConfigError, match="above the limit of 1e-06 GiB"):
+        setup_run(config)
 
 
 # ---------------------------------------------------------------------------------------- the compile cache
@@ -390,9 +455,10 @@ ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "sr
        + os.environ.get("PYTHONPATH", ""), "PYTHONWARNINGS": "ignore"}
 
 
-def _study_file(tmp: Path, runs: int, duration: float = 0.5, substeps: int = 10) -> Path:
-    """``runs`` CAC runs, slowed by RK4 substeps (a structural field: its compiled loop is cached after the first
-    test that builds it)."""
+def _study_file(tmp: Path, runs: int, duration: float = 0.05, substeps: int = 1) -> Path:
+    """``runs`` CAC runs of 0.05 s: the loop the cases above compiled (a structural field such as the duration or
+    the substeps makes another), each run ~10 ms of a study's bookkeeping, so that a 300-run study lasts
+    seconds."""
     path = tmp / f"study{runs}.toml"
     path.write_text(f"""[study]
 name = "hostile"
@@ -449,23 +515,25 @@ def _wait_for(predicate, proc, timeout: float = 120.0) -> None:
         time.sleep(0.01)
 
 
-def test_a_second_study_on_a_running_studys_folder_is_refused_and_harms_nothing(tmp_path):
-    """Five times in the life of a running study (each time it is frozen with SIGSTOP wherever it is, maybe with
-    a row half written, then let go on), a second ``coopsym study`` on its folder is refused with its pid and
-    exit 2, and twice a ``--report-only`` look at the partial results succeeds; the first study then finishes
-    with every row intact (before the lock, 7 of 8 newcomers failed or broke the running study)."""
+@pytest.mark.parametrize("times", [2, pytest.param(5, marks=pytest.mark.slow)])
+def test_a_second_study_on_a_running_studys_folder_is_refused_and_harms_nothing(times, tmp_path):
+    """``times`` times in the life of a running study (each time it is frozen with SIGSTOP wherever it is, maybe
+    with a row half written, then let go on), a second ``coopsym study`` on its folder is refused with its pid and
+    exit 2, and at the second and fourth a ``--report-only`` look at the partial results succeeds; the first
+    study then finishes with every row intact (before the lock, 7 of 8 newcomers failed or broke the running
+    study). Twice in the default suite, five times with ``-m slow`` (each newcomer is a process of its own)."""
     import signal
 
     from coopsym.study import read_table
     from coopsym.study.lock import holder
     from coopsym.study.resume import row_problem
 
-    runs = 24
+    runs = 60  # ~15 ms each: about a second of running in all, still running at the last freeze
     toml, out = _study_file(tmp_path, runs), tmp_path / "s"
     first = subprocess.Popen(_study_cmd(toml, out, "--jobs", "1"), env=ENV, stderr=subprocess.PIPE, text=True)
     try:
         _wait_for(lambda: holder(out) == str(first.pid), first)
-        for k in range(5):
+        for k in range(times):
             _wait_for(lambda: _rows(out) >= 2 * k + 1, first)
             first.send_signal(signal.SIGSTOP)
             try:
@@ -754,11 +822,14 @@ THESIS_ARM = Path(__file__).resolve().parents[1] / "src" / "coopsym" / "models" 
 
 @pytest.mark.parametrize("change", [("com = [0.165, 0.0, 0.0]", "com = [1e300, 0.0, 0.0]"),
                                     ("xyz = [0.425, 0.0, 0.0]", "xyz = [1e300, 0.0, 0.0]"),
-                                    ('axis = [0, 0, 1], xyz = [0.425', 'axis = [1e300, 1e300, 0], xyz = [0.425')],
-                         ids=["com_1e300", "origin_1e300", "axis_1e300"])
+                                    ('axis = [0, 0, 1], xyz = [0.425', 'axis = [1e300, 1e300, 0], xyz = [0.425'),
+                                    ("joint_map = [[1.0, 0.0, 0.0]", "joint_map = [[1e300, 0.0, 0.0]"),
+                                    ("[-1.0, 1.0, 0.0]", "[-1e300, 1.0, 0.0]")],
+                         ids=["com_1e300", "origin_1e300", "axis_1e300", "joint_map_1e300", "joint_map_coupling_1e300"])
 def test_a_model_that_evaluates_to_nan_fails_its_checks(change, tmp_path, capsys):
-    """1e300 in an origin, a centre of mass or an axis (which passes the non-zero test and normalizes to NaN)
-    made M NaN, and mass_symmetric, skew, mass_dot_fd, regressor_identity reported pass with residual 0."""
+    """1e300 in an origin, a centre of mass, a joint-map value or an axis (which passes the non-zero test and
+    normalizes to NaN) made M NaN, and mass_symmetric, skew, mass_dot_fd, regressor_identity reported pass with
+    residual 0. Each is now refused as input or fails those checks, named."""
     import json
     import math
 
@@ -768,8 +839,9 @@ def test_a_model_that_evaluates_to_nan_fails_its_checks(change, tmp_path, capsys
     path.write_text(text.replace(change[0], change[1], 1))
     got, out, seconds = drive(["check", str(path), "--samples", "3", "--json"], tmp_path, capsys)
     assert "Traceback" not in out and got != INTERNAL_ERROR, out
-    if got == 2:  # refused as input: fine, if it says why
-        assert "axis: must be a non-zero vector of moderate length" in out, out
+    if got == 2:  # refused as input: fine, if it says why (a joint map of condition ~1e300 is singular in floats)
+        assert ("axis: must be a non-zero vector of moderate length" in out
+                or "joint_map: must be invertible" in out), out
         return
     assert got == 1, out
     report = json.loads(out[out.index("{"):])
@@ -907,6 +979,24 @@ def test_ctrl_c_stops_a_sweep_at_once_and_keeps_its_finished_runs(tmp_path):
     kept = runs()
     assert 2 <= kept < 161 and not (out / "sweep.csv").exists()
     assert not list((out / "runs").glob(".*"))  # no temporary file of a write the interrupt cut short
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_calibrate_at_once_and_the_rerun_resumes_from_its_journal(tmp_path):
+    """Ctrl-C of ``calibrate`` left nothing to resume from: it stops within 5 s with its evaluations saved, and the
+    same command again reads them back (interrupted in turn once it says so)."""
+    out = tmp_path / "cal"
+    cmd = [sys.executable, "-m", "coopsym.cli", "calibrate", "--out", str(out), "--no-progress", "--no-evaluate"]
+    journal = out / "evaluations.jsonl"
+    lines = lambda: journal.read_text().count("\n") if journal.exists() else 0  # noqa: E731
+    status, took, text = _interrupt(cmd, lambda: lines() >= 2)
+    assert status == 130 and took < 5.0, (status, took, text)
+    assert "interrupted (SIGINT)" in text and "run the same command again to resume" in text, text
+    assert "Traceback" not in text, text
+    saved = lines()
+    assert saved >= 2 and not (out / "calibration.json").exists()
+    status, _, text = _interrupt(cmd, lambda: lines() > saved)  # a new evaluation: the saved ones were read first
+    assert status == 130 and f"calibrate: {saved} evaluations of an earlier search read from" in text, text
 
 
 def test_the_calibration_journal_gives_back_what_it_saved(tmp_path):

@@ -238,7 +238,7 @@ def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path,
         return real(setup)
 
     monkeypatch.setattr(st, "simulate", flaky)
-    run_study(study, tmp_path, processes=1, progress=False)
+    run_study(study, tmp_path, processes=1, progress=False, report=False)
     rows = {r["id"]: r for r in read_table(tmp_path / "results.csv")}
     assert len(rows) == 12
     assert {r["status"] for r in rows.values() if r["controller"] == "cac"} == {"diverged"}
@@ -255,17 +255,17 @@ def test_diverging_and_raising_runs_are_recorded_and_the_study_goes_on(tmp_path,
 
 def test_resume_skips_done_runs_and_refuses_a_changed_study(tmp_path):
     data = small()
-    first = run_study(study_from_dict(data), tmp_path, processes=1, progress=False)
-    again = run_study(study_from_dict(data), tmp_path, processes=1, progress=False)
+    first = run_study(study_from_dict(data), tmp_path, processes=1, progress=False, report=False)
+    again = run_study(study_from_dict(data), tmp_path, processes=1, progress=False, report=False)
     assert first.ran == 6 and again.ran == 0 and again.skipped == 6
     more = small(draws=5)  # more draws: the first three are the same runs
-    extended = run_study(study_from_dict(more), tmp_path, processes=1, progress=False)
+    extended = run_study(study_from_dict(more), tmp_path, processes=1, progress=False, report=False)
     assert extended.ran == 4 and extended.skipped == 6
     changed = small()
     changed["base"]["duration"] = 1.5
     with pytest.raises(ConfigError, match="--fresh"):
         run_study(study_from_dict(changed), tmp_path, processes=1, progress=False)
-    fresh = run_study(study_from_dict(changed), tmp_path, processes=1, progress=False, fresh=True)
+    fresh = run_study(study_from_dict(changed), tmp_path, processes=1, progress=False, report=False, fresh=True)
     assert fresh.ran == 6 and len(read_table(tmp_path / "results.csv")) == 6
 
 
@@ -316,7 +316,7 @@ def test_kill_and_resume_loses_nothing_and_matches_an_uninterrupted_run(tmp_path
     rows = read_table(out / "results.csv")
     ids = [r["id"] for r in rows]
     assert len(ids) == 24 and len(set(ids)) == 24
-    whole = run_study(study_from_dict(data), tmp_path / "whole", processes=1, progress=False)
+    whole = run_study(study_from_dict(data), tmp_path / "whole", processes=1, progress=False, report=False)
     assert metrics_of(rows) == metrics_of(whole.rows)
 
 
@@ -399,48 +399,49 @@ class _DaskProcesses:
         self.log.close()
 
 
-def test_study_on_real_dask_scheduler_and_workers(tmp_path):
+@pytest.fixture(scope="module")
+def dask_processes(tmp_path_factory):
+    """One real scheduler and two workers for the two tests below (starting them is most of each test's time); the
+    second test kills a worker, so it comes last."""
     pytest.importorskip("distributed")
     if not DASK.exists():
         pytest.skip("no dask command next to the interpreter")
+    cluster = _DaskProcesses(tmp_path_factory.mktemp("dask"), 2)
+    try:
+        yield cluster
+    finally:
+        cluster.close()
+
+
+def test_study_on_real_dask_scheduler_and_workers(dask_processes, tmp_path):
     data = small(controllers=["cac", "none"])
     toml = write_toml(tmp_path / "s.toml", data)
-    cluster = None
-    try:
-        cluster = _DaskProcesses(tmp_path, 2)
-        res = subprocess.run([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(tmp_path / "o"),
-                              "--scheduler", cluster.address, "--no-progress"], env=ENV, capture_output=True,
-                             text=True, timeout=600)
-    finally:
-        if cluster is not None:
-            cluster.close()
+    res = subprocess.run([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(tmp_path / "o"),
+                          "--scheduler", dask_processes.address, "--no-progress"], env=ENV, capture_output=True,
+                         text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     rows = read_table(tmp_path / "o" / "results.csv")
     local = run_study(study_from_dict(data), tmp_path / "local", processes=1, progress=False, report=False)
     assert metrics_of(rows) == metrics_of(local.rows)
 
 
-def test_a_killed_dask_worker_has_its_runs_retried(tmp_path):
-    pytest.importorskip("distributed")
-    if not DASK.exists():
-        pytest.skip("no dask command next to the interpreter")
+def test_a_killed_dask_worker_has_its_runs_retried(dask_processes, tmp_path):
     data = _slow_study(tmp_path, 16)
     toml = write_toml(tmp_path / "slow.toml", data)
     out = tmp_path / "o"
-    cluster = proc = None
+    cluster, proc = dask_processes, None
+    assert all(w.poll() is None for w in cluster.workers)  # both alive: the test before left them so
     try:
-        cluster = _DaskProcesses(tmp_path, 2)
         proc = subprocess.Popen([sys.executable, "-m", "coopsym.cli", "study", str(toml), "--out", str(out),
                                  "--scheduler", cluster.address, "--no-progress"], env=ENV, stderr=subprocess.PIPE,
                                 text=True)
         assert _wait_rows(out, 2, proc) < 16
         cluster.workers[0].kill()  # SIGKILL mid-study: its task in flight is lost with it
         _, err = proc.communicate(timeout=600)
+        cluster.workers[0].wait(timeout=30)
     finally:
         if proc is not None and proc.poll() is None:
             proc.kill()
-        if cluster is not None:
-            cluster.close()
     assert cluster.workers[0].returncode == -signal.SIGKILL
     assert proc.returncode == 0, err
     rows = read_table(out / "results.csv")
