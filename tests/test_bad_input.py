@@ -492,7 +492,10 @@ def _interrupt(cmd, ready) -> tuple[int, float, str]:
     the signal, and its stderr."""
     import signal
 
-    proc = subprocess.Popen(cmd, env=ENV, stderr=subprocess.PIPE, text=True)
+    # SIGINT at its default in the child whatever this process was started with: a pytest started in the
+    # background of a non-interactive shell ignores SIGINT, a child Python inherits that, and Ctrl-C is then a no-op
+    proc = subprocess.Popen(cmd, env=ENV, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait_for(ready, proc)
         proc.send_signal(signal.SIGINT)

@@ -191,3 +191,20 @@ def test_the_temporary_file_of_a_killed_write_is_no_row(undamaged, tmp_path):
     outcome = run_study(study_from_dict(study_data()), out, processes=1, progress=False, report=False)
     assert outcome.ran == 1 and outcome.damaged == () and not leftover.exists()
     assert table_without_times(out / "results.csv") == table_without_times(undamaged / "results.csv")
+
+
+def test_rows_a_worker_wrote_before_an_interrupt_are_in_the_table(undamaged, tmp_path):
+    """A pool worker writes its row file before its result reaches the parent; an interrupt between the two must
+    not leave the table without a run whose row is on disk (the resume would count it done)."""
+    from coopsym.study.execution import _adopt_written_rows, _Recorder
+
+    study = study_from_dict(study_data())
+    out = tmp_path / "s"
+    shutil.copytree(undamaged, out)
+    recorder = _Recorder(study, out, {}, None)  # the parent received nothing
+    ids = [r.id for r in study.runs]
+    stale = json.loads((out / "rows" / f"{ids[0]}.json").read_text())
+    (out / "rows" / f"{ids[0]}.json").write_text(json.dumps({**stale, "key": "0" * 16}))  # another plan's row
+    _adopt_written_rows(study, out, recorder, study.runs)
+    assert sorted(recorder.rows) == sorted(ids[1:])
+    assert recorder.rows[ids[1]] == json.loads((out / "rows" / f"{ids[1]}.json").read_text())

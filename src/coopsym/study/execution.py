@@ -26,7 +26,7 @@ from ..runs import setup_run, simulate
 from ..runs.runner import pool_context, run_pool
 from .lock import hold, holder
 from .plan import RunSpec, Study
-from .resume import load_done, write_manifest
+from .resume import load_done, row_problem, write_manifest
 from .statistics import summary_statistics
 
 # --------------------------------------------------------------------------------------------- one run
@@ -306,6 +306,7 @@ def _run_locked(study: Study, out: Path, start: float, *, processes, scheduler, 
                      processes=processes or os.cpu_count() or 1, retries=retries, error_row=_error_row)
     finally:
         bar.close()
+        _adopt_written_rows(study, out, recorder, todo)
         atomic_write_text(out / "results.csv", table_csv(study, list(recorder.rows.values())))
     rows = tuple(recorder.rows[r.id] for r in study.runs if r.id in recorder.rows)
     outcome = StudyOutcome(study, rows, len(todo), len(done), out, _time.perf_counter() - start, resumed.damaged)
@@ -314,6 +315,18 @@ def _run_locked(study: Study, out: Path, start: float, *, processes, scheduler, 
 
         write_report(outcome, summary_statistics(outcome.study, list(outcome.rows)))
     return outcome
+
+
+def _adopt_written_rows(study: Study, out: Path, recorder: _Recorder, todo) -> None:
+    """Rows a pool worker wrote whose result never reached this process (an interrupt between the two): read
+    from their files, so the table holds every run whose row is on disk, as a resume would."""
+    plan = {r.id: r.key for r in study.runs}
+    for spec in todo:
+        path = out / "rows" / f"{spec.id}.json"
+        if spec.id not in recorder.rows and path.is_file():
+            row, _ = row_problem(path, plan)
+            if row is not None and row["key"] == plan[spec.id]:
+                recorder.rows[spec.id] = row
 
 
 def report_from_disk(study: Study, out: str | os.PathLike) -> StudyOutcome:
