@@ -240,3 +240,12 @@ def test_report_section_reads_cached_analyses(tmp_path, monkeypatch):
     monkeypatch.setattr(ex, "analyse", boom)
     again = {k: lyapunov_cached(c, str(runs), tmp_path, k) for k, c in configs.items()}
     assert again == lyap
+    # over two processes (reproduce's stage), fresh: the same analyses, in the same order
+    monkeypatch.undo()
+    runs2 = tmp_path / "runs2"
+    runs2.mkdir()
+    both = ex.lyapunov_analyses(list(configs.items()), runs2, tmp_path / "fig2", {}, processes=2)
+    untimed = lambda d: {k: {**r, "region": {**r["region"], "region_checks": [  # noqa: E731
+        {c: v for c, v in chk.items() if c not in ("seconds", "samples_per_second")}
+        for chk in r["region"]["region_checks"]]}} for k, r in d.items()}
+    assert list(both) == list(configs) and untimed(both) == untimed(lyap)

@@ -75,7 +75,7 @@ def test_regenerated_report_has_the_committed_claims_table(tmp_path, monkeypatch
     assert differ == [], f"figures that differ from the committed ones: {differ}"
 
 
-TIMING_KEYS = ("wall_time_s", "compile_s", "build_s")
+TIMING_KEYS = ("wall_time_s", "compile_s", "build_s", "seconds", "samples_per_second")  # region checks: their time
 
 
 def _leaf_diffs(a, b, path=""):

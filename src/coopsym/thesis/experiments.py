@@ -6,8 +6,10 @@ nothing changed only reads files, and a changed gain reruns only the runs whose 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
+import os
 import sys
 import time as _time
 from dataclasses import dataclass
@@ -24,7 +26,7 @@ from ..progress import Stage
 from .report import run_figure_names, save_lyapunov_figure, save_run_figures, write_report
 from .figures import save_thesis_figures, thesis_figure_plan
 from ..runs.config import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, SimulationConfig, make_config
-from ..runs.runner import config_key, run_cached, run_many
+from ..runs.runner import config_key, run_cached, run_many, run_pool
 from ..runs.setup import setup_run
 from ..runs.simulate import initial_state
 from .verdicts import chattering, judge, step_residuals
@@ -195,13 +197,9 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
         save_thesis_figures(out, results, stage=stage)
     best = best_fit_runs(best_fit, runs_dir, alphas, quick=quick, processes=processes, progress=progress,
                          step=(next(steps), n_stages)) if best_fit else None
-    lyap = {}
     todo = lyapunov_runs(experiments)
     with Stage("Lyapunov analyses", len(todo), step=(next(steps), n_stages), enabled=progress) as stage:
-        for key, cfg in todo:
-            stage.start(key)
-            lyap[key] = lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
-            stage.advance(key)
+        lyap = lyapunov_analyses(todo, runs_dir, out, results, processes=processes, stage=stage)
     with Stage("timing and linear analysis", 2, step=(next(steps), n_stages), enabled=progress) as stage:
         stage.start("controller CPU time (5 interleaved repetitions)")
         cpu = controller_cpu_time(duration=2.0, reps=5)  # per-sample cost; short, so an unchanged rerun stays quick
@@ -349,6 +347,49 @@ def lyapunov_runs(experiments) -> list[tuple[str, object]]:
     base = by_id["hic_alpha0"]
     out.append(("hic_alpha0_every1", dataclasses.replace(base, gains=dataclasses.replace(base.gains, afc_every=1))))
     return out
+
+
+_PLAIN: dict = {}  # key -> the plain run an analysis starts from (forked workers inherit it; spawned ones simulate)
+
+
+def _analysis(runs_dir: str, out: Path, item):
+    key, cfg = item
+    return lyapunov_cached(cfg, runs_dir, out, key, plain=_PLAIN.get(key))
+
+
+def lyapunov_analyses(todo, runs_dir: Path, out: Path, results: dict, *, processes: int | None, stage=None) -> dict:
+    """Every analysis of ``todo`` ((key, config) pairs) as :func:`lyapunov_cached` gives it, in ``todo``'s order;
+    over ``processes`` local processes (:func:`coopsym.runs.runner.run_pool`), the fuzzy controllers' first (a
+    Theta* fit and two 30 s runs each: the longest). ``results``: the plain runs already read, by key."""
+    processes = processes or os.cpu_count() or 1
+    if processes <= 1 or len(todo) <= 1:
+        lyap = {}
+        for key, cfg in todo:
+            stage and stage.start(key)
+            lyap[key] = lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
+            stage and stage.advance(key)
+        return lyap
+    _PLAIN.clear()
+    _PLAIN.update({key: results[key] for key, _ in todo if key in results})
+    order = sorted(todo, key=lambda item: {"afc": 0, "hic": 1}.get(item[1].controller, 2))
+    done, failed = {}, []
+    stage and stage.start(f"{min(processes, len(todo))} at a time, {order[0][0]} first")
+
+    def record(item, data):
+        if isinstance(data, tuple):  # (key, message): the analysis raised in its worker
+            failed.append(data)
+        else:
+            done[item[0]] = data
+        stage and stage.advance(item[0])
+
+    try:
+        run_pool(functools.partial(_analysis, str(runs_dir), out), order, record, processes=processes, retries=1,
+                 error_row=lambda item, message: (item[0], message))
+    finally:
+        _PLAIN.clear()
+    if failed:
+        raise RuntimeError("Lyapunov analyses failed: " + "; ".join(f"{k}: {m}" for k, m in failed))
+    return {key: done[key] for key, _ in todo}
 
 
 def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) -> dict:
