@@ -13,7 +13,7 @@ $(VENV)/bin/python:
 # demo installs coopsym alone: it runs the thesis's system only (example-robot-data's 414 MB of robot meshes, the
 # [robots] extra, are for two_ur5.toml and `coopsym check example-robot-data:...`; `make test` installs them).
 $(VENV)/.installed: pyproject.toml | $(VENV)/bin/python
-	$(PIP) install --quiet -e .
+	$(PIP) install --progress-bar off -e .  # not --quiet: its unpacking alone was 17 s of silence
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
