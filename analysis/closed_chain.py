@@ -20,7 +20,8 @@ import numpy as np
 
 from coopsym import __version__
 from coopsym.errors import SimulationDiverged
-from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, make_config, simulate, thesis_compliance
+from coopsym.runs import SimulationConfig, make_config, simulate, thesis_compliance
+from coopsym.thesis.gains import THESIS_CAC_GAINS
 from coopsym.io import atomic_write_text
 from coopsym.progress import Stage
 from coopsym.thesis.claims import convergence_row, margin_text, neither_row, verdict

@@ -127,6 +127,7 @@ def exact_mode_bitwise_equal() -> bool:
 
 def main() -> int:
     from coopsym import runs as ex
+    from coopsym.thesis import gains as thesis_gains
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--json", action="store_true", help="JSON only on stdout (the default output is JSON too)")
@@ -192,7 +193,7 @@ def main() -> int:
     rows, base_err = [], None
     ref_x = None
     for thr in thresholds:
-        gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=thr or None)
+        gains = dataclasses.replace(thesis_gains.THESIS_AFC_GAINS, firing_threshold=thr or None)
         cfg = ex.make_config("afc", duration=T, gains=gains, fuzzy_kernel="fast")
         setup = ex.setup_run(cfg)
         loop = setup.loop

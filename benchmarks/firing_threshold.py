@@ -24,6 +24,7 @@ import numpy as np
 
 def main() -> int:
     from coopsym import runs as ex
+    from coopsym.thesis import gains as thesis_gains
 
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--duration", type=float, default=5.0)
@@ -35,7 +36,7 @@ def main() -> int:
     thresholds = (None, 1e-3) if args.quick else (None, 1e-6, 1e-3, 1e-2)
     out = {"benchmark": "firing_threshold", "quick": args.quick, "duration_s": args.duration, "kernel": args.kernel, "runs": []}
     for thr in thresholds:
-        gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=thr)
+        gains = dataclasses.replace(thesis_gains.THESIS_AFC_GAINS, firing_threshold=thr)
         cfg = ex.make_config("afc", duration=args.duration, gains=gains, fuzzy_kernel=args.kernel)
         setup = ex.setup_run(cfg)
         loop = setup.loop

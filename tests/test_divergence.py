@@ -14,7 +14,8 @@ from coopsym.codegen import compile_function
 from coopsym.errors import SimulationDiverged
 from coopsym.lyapunov.checks import check_nonincreasing
 from coopsym.lyapunov.terms import LyapunovTerms
-from coopsym.runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, make_config, setup_run, simulate
+from coopsym.runs import make_config, setup_run, simulate
+from coopsym.thesis.gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS
 from coopsym.runs.simulate import guard_summary
 from coopsym.sim.engine import all_finite
 

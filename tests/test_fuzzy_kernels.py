@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 from coopsym import runs as ex
+
+from coopsym.thesis import gains as thesis_gains
 from coopsym.errors import ConfigError
 from coopsym.runs import setup as runs_setup
 from coopsym.sim import split_loop
@@ -76,7 +78,7 @@ def test_a_perturbed_kernel_is_caught(tmp_path, monkeypatch, marked, perturbed, 
 def test_sparse_firing_visits_few_rules_and_equals_the_dense_threshold():
     """Thresholded firing (w_r >= 1e-3, renormalized): the fast kernel's sparse walk against the exact mode's
     dense masked basis (CasADi), same run; and it visits a fraction of the 15,625 rules."""
-    gains = dataclasses.replace(ex.THESIS_AFC_GAINS, firing_threshold=1e-3)
+    gains = dataclasses.replace(thesis_gains.THESIS_AFC_GAINS, firing_threshold=1e-3)
     cfg = dict(gains=gains, duration=0.5)
     _, Z_dense, dense = run("afc_alpha1", "exact", **cfg)
     loop, Z_sparse, sparse = run("afc_alpha1", "fast", **cfg)

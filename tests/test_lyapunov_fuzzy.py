@@ -10,7 +10,8 @@ import pytest
 
 from coopsym.control.base import TheoremConditionWarning
 from coopsym.errors import ConfigError
-from coopsym.runs import THESIS_AFC_GAINS, THESIS_HIC_GAINS, make_config, compiled_loop, setup_run, simulate, with_options
+from coopsym.thesis.gains import THESIS_AFC_GAINS, THESIS_HIC_GAINS
+from coopsym.runs import make_config, compiled_loop, setup_run, simulate, with_options
 from coopsym.lyapunov import (analyse, arm_signals, check_adaptation_terms_vanish, fit_prediction, fit_theta_star,
                               fuzzy_lyapunov_terms, lyapunov_checks, monitored_states, run_context)
 from coopsym.symbolic.fuzzy import basis_numpy, partition

@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 from coopsym.errors import SimulationDiverged
-from coopsym.runs import THESIS_CAC_GAINS, SimulationConfig, make_config, compiled_loop, initial_state, package, setup_run, simulate
+from coopsym.thesis.gains import THESIS_CAC_GAINS
+from coopsym.runs import SimulationConfig, make_config, compiled_loop, initial_state, package, setup_run, simulate
 from coopsym.sim.results import SimResult
 
 SUBSTEPS = (1, 2, 4)

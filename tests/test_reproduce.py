@@ -7,6 +7,7 @@ import pytest
 from coopsym import ConfigError
 from coopsym.thesis import experiments
 from coopsym import runs as ex
+from coopsym.thesis import gains as thesis_gains
 from coopsym.runs import runner
 from coopsym.cli import main
 from coopsym.cli.common import parse_range as _parse_range
@@ -15,7 +16,7 @@ from coopsym.cli.common import parse_range as _parse_range
 def test_config_key_tracks_every_setting():
     base = ex.make_config(duration=1.0)
     assert ex.config_key(base) == ex.config_key(ex.make_config(duration=1.0))
-    gains = dataclasses.replace(ex.THESIS_CAC_GAINS, gamma=3.0)
+    gains = dataclasses.replace(thesis_gains.THESIS_CAC_GAINS, gamma=3.0)
     assert ex.config_key(dataclasses.replace(base, gains=gains)) != ex.config_key(base)
     assert ex.config_key(ex.with_options(base, alpha=0.5)) != ex.config_key(base)
 

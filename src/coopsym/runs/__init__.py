@@ -11,7 +11,7 @@ controller and compiled loop, built by :func:`~coopsym.runs.setup.setup_run` and
 """
 from __future__ import annotations
 
-from .config import (CONTROLLERS, THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_FL_GAINS, THESIS_GAINS, THESIS_HIC_GAINS,
+from .config import (CONTROLLERS, DEFAULT_GAINS,
                      FLGains, NoController, PlantOptions, RunOptions, SimulationConfig, make_config, with_gains,
                      with_options)
 from .runner import config_key, run_cached, run_many
@@ -19,7 +19,7 @@ from .setup import (THESIS_TRAJECTORY, RunSetup, compiled_loop, compliance_for, 
                     setup_of_loop, setup_run, thesis_compliance, with_scenario)
 from .simulate import grasped_state, ik_for_grasps, initial_state, package, simulate, simulate_partial
 
-__all__ = ["CONTROLLERS", "THESIS_AFC_GAINS", "THESIS_CAC_GAINS", "THESIS_FL_GAINS", "THESIS_GAINS", "THESIS_HIC_GAINS",
+__all__ = ["CONTROLLERS", "DEFAULT_GAINS",
            "THESIS_TRAJECTORY", "FLGains", "NoController", "PlantOptions", "RunOptions", "RunSetup", "SimulationConfig",
            "make_config", "with_options", "compiled_loop", "compliance_for", "disturbance_of", "config_key", "disturbance_for", "grasped_state",
            "ik_for_grasps", "initial_state", "package", "run_cached", "run_many", "setup_of_loop", "setup_run", "simulate",

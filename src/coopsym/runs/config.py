@@ -32,7 +32,6 @@ from ..errors import ConfigError
 from .limits import MAX_SUBSTEPS
 from ..models import thesis as th
 from ..symbolic.closed_chain import PLANT_PARAMETERS
-from ..thesis.gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_FL_GAINS, THESIS_HIC_GAINS  # noqa: F401
 
 PLANTS = ("rigid", "compliant")
 DEFAULT_K_C = th.PAYLOAD["k_c"]  # the compliant grasp's stiffness [N/m] unless told (Table 3.1)
@@ -84,7 +83,7 @@ class _DefaultGains:
         return [(s.name, s.defaults) for s in specs()]
 
 
-THESIS_GAINS = _DefaultGains()
+DEFAULT_GAINS = _DefaultGains()
 
 
 def _default_gains():

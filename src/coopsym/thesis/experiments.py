@@ -25,7 +25,8 @@ from ..lyapunov.region import region_analysis
 from ..progress import Stage
 from .report import run_figure_names, save_lyapunov_figure, save_run_figures, write_report
 from .figures import save_thesis_figures, thesis_figure_plan
-from ..runs.config import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, SimulationConfig, make_config
+from ..runs.config import SimulationConfig, make_config
+from .gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
 from ..runs.runner import config_key, run_cached, run_many, run_pool
 from ..runs.setup import setup_run
 from ..runs.simulate import initial_state

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, thesis_compliance
+from ..runs import thesis_compliance
+from .gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
 from ..sim.results import SimResult
 from ..io import atomic_write_text
 from ..symbolic.fuzzy import afc_rule_count, hic_rule_count

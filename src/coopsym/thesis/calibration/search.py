@@ -34,7 +34,8 @@ from ...control.reference import FD_FRAMES
 from .targets_file import read_targets
 from ...errors import ConfigError, SimulationDiverged
 from ...runs.config import ELBOWS, GRASP_ASSIGNMENTS
-from ...runs import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS, make_config, simulate
+from ...runs import make_config, simulate
+from ..gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
 from ..verdicts import FORCE_TOL, POS_TOL, WINDOW, error_signals
 
 try:
