@@ -4,26 +4,7 @@ cache, and prints the JSON keys its documentation promises. Timings are never as
 the machine); what the scripts count and compare is."""
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_quick(script: str) -> dict:
-    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], capture_output=True,
-                          text=True, timeout=600, env=env, cwd=ROOT)
-    assert proc.returncode == 0, f"{script} --quick exited {proc.returncode}:\n{proc.stderr[-3000:]}"
-    return json.loads(proc.stdout)
-
-
-def has(obj: dict, *keys: str) -> None:
-    missing = [k for k in keys if k not in obj]
-    assert not missing, f"missing keys {missing}; present: {sorted(obj)}"
+from test_benchmarks import has, run_quick  # the one runner of benchmarks/ scripts (tests/ is on sys.path)
 
 
 def test_firing_threshold_quick_counts_the_fired_rules_and_the_cost_of_the_threshold():
