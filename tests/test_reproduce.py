@@ -1,6 +1,7 @@
 """The reproduce pipeline: cache keys, cached runs, the sweep CLI, and (slow) a quick report end to end."""
 import csv
 import dataclasses
+from types import SimpleNamespace
 
 import pytest
 
@@ -98,3 +99,38 @@ def test_unequal_gammas_are_allowed_with_a_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error", TheoremConditionWarning)
         ex.simulate(ex.make_config(duration=0.5))  # the thesis's gains: no warning
+
+
+def _line_figure(k):
+    from coopsym.report.figures import plt
+
+    fig, ax = plt.subplots(figsize=(2, 2))
+    ax.plot([0, 1, 2], [0, k, 2 * k])
+    ax.set_title(f"k = {k}")
+    return fig
+
+
+def _broken_figure():
+    raise ValueError("no such signal")
+
+
+def test_figures_drawn_over_two_processes_are_the_files_drawn_in_one(tmp_path):
+    """reproduce draws its figures over the local processes: the same bytes as one process draws, every file
+    told to the stage, and a figure that raises named in the error."""
+    import functools
+
+    from coopsym.thesis.report import draw_figures
+
+    told = {1: [], 2: []}
+    for procs in (1, 2):
+        (tmp_path / str(procs)).mkdir()
+        jobs = [(f"f{k}.png", functools.partial(_line_figure, k), 80, tmp_path / str(procs) / f"f{k}.png")
+                for k in range(4)]
+        draw_figures(jobs, processes=procs, stage=SimpleNamespace(advance=told[procs].append))
+    assert sorted(told[1]) == sorted(told[2]) == [f"f{k}.png" for k in range(4)]
+    for k in range(4):
+        assert (tmp_path / "1" / f"f{k}.png").read_bytes() == (tmp_path / "2" / f"f{k}.png").read_bytes()
+    with pytest.raises(RuntimeError, match="bad.png: ValueError: no such signal"):
+        draw_figures([("ok.png", functools.partial(_line_figure, 1), 80, tmp_path / "ok.png"),
+                      ("bad.png", _broken_figure, 80, tmp_path / "bad.png")], processes=2)
+    assert (tmp_path / "ok.png").is_file() and not (tmp_path / "bad.png").exists()

@@ -23,8 +23,8 @@ from ..linear.study import linear_study
 from ..lyapunov import analyse
 from ..lyapunov.region import region_analysis
 from ..progress import Stage
-from .report import run_figure_names, save_lyapunov_figure, save_run_figures, write_report
-from .figures import save_thesis_figures, thesis_figure_plan
+from .report import draw_figures, run_figure_jobs, run_figure_names, save_lyapunov_figure, write_report
+from .figures import thesis_figure_plan
 from ..runs.config import SimulationConfig, make_config
 from .gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
 from ..runs.runner import config_key, run_cached, run_many, run_pool
@@ -194,8 +194,9 @@ def reproduce(out: str | Path = "reports", *, quick: bool = False, processes: in
         stage.start("reading the runs")
         results = {e.id: run_cached(e.config, str(runs_dir), e.id) for e in experiments}  # cache hits now
         stage.add(len(thesis_figure_plan(results)))
-        save_run_figures(out, experiments, results, sweep_rows, stage=stage)
-        save_thesis_figures(out, results, stage=stage)
+        jobs = run_figure_jobs(out, experiments, results, sweep_rows)
+        jobs += [(name, make, 100, out / name) for name, make in thesis_figure_plan(results)]
+        draw_figures(jobs, stage=stage, processes=processes or os.cpu_count() or 1)
     best = best_fit_runs(best_fit, runs_dir, alphas, quick=quick, processes=processes, progress=progress,
                          step=(next(steps), n_stages)) if best_fit else None
     todo = lyapunov_runs(experiments)

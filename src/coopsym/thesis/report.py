@@ -5,6 +5,7 @@ Lyapunov analyses' check reports and the controllers' CPU time, all computed and
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import math
 from pathlib import Path
@@ -13,6 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..runs import thesis_compliance
+from ..runs.runner import pool_context, run_pool
 from .gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
 from ..sim.results import SimResult
 from ..io import atomic_write_text
@@ -316,26 +318,68 @@ def run_figure_names(experiments) -> list[str]:
     return names + ["robustness_sweep.png"]
 
 
-def save_run_figures(out: Path, experiments, results: dict[str, SimResult], sweep_rows, *, stage=None) -> None:
-    """One figure per experiment (``<id>.png``), the tracking figures and the robustness sweep's
-    (``robustness_sweep.png``); ``stage`` (a :class:`coopsym.progress.Stage`) is told of each file."""
-    def done(name):
-        if stage is not None:
-            stage.advance(name)
+def run_figure_jobs(out: Path, experiments, results: dict[str, SimResult], sweep_rows) -> list[tuple]:
+    """(file name, make, dpi, path) of every figure :func:`save_run_figures` writes, in order: one per experiment
+    (``<id>.png``), the tracking figures and the robustness sweep's (``robustness_sweep.png``)."""
+    jobs = []
+    for e in experiments:
+        jobs.append((f"{e.id}.png", functools.partial(simulation_figure, results[e.id], title=figure_title(e)), 100,
+                     out / f"{e.id}.png"))
+        if e.id in TRACKING_FIGURES:
+            res = results[e.id]
+            mass = res.meta["system"]["payload"]["mass"] * res.meta["plant"]["parameters"].get("payload_mass_scale", 1)
+            jobs.append((f"{e.id}_tracking.png", functools.partial(
+                tracking_figure, res, true_payload_mass=mass, title=f"{e.title}: path, adapted mass, |s|, tau_d"), 90,
+                out / f"{e.id}_tracking.png"))
+    jobs.append(("robustness_sweep.png", functools.partial(_sweep_figure, sweep_rows), 110,
+                 out / "robustness_sweep.png"))
+    return jobs
 
+
+def save_run_figures(out: Path, experiments, results: dict[str, SimResult], sweep_rows, *, stage=None,
+                     processes: int = 1) -> None:
+    """Every figure of :func:`run_figure_jobs`; ``stage`` (a :class:`coopsym.progress.Stage`) is told of each
+    file."""
+    draw_figures(run_figure_jobs(Path(out), experiments, results, sweep_rows), stage=stage, processes=processes)
+
+
+_FIGURES: list = []  # the jobs a forked figure worker draws, by index
+
+
+def _draw(index: int) -> str:
+    name, make, dpi, path = _FIGURES[index]
     with report_style():
-        for e in experiments:
-            save_png(simulation_figure(results[e.id], title=figure_title(e)), out / f"{e.id}.png", dpi=100)
-            done(f"{e.id}.png")
-            if e.id in TRACKING_FIGURES:
-                res = results[e.id]
-                mass = (res.meta["system"]["payload"]["mass"]
-                        * res.meta["plant"]["parameters"].get("payload_mass_scale", 1))
-                fig = tracking_figure(res, true_payload_mass=mass, title=f"{e.title}: path, adapted mass, |s|, tau_d")
-                save_png(fig, out / f"{e.id}_tracking.png", dpi=90)
-                done(f"{e.id}_tracking.png")
-        save_png(_sweep_figure(sweep_rows), out / "robustness_sweep.png", dpi=110)
-        done("robustness_sweep.png")
+        save_png(make(), path, dpi=dpi)
+    return name
+
+
+def draw_figures(jobs: list[tuple], *, stage=None, processes: int = 1) -> None:
+    """Draw ``jobs`` ((file name, make, dpi, path): ``make()`` returns the figure) into their files, over
+    ``processes`` forked local processes where there are several (each figure is the same file whichever process
+    draws it: no timestamps, fixed fonts); ``stage`` is told of each file."""
+    _FIGURES[:] = jobs
+    if processes <= 1 or len(jobs) <= 1 or pool_context().get_start_method() != "fork":
+        try:
+            for i in range(len(jobs)):
+                name = _draw(i)
+                stage and stage.advance(name)
+        finally:
+            _FIGURES.clear()
+        return
+    failed = []
+
+    def record(index, out):
+        if isinstance(out, tuple):  # (name, message): the figure raised in its worker
+            failed.append(out)
+        stage and stage.advance(jobs[index][0])
+
+    try:
+        run_pool(_draw, list(range(len(jobs))), record, processes=processes, retries=1,
+                 error_row=lambda index, message: (jobs[index][0], message))
+    finally:
+        _FIGURES.clear()
+    if failed:
+        raise RuntimeError("figures failed: " + "; ".join(f"{n}: {m}" for n, m in failed))
 
 
 def save_lyapunov_figure(terms, out: Path, key: str, *, title: str | None = None) -> Path:
