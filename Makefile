@@ -23,7 +23,7 @@ $(VENV)/.installed-test: pyproject.toml | $(VENV)/bin/python
 # Three steps, each told as it goes ("[k/n] stage: N of M done, ... about T left"; a line at least every 8 s).
 demo: $(VENV)/.installed
 	@echo "make demo: the audit, the closed chain and every experiment of the thesis -> reports/REPORT.md"
-	@echo "(2 cores, fresh clone, cold cache: 4 min 55 s measured, install included; every stage prints its time left; a rerun reads reports/runs/)"
+	@echo "(2 cores, fresh clone, cold cache: 4 min 24 s measured, install included; every stage prints its time left; a rerun reads reports/runs/)"
 	$(VENV)/bin/coopsym audit thesis --out reports/
 	$(PY) analysis/closed_chain.py --out reports/
 	$(VENV)/bin/coopsym reproduce --out reports/ --best-fit reports/calibration.json
