@@ -17,7 +17,7 @@ import coopsym
 from coopsym.control.registry import controller_spec
 from coopsym.errors import ConfigError
 from coopsym.lyapunov.region import region_analysis, region_plan
-from coopsym.lyapunov.spec_region import NEWTON_STEPS, spec_region, spec_region_claims
+from coopsym.lyapunov.spec_region import spec_region, spec_region_claims
 from coopsym.region import check_claim
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,7 +67,7 @@ def test_the_closed_chain_is_closed(pdff):
     x = region.lo + rng.random((200, region.size)) * (region.hi - region.lo)
     sl = region.slices()
     vals = [float(claim.function(*[xi[sl[n]] for n in claim.function.name_in()])) for xi in x]
-    assert max(vals) < 0 and NEWTON_STEPS >= 4
+    assert max(vals) < 0
 
 
 def _wrong(lyap, **changes):

@@ -150,10 +150,11 @@ class LyapunovSpec:
         return LyapunovAnalysis(setup, res, terms, check_terms(self, terms, **options))
 
 
-def arm_symbols(spec: LyapunovSpec, setup, i: int, sym=ca.MX):
+def arm_symbols(spec: LyapunovSpec, setup, i: int, sym=ca.MX, *, t=None):
     """Arm i's :class:`ArmSymbols` as ``sym`` (MX along the run; SX for the region claims, the law expanded),
     with the spec's V_i, terms and bounds: ``(signals, raw, V, terms, bounds)``; ``raw`` names the free symbols
-    (``q``, ``qd``, ``qdd``, ``t``, ``state``, ``f``, ``tau_d``)."""
+    (``q``, ``qd``, ``qdd``, ``t``, ``state``, ``f``, ``tau_d``); ``t``: a time symbol to use (one for every
+    arm), else a new one."""
     ctrl, model = setup.controller, setup.model
     dm = model.arms[i]
     n, k0, k = dm.dof, dm.payload.k0, i + 1
@@ -161,7 +162,7 @@ def arm_symbols(spec: LyapunovSpec, setup, i: int, sym=ca.MX):
     if sym is ca.SX and law.is_a("MXFunction"):
         law = law.expand()
     ns = int(np.size(ctrl.initial_states[i]))
-    raw = {"q": sym.sym(f"q{k}", n), "qd": sym.sym(f"qd{k}", n), "qdd": sym.sym(f"qdd{k}", n), "t": sym.sym("t"),
+    raw = {"q": sym.sym(f"q{k}", n), "qd": sym.sym(f"qd{k}", n), "qdd": sym.sym(f"qdd{k}", n), "t": sym.sym("t") if t is None else t,
            "state": sym.sym(f"state{k}", ns), "f": sym.sym(f"f{k}", k0), "tau_d": sym.sym(f"tau_d{k}", n)}
     q, qd, t, state, f = raw["q"], raw["qd"], raw["t"], raw["state"], raw["f"]
     outs = law(q, qd, t, state, *((f,) if law.n_in() == 5 else ()))
@@ -199,10 +200,11 @@ def _arm_functions(spec: LyapunovSpec, setup, i: int):
     return step, evaluate, list(terms), list(bounds)
 
 
-def run_samples(spec: LyapunovSpec, setup, res) -> list[dict]:
+def run_samples(spec: LyapunovSpec, setup, res, steps=None) -> list[dict]:
     """Per arm, the inputs of its Lyapunov functions at every sample of the run ``res`` (made with ``setup``):
     ``q``, ``qd``, ``t``, ``state`` (the law stepped again on the logged (q, qd, t, f) from its initial state),
-    ``qdd`` (the plant's ODE at the sample's state and held torque), ``f``, ``tau_d``, each (N, size)."""
+    ``qdd`` (the plant's ODE at the sample's state and held torque), ``f``, ``tau_d``, each (N, size).
+    ``steps``: each arm's state update (:func:`_arm_functions`), when the caller has them already."""
     time = np.asarray(res.time, float)
     N = time.size
     if N < 3:
@@ -225,7 +227,7 @@ def run_samples(spec: LyapunovSpec, setup, res) -> list[dict]:
         f = np.asarray(arm.f, float)
         x0 = np.asarray(ctrl.initial_states[i], float).reshape(-1, 1)
         if x0.size:
-            step = _arm_functions(spec, setup, i)[0]
+            step = steps[i] if steps is not None else _arm_functions(spec, setup, i)[0]
             inputs = np.hstack([arm.q, arm.qd, time.reshape(-1, 1), f])
             S = np.hstack([x0, np.asarray(step.mapaccum(N - 1)(x0, inputs[:-1].T))]).T
         else:
@@ -240,13 +242,14 @@ def expression_terms(spec: LyapunovSpec, setup, res) -> LyapunovTerms:
     """The :class:`LyapunovTerms` of ``spec`` along the run ``res`` (made with ``setup``): V_i and the terms
     evaluated at every sample, plus ``dVdt_chain`` (the exact chain-rule derivative, summed over arms)."""
     time = np.asarray(res.time, float)
-    samples = run_samples(spec, setup, res)
+    fns = [_arm_functions(spec, setup, i) for i in range(setup.model.m)]
+    samples = run_samples(spec, setup, res, steps=[fn[0] for fn in fns])
     N, m = time.size, len(samples)
     V_i, per_arm, chain, chains = np.zeros((m, N)), [], np.zeros(N), []
     names: list[str] = []
     bound_values: dict = {}
     for i, smp in enumerate(samples):
-        _, evaluate, names, bnames = _arm_functions(spec, setup, i)
+        _, evaluate, names, bnames = fns[i]
         problems = spec.problems(names)
         if problems:
             raise ConfigError("Lyapunov spec:\n" + "\n".join(f"  - {p}" for p in problems))

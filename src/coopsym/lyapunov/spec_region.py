@@ -26,6 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..errors import ConfigError
 from ..region import Region, RegionClaim, Signal, envelope
 from .spec import Claim, LyapunovSpec, arm_symbols, run_samples
 
@@ -39,22 +40,8 @@ _UNITS = {"q": "rad", "qd": "rad/s", "qdd": "rad/s^2", "state": "(controller sta
 
 def _symbols(spec: LyapunovSpec, setup):
     """Per arm (raw symbols, V, terms, bounds), with one shared time symbol."""
-    arms = []
-    t0 = None
-    for i in range(setup.model.m):
-        _, raw, V, terms, bounds = arm_symbols(spec, setup, i, ca.SX)
-        if t0 is None:
-            t0 = raw["t"]
-        else:
-            V, terms, bounds = _rename(raw["t"], t0, V, terms, bounds)
-            raw = {**raw, "t": t0}
-        arms.append((raw, V, terms, bounds))
-    return arms
-
-
-def _rename(old, new, V, terms, bounds):
-    sub = lambda e: ca.substitute(e, old, new)  # noqa: E731
-    return sub(V), {k: sub(e) for k, e in terms.items()}, {k: sub(e) for k, e in bounds.items()}
+    t = ca.SX.sym("t")
+    return [arm_symbols(spec, setup, i, ca.SX, t=t)[1:] for i in range(setup.model.m)]
 
 
 def _function(name: str, outputs, arms, extra=()) -> ca.Function:
@@ -77,10 +64,15 @@ def _pose_error(x, phi):
     return ca.vertcat(*[ca.atan2(ca.sin(e[r]), ca.cos(e[r])) if r in angular else e[r] for r in range(k0)])
 
 
+def _kinematics(dm) -> ca.Function:
+    """q -> (phi, J_phi) of arm ``dm``: the payload's pose as the arm holds it, and its Jacobian (nominal)."""
+    return ca.Function(f"kinematics{dm.index + 1}", [dm.q], [dm.nominal(dm.phi), dm.nominal(dm.J_phi)])
+
+
 def _newton(dm, q_start, x):
     """``NEWTON_STEPS`` Newton steps on phi(q) = x from ``q_start``; minimum-norm steps J^T (J J^T)^-1 e for
-    redundant arms."""
-    kin = ca.Function("kinematics", [dm.q], [dm.nominal(dm.phi), dm.nominal(dm.J_phi)])
+    redundant arms. Returns the last q and the arm's kinematics Function."""
+    kin = _kinematics(dm)
     q = q_start
     for _ in range(NEWTON_STEPS):
         phi, J = kin(q)
@@ -93,10 +85,8 @@ def _closed_chain(setup, arms):
     """(substitutions per arm, the chain residual sum_k |phi_k(q_k) - x|^2, the contact wrenches F_k) for the
     closed-chain claims."""
     model = setup.model
-    dm1 = model.arms[0]
     raw1 = arms[0][0]
-    kin1 = ca.Function("kinematics1", [dm1.q], [dm1.nominal(dm1.phi), dm1.nominal(dm1.J_phi)])
-    x, J1 = kin1(raw1["q"])
+    x, J1 = _kinematics(model.arms[0])(raw1["q"])
     xdot = ca.mtimes(J1, raw1["qd"])
     Fs = [ca.SX.sym(f"F{k + 1}", model.k0) for k in range(model.m)]
     total = sum(Fs[1:], Fs[0])
@@ -121,7 +111,7 @@ def _on_chain(expr, subs):
     return expr
 
 
-def _claim(c: Claim, spec: LyapunovSpec, arms, scale, chain) -> RegionClaim:
+def _claim(c: Claim, arms, scale, chain) -> RegionClaim:
     rid = "lyap.region." + c.check_id[len("lyap."):]
     text = c.text or f"{c.term} {c.kind}" + (f" {c.bound}" if c.bound else "")
     total = sum(terms[c.term] for _, _, terms, _ in arms)
@@ -146,8 +136,6 @@ def spec_region_claims(spec: LyapunovSpec, setup) -> list[RegionClaim]:
     arms = _symbols(spec, setup)
     problems = spec.problems(list(arms[0][2]))
     if problems:
-        from ..errors import ConfigError
-
         raise ConfigError("Lyapunov spec:\n" + "\n".join(f"  - {p}" for p in problems))
     scale = sum(ca.fabs(e) for _, _, terms, _ in arms for e in terms.values())
     V = sum(v for _, v, _, _ in arms)
@@ -162,7 +150,7 @@ def spec_region_claims(spec: LyapunovSpec, setup) -> list[RegionClaim]:
             f"(|phi_k(q_k) - phi_1(q_1)| <= {CHAIN_TOL:g})", "nonpositive",
             _function("closes_chain", [residual - CHAIN_TOL ** 2], arms), expected="holds everywhere",
             note="the parametrization of the closed chain the cancellation claims are checked on"))
-    claims += [_claim(c, spec, arms, scale, chain) for c in spec.claims]
+    claims += [_claim(c, arms, scale, chain) for c in spec.claims]
     return claims
 
 
@@ -178,7 +166,7 @@ def spec_region(spec: LyapunovSpec, setup, res, *, widen: float = 1.5) -> Region
                                       angle=key == "q"))
         signals.append(Signal(f"F{k}", *envelope(smp["f"], 2 * widen, 1.0), _UNITS["F"]))
     t_end = float(samples[0]["t"][-1, 0])
-    signals.insert(0, Signal("t", (0.0,), (t_end,), "s"))
+    signals.insert(0, Signal("t", (0.0,), (t_end,), _UNITS["t"]))
     return Region(tuple(signals), f"the run's envelope ({t_end:g} s), widened x {widen:g} about its centre")
 
 

@@ -20,6 +20,7 @@ import sys
 import threading
 import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
@@ -163,6 +164,51 @@ def run_pool(work, items: list, record, *, processes: int, retries: int, error_r
                                              f"unfinished (retry limit {retries})"))
             else:
                 pending.append(item)
+
+
+_FORKED: list = []  # (work, items) of the map_forked call under way: forked workers inherit it, nothing is pickled
+
+
+def _forked_call(index: int):
+    work, items = _FORKED[-1]
+    return work(items[index])
+
+
+def map_forked(work, items: list, *, processes: int, label=str, done=None, what: str = "work") -> list:
+    """``[work(item) for item in items]``, over ``processes`` forked local processes (:func:`run_pool`) where
+    there are several and the start method is fork; else in this process. ``work`` and ``items`` reach the
+    workers by inheritance (closures and large results welcome: nothing is pickled but the return values).
+    ``done(item, result)`` as each finishes; an item that raises in a worker ends it all in a RuntimeError naming
+    each failed item by ``label(item)`` (in this process, the exception itself)."""
+    if processes <= 1 or len(items) <= 1 or pool_context().get_start_method() != "fork":
+        out = []
+        for item in items:
+            out.append(work(item))
+            done and done(item, out[-1])
+        return out
+    results, failed = {}, []
+
+    def record(index, result):
+        if isinstance(result, _Failed):
+            failed.append(f"{label(items[index])}: {result.message}")
+        else:
+            results[index] = result
+            done and done(items[index], result)
+
+    _FORKED.append((work, items))
+    try:
+        run_pool(_forked_call, list(range(len(items))), record, processes=processes, retries=1,
+                 error_row=lambda index, message: _Failed(message))
+    finally:
+        _FORKED.pop()
+    if failed:
+        raise RuntimeError(f"{what} failed: " + "; ".join(failed))
+    return [results[i] for i in range(len(items))]
+
+
+@dataclass(frozen=True)
+class _Failed:
+    message: str
 
 
 def _stop(pool, futures: dict, recorded: set, record) -> None:

@@ -6,7 +6,6 @@ nothing changed only reads files, and a changed gain reruns only the runs whose 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import os
@@ -27,7 +26,7 @@ from .report import draw_figures, run_figure_jobs, run_figure_names, save_lyapun
 from .figures import thesis_figure_plan
 from ..runs.config import SimulationConfig, make_config
 from .gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
-from ..runs.runner import config_key, run_cached, run_many, run_pool
+from ..runs.runner import config_key, map_forked, run_cached, run_many
 from ..runs.setup import setup_run
 from ..runs.simulate import initial_state
 from .verdicts import chattering, judge, step_residuals
@@ -351,47 +350,21 @@ def lyapunov_runs(experiments) -> list[tuple[str, object]]:
     return out
 
 
-_PLAIN: dict = {}  # key -> the plain run an analysis starts from (forked workers inherit it; spawned ones simulate)
-
-
-def _analysis(runs_dir: str, out: Path, item):
-    key, cfg = item
-    return lyapunov_cached(cfg, runs_dir, out, key, plain=_PLAIN.get(key))
-
-
 def lyapunov_analyses(todo, runs_dir: Path, out: Path, results: dict, *, processes: int | None, stage=None) -> dict:
     """Every analysis of ``todo`` ((key, config) pairs) as :func:`lyapunov_cached` gives it, in ``todo``'s order;
-    over ``processes`` local processes (:func:`coopsym.runs.runner.run_pool`), the fuzzy controllers' first (a
+    over ``processes`` local processes (:func:`coopsym.runs.runner.map_forked`), the fuzzy controllers' first (a
     Theta* fit and two 30 s runs each: the longest). ``results``: the plain runs already read, by key."""
     processes = processes or os.cpu_count() or 1
-    if processes <= 1 or len(todo) <= 1:
-        lyap = {}
-        for key, cfg in todo:
-            stage and stage.start(key)
-            lyap[key] = lyapunov_cached(cfg, str(runs_dir), out, key, plain=results.get(key))
-            stage and stage.advance(key)
-        return lyap
-    _PLAIN.clear()
-    _PLAIN.update({key: results[key] for key, _ in todo if key in results})
     order = sorted(todo, key=lambda item: {"afc": 0, "hic": 1}.get(item[1].controller, 2))
-    done, failed = {}, []
-    stage and stage.start(f"{min(processes, len(todo))} at a time, {order[0][0]} first")
-
-    def record(item, data):
-        if isinstance(data, tuple):  # (key, message): the analysis raised in its worker
-            failed.append(data)
-        else:
-            done[item[0]] = data
-        stage and stage.advance(item[0])
-
-    try:
-        run_pool(functools.partial(_analysis, str(runs_dir), out), order, record, processes=processes, retries=1,
-                 error_row=lambda item, message: (item[0], message))
-    finally:
-        _PLAIN.clear()
-    if failed:
-        raise RuntimeError("Lyapunov analyses failed: " + "; ".join(f"{k}: {m}" for k, m in failed))
-    return {key: done[key] for key, _ in todo}
+    if stage is not None:
+        n = min(processes, len(todo))
+        stage.start(f"{order[0][0]} first" + (f", {n} at a time" if n > 1 else "") if todo else "")
+    analyses = map_forked(lambda item: lyapunov_cached(item[1], str(runs_dir), out, item[0],
+                                                       plain=results.get(item[0])),
+                          order, processes=processes, label=lambda item: item[0], what="Lyapunov analyses",
+                          done=(lambda item, _: stage.advance(item[0])) if stage is not None else None)
+    by_key = {key: data for (key, _), data in zip(order, analyses)}
+    return {key: by_key[key] for key, _ in todo}
 
 
 def lyapunov_cached(config, cache: str, out_dir: Path, key: str, *, plain=None) -> dict:

@@ -14,7 +14,7 @@ import numpy as np
 
 from .. import __version__
 from ..runs import thesis_compliance
-from ..runs.runner import pool_context, run_pool
+from ..runs.runner import map_forked
 from .gains import THESIS_AFC_GAINS, THESIS_CAC_GAINS, THESIS_HIC_GAINS
 from ..sim.results import SimResult
 from ..io import atomic_write_text
@@ -343,43 +343,19 @@ def save_run_figures(out: Path, experiments, results: dict[str, SimResult], swee
     draw_figures(run_figure_jobs(Path(out), experiments, results, sweep_rows), stage=stage, processes=processes)
 
 
-_FIGURES: list = []  # the jobs a forked figure worker draws, by index
-
-
-def _draw(index: int) -> str:
-    name, make, dpi, path = _FIGURES[index]
+def _draw(job) -> None:
+    _, make, dpi, path = job
     with report_style():
         save_png(make(), path, dpi=dpi)
-    return name
 
 
 def draw_figures(jobs: list[tuple], *, stage=None, processes: int = 1) -> None:
     """Draw ``jobs`` ((file name, make, dpi, path): ``make()`` returns the figure) into their files, over
-    ``processes`` forked local processes where there are several (each figure is the same file whichever process
-    draws it: no timestamps, fixed fonts); ``stage`` is told of each file."""
-    _FIGURES[:] = jobs
-    if processes <= 1 or len(jobs) <= 1 or pool_context().get_start_method() != "fork":
-        try:
-            for i in range(len(jobs)):
-                name = _draw(i)
-                stage and stage.advance(name)
-        finally:
-            _FIGURES.clear()
-        return
-    failed = []
-
-    def record(index, out):
-        if isinstance(out, tuple):  # (name, message): the figure raised in its worker
-            failed.append(out)
-        stage and stage.advance(jobs[index][0])
-
-    try:
-        run_pool(_draw, list(range(len(jobs))), record, processes=processes, retries=1,
-                 error_row=lambda index, message: (jobs[index][0], message))
-    finally:
-        _FIGURES.clear()
-    if failed:
-        raise RuntimeError("figures failed: " + "; ".join(f"{n}: {m}" for n, m in failed))
+    ``processes`` forked local processes where there are several (:func:`coopsym.runs.runner.map_forked`; each
+    figure is the same file whichever process draws it: no timestamps, fixed fonts); ``stage`` is told of each
+    file."""
+    map_forked(_draw, jobs, processes=processes, label=lambda job: job[0], what="figures",
+               done=(lambda job, _: stage.advance(job[0])) if stage is not None else None)
 
 
 def save_lyapunov_figure(terms, out: Path, key: str, *, title: str | None = None) -> Path:
